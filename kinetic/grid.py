@@ -1,0 +1,71 @@
+"""Uniform, symmetric velocity grid (finite volumes).
+
+Cell k has centre ``v_k = -vmax + (k + 1/2) dv`` and width ``dv = 2 vmax / nv``; ``P_k`` is the
+cell average of P, so ``n = sum_k P_k dv``. Fluxes live on the nv - 1 interior faces
+``v_{k+1/2}``; the two outer faces carry zero flux.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .params import Parameters, ParameterError
+
+MIN_NV = 16
+#: Default resolution: cells per velocity grid.
+DEFAULT_NV = 256
+
+
+@dataclass(frozen=True)
+class VelocityGrid:
+    """A uniform velocity grid of ``nv`` cells on ``[-vmax, vmax]``."""
+
+    nv: int
+    vmax: float
+
+    def __post_init__(self) -> None:
+        if isinstance(self.nv, bool) or int(self.nv) != self.nv or self.nv < MIN_NV:
+            raise ParameterError(f"nv = {self.nv!r} is invalid; valid range: integer >= {MIN_NV}")
+        if not (float(self.vmax) > 0.0) or not np.isfinite(self.vmax):
+            raise ParameterError(f"vmax = {self.vmax!r} is invalid; valid range (0, inf)")
+        object.__setattr__(self, "nv", int(self.nv))
+        object.__setattr__(self, "vmax", float(self.vmax))
+
+    @classmethod
+    def for_parameters(cls, params: Parameters, nv: int | None = None,
+                       vmax: float | None = None) -> VelocityGrid:
+        """The default grid for ``params``: the range follows the expected granular
+        temperature and tails (:meth:`Parameters.expected_vmax`), not only T_F."""
+        return cls(DEFAULT_NV if nv is None else nv,
+                   params.expected_vmax() if vmax is None else vmax)
+
+    @property
+    def dv(self) -> float:
+        return 2.0 * self.vmax / self.nv
+
+    @cached_property
+    def v(self) -> np.ndarray:
+        """Cell centres."""
+        return -self.vmax + (np.arange(self.nv) + 0.5) * self.dv
+
+    @cached_property
+    def faces(self) -> np.ndarray:
+        """Interior faces v_{k+1/2}, k = 0..nv-2."""
+        return -self.vmax + np.arange(1, self.nv) * self.dv
+
+    def gaussian(self, density: float, temperature: float, velocity: float = 0.0) -> np.ndarray:
+        """Cell-centre samples of the Gaussian, rescaled so that sum P dv = density exactly."""
+        g = np.exp(-0.5 * (self.v - velocity) ** 2 / temperature)
+        return density * g / (g.sum() * self.dv)
+
+    def leakage(self, P: np.ndarray, cells: int = 2) -> float:
+        """Fraction of the mass in the ``cells`` outermost cells at each end."""
+        P = np.asarray(P)
+        edge = P[..., :cells].sum(axis=-1) + P[..., -cells:].sum(axis=-1)
+        return float(np.max(edge / P.sum(axis=-1)))
+
+    def to_dict(self) -> dict:
+        return {"nv": self.nv, "vmax": self.vmax, "dv": self.dv}

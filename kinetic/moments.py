@@ -1,0 +1,47 @@
+"""Velocity moments of P on the grid (midpoint rule), per row.
+
+n = sum P dv;  u = sum v P dv / n;  T = sum (v-u)^2 P dv / n  (granular temperature, mass 1);
+kurtosis = <(v-u)^4> / <(v-u)^2>^2 (3 for a Gaussian); E = <v^2>/2 per particle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Moments:
+    density: float
+    velocity: float
+    temperature: float
+    kurtosis: float
+
+    @property
+    def energy(self) -> float:
+        """E = <v^2>/2 per particle."""
+        return 0.5 * (self.temperature + self.velocity ** 2)
+
+
+def moments(P: np.ndarray, v: np.ndarray) -> Moments:
+    """Moments of a single row."""
+    P = np.asarray(P, dtype=np.float64)
+    dv = float(v[1] - v[0])
+    n = float(P.sum() * dv)
+    u = float((v * P).sum() * dv / n)
+    c = v - u
+    T = float((c * c * P).sum() * dv / n)
+    m4 = float((c ** 4 * P).sum() * dv / n)
+    return Moments(n, u, T, m4 / T ** 2 if T > 0 else float("nan"))
+
+
+def row_moments(P: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """Moments of every row of a batch P[row, k] (density, velocity, temperature)."""
+    P = np.asarray(P, dtype=np.float64)
+    dv = float(v[1] - v[0])
+    n = P.sum(axis=-1) * dv
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = (P * v).sum(axis=-1) * dv / n
+        T = (P * (v - u[..., None]) ** 2).sum(axis=-1) * dv / n
+    return {"density": n, "velocity": u, "temperature": T}

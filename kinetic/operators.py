@@ -1,0 +1,123 @@
+"""Operators: small classes that hold the parameters and tables and call the kernels.
+
+Both act on a batch of independent velocity rows ``P[row, k]`` (shape (nrows, nv)) or on a single
+row (shape (nv,)), and return dP/dt in the same shape.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+from .grid import VelocityGrid
+from .kernels import bath as bath_kernels
+from .kernels import collision as coll
+from .params import Parameters
+
+
+def _rows(P: np.ndarray) -> tuple[np.ndarray, bool]:
+    P = np.asarray(P, dtype=np.float64)
+    if P.ndim == 1:
+        return np.ascontiguousarray(P[None, :]), True
+    return np.ascontiguousarray(P), False
+
+
+class CollisionOperator:
+    """The inelastic collision integral Q(P, P) of eq. (6) of the paper, energy-exact
+    discretisation (see :mod:`kinetic.kernels.collision`).
+
+    Parameters
+    ----------
+    params : physical parameters (r, Lambda, kernel).
+    grid : velocity grid.
+    parallel : share rows between threads (useful for many rows).
+    """
+
+    def __init__(self, params: Parameters, grid: VelocityGrid, parallel: bool = False):
+        self.params = params
+        self.grid = grid
+        self.kernel_code = coll.KERNEL_CODES[params.kernel]
+        (self.active, self.hi_offset, self.hi_weight,
+         self.lo_offset, self.lo_weight) = coll.redistribution_tables(grid.nv, params.r)
+        self.rate = coll.pair_rates(grid.nv, grid.dv, params.Lambda, params.kernel)
+        self._tables = (self.rate, self.active, self.hi_offset, self.hi_weight,
+                        self.lo_offset, self.lo_weight)
+        self._apply = coll.collision_rows_parallel if parallel else coll.collision_rows
+
+    @property
+    def tables(self) -> tuple[np.ndarray, ...]:
+        """(rate, active, hi_offset, hi_weight, lo_offset, lo_weight), for the kernels."""
+        return self._tables
+
+    def __call__(self, P: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """dP/dt from collisions."""
+        rows, single = _rows(P)
+        Q = np.empty_like(rows) if out is None else out.reshape(rows.shape)
+        self._apply(rows, *self._tables, Q)
+        return Q[0] if single else Q
+
+    def jacobian(self, P: np.ndarray) -> np.ndarray:
+        """Dense Jacobian dQ/dP of a single row."""
+        P = np.ascontiguousarray(P, dtype=np.float64)
+        J = np.empty((P.size, P.size))
+        coll.collision_jacobian_row(P, *self._tables, J)
+        return J
+
+    def frequency(self, P: np.ndarray) -> np.ndarray:
+        """Loss (collision) frequency nu(v) = Lambda int P(v') rate(|v - v'|) dv'."""
+        rows, single = _rows(P)
+        nu = np.empty_like(rows)
+        coll.collision_frequency_rows(rows, self.grid.v, self.params.Lambda,
+                                      self.kernel_code, nu)
+        return nu[0] if single else nu
+
+    def dissipation(self, P: np.ndarray) -> np.ndarray | float:
+        """Energy loss per unit length, from the pair rule (independent of the tables)."""
+        rows, single = _rows(P)
+        W = np.empty(rows.shape[0])
+        coll.dissipation_rows(rows, self.grid.v, self.params.Lambda, self.params.r,
+                              self.kernel_code, W)
+        return float(W[0]) if single else W
+
+    def missing_dissipation(self, P: np.ndarray) -> np.ndarray | float:
+        """Part of :meth:`dissipation` carried by unresolved pairs (left unchanged)."""
+        rows, single = _rows(P)
+        W = np.empty(rows.shape[0])
+        coll.missing_dissipation_rows(rows, self.grid.v, self.params.Lambda, self.params.r,
+                                      self.kernel_code, self.active, W)
+        return float(W[0]) if single else W
+
+
+class BathOperator:
+    """The Fokker-Planck bath (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2, exponentially fitted
+    flux form with zero flux at the grid edges (see :mod:`kinetic.kernels.bath`).
+
+    Linear: it is applied implicitly (exactly, via its matrix exponential) by the solvers.
+    """
+
+    def __init__(self, params: Parameters, grid: VelocityGrid):
+        self.params = params
+        self.grid = grid
+        self.lower, self.diag, self.upper = bath_kernels.bath_coefficients(
+            grid.v, params.T_F, params.tau)
+
+    @property
+    def is_zero(self) -> bool:
+        return self.params.free_cooling
+
+    def __call__(self, P: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        rows, single = _rows(P)
+        res = np.empty_like(rows) if out is None else out.reshape(rows.shape)
+        bath_kernels.bath_rows(rows, self.lower, self.diag, self.upper, res)
+        return res[0] if single else res
+
+    def matrix(self) -> sparse.csr_matrix:
+        return sparse.diags([self.lower[1:], self.diag, self.upper[:-1]], [-1, 0, 1],
+                            format="csr")
+
+    def dense(self) -> np.ndarray:
+        return self.matrix().toarray()
+
+    def steady_state(self, density: float) -> np.ndarray:
+        """The exact discrete null vector: the sampled Gaussian at T_F."""
+        return self.grid.gaussian(density, self.params.T_F)
