@@ -12,11 +12,13 @@ from functools import cached_property
 
 import numpy as np
 
-from .params import Parameters, ParameterError
+from .params import ParameterError, Parameters
 
 MIN_NV = 16
-#: Default resolution: cells per velocity grid.
-DEFAULT_NV = 256
+#: Default resolution per kernel. The unresolved-pair dissipation scales as dv^4 for hard rods
+#: but dv^3 for Maxwell molecules, so the Maxwell kernel needs the finer default to keep the
+#: steady-state energy-balance residual below 1e-4.
+DEFAULT_NV = {"hard-rods": 256, "maxwell": 512}
 
 
 @dataclass(frozen=True)
@@ -39,7 +41,7 @@ class VelocityGrid:
                        vmax: float | None = None) -> VelocityGrid:
         """The default grid for ``params``: the range follows the expected granular
         temperature and tails (:meth:`Parameters.expected_vmax`), not only T_F."""
-        return cls(DEFAULT_NV if nv is None else nv,
+        return cls(DEFAULT_NV[params.kernel] if nv is None else nv,
                    params.expected_vmax() if vmax is None else vmax)
 
     @property

@@ -35,7 +35,7 @@ import scipy.linalg
 from .grid import VelocityGrid
 from .moments import moments
 from .operators import BathOperator, CollisionOperator
-from .params import Parameters, ParameterError
+from .params import ParameterError, Parameters
 
 SERIES_KEYS = ("t", "density", "velocity", "temperature", "kurtosis", "dissipation",
                "energy_rate", "energy_balance_residual", "leakage")
@@ -68,7 +68,8 @@ class HomogeneousFPB:
         m = moments(P, v)
         W = self.collision.dissipation(P) / m.density
         dEdt = float((0.5 * v * v * self.rate(P)).sum() * dv / m.density)
-        bath = 0.0 if self.params.free_cooling else (self.params.T_F - 2 * m.energy) / self.params.tau
+        p = self.params
+        bath = 0.0 if p.free_cooling else (p.T_F - 2 * m.energy) / p.tau
         return {"density": m.density, "velocity": m.velocity, "temperature": m.temperature,
                 "kurtosis": m.kurtosis, "dissipation": W, "energy_rate": dEdt,
                 "energy_balance_residual": dEdt - (bath - W),
@@ -92,7 +93,12 @@ def phi_matrices(L: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.nd
     M[:n, n:2 * n] = np.eye(n)
     M[n:2 * n, 2 * n:] = np.eye(n)
     X = scipy.linalg.expm(M)
-    return X[:n, :n].copy(), X[:n, n:2 * n].copy(), X[:n, 2 * n:].copy()
+    mats = [X[:n, :n].copy(), X[:n, n:2 * n].copy(), X[:n, 2 * n:].copy()]
+    # 1^T L = 0 (mass conservation) implies column sums 1, 1 and 1/2; restore them exactly
+    # on the diagonal so that mass does not drift by the expm round-off at every step
+    for M_k, target in zip(mats, (1.0, 1.0, 0.5), strict=True):
+        M_k[np.diag_indices(n)] += target - M_k.sum(axis=0)
+    return mats[0], mats[1], mats[2]
 
 
 def remap_to_grid(P: np.ndarray, grid: VelocityGrid, new_grid: VelocityGrid) -> np.ndarray:
@@ -225,23 +231,32 @@ class HomogeneousSolver:
 
     def stable_dt(self, P: np.ndarray) -> float:
         """cfl / max collision frequency (capped by the user's dt)."""
-        nu = float(np.max(self.equation.collision.frequency(P)))
+        if self.params.r == 1.0:   # Q vanishes identically in 1D: no collisional limit
+            nu = 0.0
+        else:
+            nu = float(np.max(self.equation.collision.frequency(P)))
         h = self.cfl / nu if nu > 0 else math.inf
         if self.dt_max is not None:
             h = min(h, self.dt_max)
         if not math.isfinite(h):
-            h = self.dt_max if self.dt_max is not None else 1.0
+            h = self.params.tau if not self.params.free_cooling else 1.0
         return h
 
     def run(self, t_end: float, P0: np.ndarray | None = None, *, t0: float = 0.0,
             interval: float | None = None, progress: bool | None = None,
             on_output: Callable[[TimeSeriesResult], None] | None = None,
             initial_series: dict[str, list] | None = None,
-            initial_snapshots: list | None = None) -> TimeSeriesResult:
+            initial_snapshots: tuple[list, list] | None = None,
+            dt_start: float | None = None,
+            grid_temperature: float | None = None,
+            initial_counts: tuple[int, int, int] = (0, 0, 0)) -> TimeSeriesResult:
         """Integrate from t0 to t_end, recording diagnostics every ``interval``.
 
-        ``on_output`` is called with the partial result at every output time (checkpoints);
-        ``initial_series``/``initial_snapshots`` continue a resumed run's records.
+        ``on_output`` is called with the partial result at every output time (checkpoints).
+        A resumed run passes the stored records (``initial_series``, ``initial_snapshots``),
+        the step size (``dt_start``) and, for free cooling, the rescaling reference
+        temperature (``grid_temperature``), and then continues exactly as the uninterrupted
+        run would have.
         """
         if not (t_end > t0):
             raise ParameterError(f"t_end = {t_end!r} must exceed the start time {t0:g}")
@@ -259,8 +274,9 @@ class HomogeneousSolver:
             {k: [] for k in SERIES_KEYS}
         snaps = list(initial_snapshots[0]) if initial_snapshots else []
         snap_vmax = list(initial_snapshots[1]) if initial_snapshots else []
-        T_grid = self._grid_temperature(P)
-        counters = {"steps": 0, "rejected": 0, "rescalings": 0}
+        T_grid = moments(P, self.grid.v).temperature if grid_temperature is None \
+            else grid_temperature
+        counters = dict(zip(("steps", "rejected", "rescalings"), initial_counts, strict=True))
 
         def record(t: float) -> None:
             d = self.equation.diagnostics(P)
@@ -276,22 +292,24 @@ class HomogeneousSolver:
                 {k: np.asarray(vals, dtype=np.float64) for k, vals in series.items()},
                 _stack(snaps), np.asarray(snap_vmax), counters["steps"],
                 counters["rejected"], counters["rescalings"], h,
-                time.perf_counter() - wall0)
+                time.perf_counter() - wall0, {"grid_temperature": T_grid})
 
         if not series["t"]:
             record(t0)
         show = sys.stderr.isatty() if progress is None else progress
-        bar = _progress(t0, t_end, show)
+        bar = _Progress(t0, t_end, show)
         t = t0
-        h = self.stable_dt(P)
-        n_out = max(1, int(round((t - t0) / interval)))
-        next_out = min(t0 + n_out * interval, t_end)
-        if next_out <= t + 1e-12 * max(1.0, abs(t)):
-            next_out = min(next_out + interval, t_end)
+        h = self.stable_dt(P) if dt_start is None else dt_start
+        # output times are the multiples of ``interval`` (and t_end), also after a resume
+        k_out = math.floor(t / interval * (1 + 1e-12)) + 1
+        next_out = min(k_out * interval, t_end)
         while t < t_end - 1e-14 * max(1.0, abs(t_end)):
             if self._L is None:
                 h = self.stable_dt(P)
-            h_try = min(h, next_out - t)
+            # equal steps that land on the next output time: one cached exponential per run
+            remaining = next_out - t
+            h_try = remaining / math.ceil(remaining / h * (1 - 1e-12))
+            h_try = float(f"{h_try:.12g}")
             while True:
                 P_new = self.step(P, h_try)
                 if np.all(P_new >= 0.0) and np.all(np.isfinite(P_new)):
@@ -302,7 +320,7 @@ class HomogeneousSolver:
                 if h_try < 1e-14 * max(1.0, t):
                     raise FloatingPointError(f"step size underflow at t = {t:g}")
             P = P_new
-            t = next_out if abs(next_out - (t + h_try)) <= 1e-12 * max(1.0, t) else t + h_try
+            t = next_out if abs(next_out - (t + h_try)) <= 1e-9 * h_try else t + h_try
             counters["steps"] += 1
             bar.update(t)
             if self._L is None and self.equation.diagnostics(P)["temperature"] < T_grid / 4:
@@ -311,17 +329,14 @@ class HomogeneousSolver:
                 self._set_grid(new_grid)
                 T_grid /= 4
                 counters["rescalings"] += 1
-            if t >= next_out - 1e-12 * max(1.0, t):
+            if t == next_out:
                 record(t)
                 if on_output is not None:
                     on_output(result(t, h))
-                next_out = min(next_out + interval, t_end)
+                k_out += 1
+                next_out = min(k_out * interval, t_end)
         bar.close()
         return result(t, h)
-
-    def _grid_temperature(self, P: np.ndarray) -> float:
-        """Temperature the current grid resolves (rescaling reference for free cooling)."""
-        return moments(P, self.grid.v).temperature
 
     def run_to_steady_state(self, P0: np.ndarray | None = None, tol: float = 1e-10,
                             t_max: float | None = None) -> tuple[np.ndarray, float, float]:
@@ -353,7 +368,7 @@ def _stack(snaps: list) -> np.ndarray:
     return np.stack(snaps) if snaps else np.zeros((0, 0))
 
 
-class _progress:
+class _Progress:
     """Minimal progress bar over simulated time (tqdm when shown)."""
 
     def __init__(self, t0: float, t_end: float, show: bool):

@@ -20,7 +20,7 @@ import numpy as np
 from .grid import VelocityGrid
 from .homogeneous import HomogeneousFPB, HomogeneousSolver
 from .moments import moments
-from .params import Parameters, ParameterError
+from .params import ParameterError, Parameters
 
 
 @dataclass

@@ -1,0 +1,203 @@
+"""Command line: ``kinetic steady`` and ``kinetic run`` (a thin layer over the public API).
+
+Bad input exits with status 2 and a one-line message on stderr; nothing is written then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import warnings
+
+import numpy as np
+
+from .config import ConfigError, parse_config
+from .grid import VelocityGrid
+from .params import KERNELS, ParameterError, Parameters
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2
+        raise UsageError(message)
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="kinetic", description="Homogeneous Fokker-Planck-Boltzmann solver "
+                     "for the driven inelastic gas of Puglisi et al., PRL 81, 3848 (1998).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    st = sub.add_parser("steady", help="direct steady-state solve (Newton)")
+    st.add_argument("--r", type=_float, default=0.7, help="restitution coefficient (0, 1]")
+    st.add_argument("--tau", type=_float, default=100.0, help="bath relaxation time > 0")
+    st.add_argument("--tf", type=_float, default=1.0, help="bath temperature T_F > 0")
+    st.add_argument("--density", type=_float, default=1.0, help="number density n > 0")
+    st.add_argument("--lambda", dest="Lambda", type=_float, default=1.0,
+                    help="collision-rate prefactor Lambda > 0 (1 for point particles)")
+    st.add_argument("--kernel", default="hard-rods", help=f"one of {', '.join(KERNELS)}")
+    st.add_argument("--nv", type=int, default=None,
+                    help="velocity cells (default 256; 512 for maxwell)")
+    st.add_argument("--vmax", type=_float, default=None,
+                    help="velocity range (default from the expected granular temperature)")
+    st.add_argument("--tol", type=_float, default=1e-10, help="relative residual target")
+    st.add_argument("--out", default="kinetic-steady.h5",
+                    help="HDF5 output (a PNG of P(v) is written beside it)")
+    st.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    st.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    rn = sub.add_parser("run", help="time-dependent run from a TOML configuration")
+    rn.add_argument("config", help="TOML file ([physics], [grid], [initial], [run], [output])")
+    rn.add_argument("--out", default=None, help="HDF5 output (overrides [output] file)")
+    rn.add_argument("--resume", action="store_true",
+                    help="continue from the last checkpoint in the output file")
+    rn.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    rn.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    return parser
+
+
+def _clean(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (np.floating, np.integer, np.bool_)):
+            v = v.item()
+        if isinstance(v, float) and not math.isfinite(v):
+            v = None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        out[k] = v
+    return out
+
+
+def _cmd_steady(args: argparse.Namespace) -> int:
+    from .io import check_writable, save_steady
+    from .plotting import plot_distribution
+    from .steady import steady_state
+
+    params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
+                        Lambda=args.Lambda, kernel=args.kernel)
+    if params.free_cooling:
+        raise ParameterError("tau = inf has no steady state; use `kinetic run` (free cooling)")
+    grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
+    if not (args.tol > 0):
+        raise ParameterError(f"tol = {args.tol!r} is invalid; valid range (0, inf)")
+    out = check_writable(args.out)
+    png = out.with_suffix(".png")
+    if not args.no_plot:
+        check_writable(png)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = steady_state(params, grid, tol=args.tol)
+    for w in caught:
+        print(f"kinetic: warning: {w.message}", file=sys.stderr)
+    if result.leakage > 1e-10:
+        print(f"kinetic: warning: {result.leakage:.3g} of the mass is in the outermost cells; "
+              "increase --vmax", file=sys.stderr)
+    save_steady(result, out)
+    if not args.no_plot:
+        plot_distribution(result.P, grid.v, png, title=(
+            f"steady state r={params.r:g} tau={params.tau:g}: T={result.temperature:.5g}, "
+            f"kurtosis={result.kurtosis:.5f}"))
+    summary = _clean(result.summary())
+    summary["output"] = str(out)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"steady state ({result.method}, {result.iterations} iterations, "
+              f"residual {result.residual:.2e}, {result.wall_s * 1e3:.1f} ms)")
+        for k in ("temperature", "kurtosis", "dissipation", "energy_balance_residual",
+                  "leakage"):
+            print(f"  {k:24s} {summary[k]:.10g}")
+        print(f"  wrote {out}" + ("" if args.no_plot else f" and {png}"))
+    return 0 if result.converged else 1
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .homogeneous import HomogeneousSolver
+    from .io import check_writable, load, save_run
+    from .plotting import plot_distribution, plot_series
+
+    cfg = parse_config(args.config)
+    out = check_writable(args.out or cfg.output)
+    png_p = out.with_name(out.stem + "-P.png")
+    png_t = out.with_name(out.stem + "-series.png")
+    for p in (png_p, png_t):
+        check_writable(p)
+    solver = HomogeneousSolver(cfg.params, cfg.grid, dt=cfg.dt, cfl=cfg.cfl)
+    kwargs: dict = {}
+    P0 = None
+    t0 = 0.0
+    if args.resume and out.exists():
+        try:
+            prev = load(out)
+        except (OSError, ValueError, KeyError) as exc:
+            raise ConfigError(f"cannot resume from {out}: {exc}") from None
+        if not hasattr(prev, "series"):
+            raise ConfigError(f"cannot resume from {out}: it holds a steady state, not a run")
+        if prev.params != cfg.params or prev.grid.nv != cfg.grid.nv:
+            raise ConfigError(f"cannot resume from {out}: it was made with other parameters "
+                              f"({prev.params.to_dict()}, nv = {prev.grid.nv})")
+        if prev.t >= cfg.t_end:
+            print(f"kinetic: {out} already reached t = {prev.t:g} >= t_end", file=sys.stderr)
+            return 0
+        solver = HomogeneousSolver(cfg.params, prev.grid, dt=cfg.dt, cfl=cfg.cfl)
+        P0, t0 = prev.P, prev.t
+        kwargs = dict(initial_series={k: list(v) for k, v in prev.series.items()},
+                      initial_snapshots=(list(prev.snapshots), list(prev.snapshot_vmax)),
+                      dt_start=prev.dt, initial_counts=(prev.steps, prev.rejected_steps,
+                                                        prev.rescalings))
+        if cfg.params.free_cooling:
+            kwargs["grid_temperature"] = prev.extra["grid_temperature"]
+    elif args.resume:
+        print(f"kinetic: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
+    if P0 is None:
+        P0 = solver.initial_state(cfg.initial_temperature)
+
+    def checkpoint(partial) -> None:
+        save_run(partial, out, cfg.text)
+
+    result = solver.run(cfg.t_end, P0, t0=t0, interval=cfg.interval,
+                        progress=not args.no_progress and sys.stderr.isatty(),
+                        on_output=checkpoint, **kwargs)
+    save_run(result, out, cfg.text)
+    plot_distribution(result.P, result.grid.v, png_p, title=f"t = {result.t:g}")
+    plot_series(result.series, png_t, title=f"r={cfg.params.r:g}, tau={cfg.params.tau:g}")
+    summary = _clean(result.summary())
+    summary.update(output=str(out), nv=result.grid.nv, vmax=result.grid.vmax)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"run to t = {result.t:g}: {result.steps} steps ({result.rejected_steps} "
+              f"rejected), T = {summary['temperature']:.8g}, kurtosis = "
+              f"{summary['kurtosis']:.6g}; wrote {out}, {png_p.name}, {png_t.name}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command == "steady":
+            return _cmd_steady(args)
+        return _cmd_run(args)
+    except UsageError as exc:
+        print(f"kinetic: error: {exc}", file=sys.stderr)
+    except (ParameterError, ConfigError, OSError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"kinetic: error: {msg}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("kinetic: interrupted; the output file holds the last checkpoint",
+              file=sys.stderr)
+        return 130
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

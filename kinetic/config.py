@@ -1,0 +1,115 @@
+"""Run configuration (TOML) for ``kinetic run``: parsed, checked against a fixed schema.
+
+    [physics]  r, tau ("inf" or inf for free cooling), T_F, density, lambda, kernel
+    [grid]     nv, vmax                       (optional; defaults follow the physics)
+    [initial]  temperature                    (optional; Gaussian initial state, default the
+                                               expected granular temperature)
+    [run]      t_end (required), dt, cfl      (dt: largest step; cfl: h * nu_max bound)
+    [output]   file, interval                 (HDF5 path; time between records/checkpoints)
+
+Unknown sections or keys are rejected with the list of valid ones.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .grid import VelocityGrid
+from .params import ParameterError, Parameters
+
+SCHEMA: dict[str, dict[str, type | tuple]] = {
+    "physics": {"r": (int, float), "tau": (int, float, str), "T_F": (int, float),
+                "density": (int, float), "lambda": (int, float), "kernel": str},
+    "grid": {"nv": int, "vmax": (int, float)},
+    "initial": {"temperature": (int, float)},
+    "run": {"t_end": (int, float), "dt": (int, float), "cfl": (int, float)},
+    "output": {"file": str, "interval": (int, float)},
+}
+
+
+class ConfigError(ValueError):
+    """An invalid configuration file; the message says where."""
+
+
+@dataclass
+class RunConfig:
+    params: Parameters
+    grid: VelocityGrid
+    t_end: float
+    dt: float | None
+    cfl: float
+    initial_temperature: float | None
+    output: str
+    interval: float
+    text: str
+
+
+def parse_config(path: str | Path) -> RunConfig:
+    """Read and validate a run configuration."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file {str(p)!r} not found")
+    text = p.read_text()
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: malformed TOML: {exc}") from None
+    for section, body in data.items():
+        if section not in SCHEMA:
+            raise ConfigError(f"{p}: unknown section [{section}]; valid sections: "
+                              f"{', '.join(SCHEMA)}")
+        if not isinstance(body, dict):
+            raise ConfigError(f"{p}: [{section}] must be a table")
+        for key, value in body.items():
+            if key not in SCHEMA[section]:
+                raise ConfigError(f"{p}: unknown key {key!r} in [{section}]; valid keys: "
+                                  f"{', '.join(SCHEMA[section])}")
+            want = SCHEMA[section][key]
+            if isinstance(value, bool) or not isinstance(value, want):
+                raise ConfigError(f"{p}: [{section}] {key} = {value!r} has the wrong type")
+    phys = dict(data.get("physics", {}))
+    tau = phys.get("tau", 100.0)
+    if isinstance(tau, str):
+        if tau.strip().lower() not in ("inf", "infinity"):
+            raise ConfigError(f"{p}: [physics] tau = {tau!r}: a number or \"inf\"")
+        tau = math.inf
+    try:
+        params = Parameters(r=phys.get("r", 0.7), tau=tau, T_F=phys.get("T_F", 1.0),
+                            density=phys.get("density", 1.0), Lambda=phys.get("lambda", 1.0),
+                            kernel=phys.get("kernel", "hard-rods"))
+        grid_cfg = data.get("grid", {})
+        init = data.get("initial", {})
+        T0 = init.get("temperature")
+        if T0 is not None and not (T0 > 0 and math.isfinite(T0)):
+            raise ParameterError(f"[initial] temperature = {T0!r} is invalid; valid range "
+                                 "(0, inf)")
+        vmax = grid_cfg.get("vmax")
+        if vmax is None:
+            vmax = params.expected_vmax()
+            if T0 is not None:   # the grid must also hold the initial Gaussian
+                vmax = max(vmax, math.sqrt(2 * T0 * 14 * math.log(10)))
+        grid = VelocityGrid.for_parameters(params, grid_cfg.get("nv"), vmax)
+    except ParameterError as exc:
+        raise ConfigError(f"{p}: {exc}") from None
+    run = data.get("run", {})
+    if "t_end" not in run:
+        raise ConfigError(f"{p}: [run] t_end is required")
+    t_end = float(run["t_end"])
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise ConfigError(f"{p}: [run] t_end = {t_end!r} is invalid; valid range (0, inf)")
+    dt = run.get("dt")
+    if dt is not None and not (dt > 0 and math.isfinite(dt)):
+        raise ConfigError(f"{p}: [run] dt = {dt!r} is invalid; valid range (0, inf)")
+    cfl = float(run.get("cfl", 0.5))
+    if not (0 < cfl <= 1):
+        raise ConfigError(f"{p}: [run] cfl = {cfl!r} is invalid; valid range (0, 1]")
+    out = data.get("output", {})
+    interval = float(out.get("interval", t_end / 100))
+    if not (interval > 0 and math.isfinite(interval)):
+        raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
+                          "(0, inf)")
+    return RunConfig(params, grid, t_end, None if dt is None else float(dt), cfl, T0,
+                     str(out.get("file", p.with_suffix(".h5").name)), interval, text)

@@ -1,0 +1,64 @@
+"""Figures (matplotlib, Agg), written atomically."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .io import atomic_path  # noqa: E402
+from .moments import moments  # noqa: E402
+
+
+def _save(fig, path: str | os.PathLike) -> Path:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_distribution(P: np.ndarray, v: np.ndarray, path: str | os.PathLike,
+                      title: str = "") -> Path:
+    """P(v)/n on a log scale beside the Gaussian of the same mean and variance."""
+    m = moments(P, v)
+    f = P / m.density
+    gauss = np.exp(-0.5 * (v - m.velocity) ** 2 / m.temperature) / np.sqrt(
+        2 * np.pi * m.temperature)
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    ax.semilogy(v, np.where(f > 0, f, np.nan), "-", lw=2, label="kinetic P(v)/n")
+    ax.semilogy(v, gauss, "--", lw=1.2, label=f"Gaussian, T = {m.temperature:.4g}")
+    peak = f.max()
+    ax.set_ylim(peak * 1e-14, peak * 3)
+    ax.set_xlabel("v")
+    ax.set_ylabel("P(v) / n")
+    ax.set_title(title or f"T = {m.temperature:.4g}, kurtosis = {m.kurtosis:.4f}")
+    ax.legend(frameon=False)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_series(series: dict[str, np.ndarray], path: str | os.PathLike, title: str = "") -> Path:
+    """Temperature, kurtosis and energy-balance residual against time."""
+    t = series["t"]
+    fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True)
+    axes[0].plot(t, series["temperature"])
+    axes[0].set_ylabel("T")
+    axes[1].plot(t, series["kurtosis"])
+    axes[1].set_ylabel("kurtosis")
+    axes[2].plot(t, np.abs(series["energy_balance_residual"]))
+    axes[2].set_yscale("log")
+    axes[2].set_ylabel("|energy-balance residual|")
+    axes[2].set_xlabel("t")
+    if t.size > 2 and t[1] > 0 and t[-1] / max(t[1], 1e-300) > 1e3:
+        for ax in axes:
+            ax.set_xscale("log")
+        axes[0].set_yscale("log")
+    axes[0].set_title(title)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return _save(fig, path)

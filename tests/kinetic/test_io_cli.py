@@ -1,0 +1,131 @@
+"""HDF5 round trip, atomic writes, the command line (JSON, bad input, run and resume)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+import kinetic
+from kinetic import Parameters, steady_state
+from kinetic.io import atomic_path
+
+
+def run_cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "kinetic", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_steady_roundtrip(tmp_path):
+    res = steady_state(Parameters(r=0.8, tau=5.0))
+    path = tmp_path / "s.h5"
+    kinetic.save_steady(res, path)
+    back = kinetic.load(path)
+    assert np.array_equal(back.P, res.P) and back.params == res.params
+    assert back.temperature == res.temperature and back.grid == res.grid
+    with h5py.File(path) as f:
+        assert f.attrs["version"] == kinetic.__version__
+        assert json.loads(f.attrs["parameters"])["r"] == 0.8
+        assert "seed" in f.attrs and f["grid"].attrs["nv"] == res.grid.nv
+
+
+def test_interrupted_write_leaves_nothing(tmp_path):
+    path = tmp_path / "x.h5"
+    with pytest.raises(KeyboardInterrupt), atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f["a"] = np.arange(3)
+        raise KeyboardInterrupt
+    assert os.listdir(tmp_path) == []
+
+
+def test_cli_steady_json(tmp_path):
+    out = run_cli("steady", "--r", "0.7", "--tau", "100", "--json", "--out", "s.h5",
+                  cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)             # exactly one JSON object
+    for key in ("temperature", "kurtosis", "density", "momentum", "dissipation",
+                "energy_balance_residual", "converged", "residual", "nv", "vmax", "wall_s"):
+        assert key in d
+    assert d["converged"] and d["residual"] < 1e-10 and abs(d["energy_balance_residual"]) < 1e-4
+    assert (tmp_path / "s.h5").exists() and (tmp_path / "s.png").exists()
+    assert kinetic.load(tmp_path / "s.h5").temperature == d["temperature"]
+
+
+@pytest.mark.parametrize("args", [
+    ["steady", "--r", "1.5"], ["steady", "--tau", "-1"], ["steady", "--nv", "3"],
+    ["steady", "--kernel", "bgk"], ["steady", "--out", "nodir/s.h5"], ["steady", "--tau", "x"],
+    ["run", "missing.toml"], ["run", "bad.toml"], ["run", "unknown.toml"],
+    ["run", "ok.toml", "--out", "nodir/r.h5"],
+])
+def test_cli_bad_input(tmp_path, args):
+    (tmp_path / "bad.toml").write_text("[physics\nr = 0.7\n")
+    (tmp_path / "unknown.toml").write_text("[physics]\nr = 0.7\nrr = 1\n[run]\nt_end = 1\n")
+    (tmp_path / "ok.toml").write_text("[run]\nt_end = 1\n")
+    before = set(os.listdir(tmp_path))
+    out = run_cli(*args, cwd=tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("kinetic: error:"), out.stderr
+    assert "Traceback" not in out.stderr and out.stdout == ""
+    assert set(os.listdir(tmp_path)) == before
+
+
+def test_unknown_key_lists_valid_ones(tmp_path):
+    (tmp_path / "u.toml").write_text("[grid]\nnx = 4\n[run]\nt_end = 1\n")
+    out = run_cli("run", "u.toml", cwd=tmp_path)
+    assert out.returncode == 2 and "valid keys: nv, vmax" in out.stderr
+
+
+CONFIG = """
+[physics]
+r = 0.6
+tau = 5.0
+T_F = 1.0
+density = 1.0
+lambda = 1.0
+kernel = "hard-rods"
+[grid]
+nv = 64
+vmax = 6.0
+[initial]
+temperature = 1.0
+[run]
+t_end = {t_end}
+[output]
+file = "{file}"
+interval = 1.0
+"""
+
+
+def test_cli_run_and_resume_equal_uninterrupted(tmp_path):
+    (tmp_path / "full.toml").write_text(CONFIG.format(t_end=6.0, file="full.h5"))
+    (tmp_path / "part.toml").write_text(CONFIG.format(t_end=3.0, file="part.h5"))
+    (tmp_path / "rest.toml").write_text(CONFIG.format(t_end=6.0, file="part.h5"))
+    assert run_cli("run", "full.toml", cwd=tmp_path).returncode == 0
+    assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
+    out = run_cli("run", "rest.toml", "--resume", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    full, part = kinetic.load(tmp_path / "full.h5"), kinetic.load(tmp_path / "part.h5")
+    assert np.array_equal(full.series["t"], part.series["t"])      # no time lost or doubled
+    assert np.array_equal(full.series["t"], np.arange(7.0))
+    assert np.max(np.abs(full.P - part.P)) <= 1e-14 * full.P.max()
+    assert full.steps == part.steps
+    for name in ("full-P.png", "full-series.png"):
+        assert (tmp_path / name).exists()
+    # a resume with other physics is refused
+    (tmp_path / "other.toml").write_text(CONFIG.format(t_end=6.0, file="part.h5")
+                                         .replace("r = 0.6", "r = 0.5"))
+    assert run_cli("run", "other.toml", "--resume", cwd=tmp_path).returncode == 2
+
+
+def test_cli_free_cooling_run(tmp_path):
+    (tmp_path / "fc.toml").write_text(
+        '[physics]\nr = 0.8\ntau = "inf"\n[grid]\nnv = 64\n[run]\nt_end = 100.0\n'
+        '[output]\nfile = "fc.h5"\ninterval = 10.0\n')
+    out = run_cli("run", "fc.toml", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["temperature"] < 0.05 and d["rescalings"] >= 1

@@ -1,0 +1,1 @@
+"""Validation and benchmarks: the only package that may import both kinetic and particles."""

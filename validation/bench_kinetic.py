@@ -1,0 +1,122 @@
+"""Benchmarks of the homogeneous kinetic solver (not a test: machines are noisy).
+
+    python -m validation.bench_kinetic [--quick] [--json FILE]
+
+Reports medians over repeats: collision-operator evaluations per second and ordered pair
+updates per second for nv = 64..512 with the fitted scaling exponent, serial against threaded
+rows, the steady-state (Newton) wall time at nv = 256, and the cost of reaching the same state
+by time stepping.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+import numpy as np
+
+from kinetic import CollisionOperator, HomogeneousSolver, Parameters, VelocityGrid, steady_state
+
+
+def median_time(fn, repeats: int, inner: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        times.append((time.perf_counter() - t0) / inner)
+    return statistics.median(times)
+
+
+def bench_collision(quick: bool) -> list[dict]:
+    p = Parameters()
+    rows = []
+    for nv in (64, 128, 256, 512):
+        grid = VelocityGrid(nv, 3.0)
+        op = CollisionOperator(p, grid)
+        P = grid.gaussian(1.0, 0.1)
+        out = np.empty_like(P)
+        inner = max(5, int(2e6 / nv**2)) // (4 if quick else 1)
+        t = median_time(lambda op=op, P=P, out=out: op(P, out), 5 if quick else 9, inner)
+        rows.append({"nv": nv, "seconds": t, "evals_per_s": 1 / t,
+                     "pair_updates_per_s": nv * (nv - 1) / t})
+    x = np.log([r["nv"] for r in rows])
+    y = np.log([r["seconds"] for r in rows])
+    slope = float(np.polyfit(x[1:], y[1:], 1)[0])
+    for r in rows:
+        r["scaling_exponent_128_512"] = slope
+    return rows
+
+
+def bench_rows(quick: bool) -> list[dict]:
+    p = Parameters()
+    grid = VelocityGrid(256, 3.0)
+    P = np.tile(grid.gaussian(1.0, 0.1), (128, 1))
+    out = []
+    for parallel in (False, True):
+        op = CollisionOperator(p, grid, parallel=parallel)
+        t = median_time(lambda op=op: op(P), 3 if quick else 7, 2 if quick else 5)
+        out.append({"rows": 128, "nv": 256, "parallel": parallel, "seconds": t,
+                    "pair_updates_per_s": 128 * 256 * 255 / t})
+    return out
+
+
+def bench_steady(quick: bool) -> dict:
+    p = Parameters()
+    grid = VelocityGrid(256, p.expected_vmax())
+    # both start from a Gaussian at twice the expected granular temperature
+    start = grid.gaussian(p.density, 2 * p.expected_temperature())
+    steady_state(p, grid, initial=start)
+    walls = []
+    for _ in range(3 if quick else 7):
+        t0 = time.perf_counter()
+        res = steady_state(p, grid, initial=start)
+        walls.append(time.perf_counter() - t0)
+    solver = HomogeneousSolver(p, grid)
+    solver.run_to_steady_state(start, tol=1e-6, t_max=1.0)   # compile / warm the caches
+    solver = HomogeneousSolver(p, grid)
+    t0 = time.perf_counter()
+    P, t_sim, res_t = solver.run_to_steady_state(start, tol=1e-10)
+    wall_t = time.perf_counter() - t0
+    return {"nv": 256, "newton_wall_s": statistics.median(walls),
+            "newton_iterations": res.iterations, "newton_residual": res.residual,
+            "timestep_wall_s": wall_t, "timestep_simulated_t": t_sim,
+            "timestep_residual": res_t,
+            "max_rel_difference": float(np.max(np.abs(P - res.P)) / res.P.max()),
+            "speedup": wall_t / statistics.median(walls)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    result = {"machine": {"cpus": os.cpu_count()}, "collision": bench_collision(args.quick),
+              "rows": bench_rows(args.quick), "steady": bench_steady(args.quick)}
+    print("| nv | Q evals/s | ordered pair updates/s |")
+    print("|---:|---:|---:|")
+    for r in result["collision"]:
+        print(f"| {r['nv']} | {r['evals_per_s']:.3g} | {r['pair_updates_per_s']:.3g} |")
+    print(f"\nscaling exponent of the cost in nv (128..512): "
+          f"{result['collision'][0]['scaling_exponent_128_512']:.2f}")
+    for r in result["rows"]:
+        print(f"128 rows x nv=256, parallel={r['parallel']}: {r['seconds'] * 1e3:.2f} ms, "
+              f"{r['pair_updates_per_s']:.3g} pair updates/s")
+    s = result["steady"]
+    print(f"\nsteady state nv=256: Newton {s['newton_wall_s'] * 1e3:.1f} ms "
+          f"({s['newton_iterations']} iterations, residual {s['newton_residual']:.1e}); "
+          f"time stepping {s['timestep_wall_s']:.2f} s to t = {s['timestep_simulated_t']:.0f} "
+          f"(residual {s['timestep_residual']:.1e}, max rel. difference "
+          f"{s['max_rel_difference']:.1e}); ratio {s['speedup']:.0f}x")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
