@@ -1,0 +1,76 @@
+"""Summary of a particle run: the paper's observables from its records and snapshots."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import observables as obs
+from .models import Simulation
+
+
+def d2_radii(length: float, n: int, dim: int = 1) -> tuple[np.ndarray, tuple[float, float]]:
+    """Radii for C(R) and the stated fit range: 0.01 to 1 mean spacing."""
+    spacing = (length ** dim / n) ** (1.0 / dim)
+    return np.geomspace(1e-3 * spacing, 10 * spacing, 41), (1e-2 * spacing, spacing)
+
+
+def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
+    """Temperature, kurtosis, E, W, the energy-balance residual (with errors), d2, rates."""
+    p = sim.params
+    rec = sim.records.arrays()
+    sel = rec["t"] > t_equil + 1e-12
+    snaps = [k for k, t in enumerate(sim.records.snap_t) if t >= t_equil]
+    vs = [sim.records.snap_v[k] for k in snaps]
+    xs = [sim.records.snap_x[k] for k in snaps]
+    out: dict = {"model": sim.model, "t": sim.t, "t_equil": t_equil, "seed": sim.seed,
+                 "n": p.n, "length": p.length, "r": p.r}
+    if vs:
+        temps = [float(np.mean(np.var(np.asarray(v).reshape(len(v), -1), axis=0))) for v in vs]
+        out["temperature"], out["temperature_err"] = obs.blocking_error(np.array(temps))
+        out["kurtosis"] = obs.kurtosis(np.concatenate([np.asarray(v).reshape(len(v), -1)
+                                                       - np.mean(v, axis=0) for v in vs]))
+        out["snapshots_used"] = len(vs)
+    else:
+        out["temperature"] = out["kurtosis"] = float("nan")
+    if sel.any():
+        tau = getattr(p, "tau", math.inf)
+        T_F = p.T_F
+        eb = obs.energy_balance(rec["energy"][sel], rec["dissipation"][sel], T_F, tau)
+        out.update(energy=eb["energy"], energy_err=eb["energy_err"],
+                   dissipation=eb["dissipation"], dissipation_err=eb["dissipation_err"])
+        if sim.model == "walls":
+            inj, dinj = obs.blocking_error(rec["injection"][sel])
+            W = eb["dissipation"]
+            out["injection"] = inj
+            out["energy_balance_residual"] = (inj - W) / W if W > 0 else float("nan")
+            out["energy_balance_residual_err"] = math.hypot(dinj, eb["dissipation_err"]) / W \
+                if W > 0 else float("nan")
+        else:
+            out["energy_balance_residual"] = eb["residual"]
+            out["energy_balance_residual_err"] = eb["residual_err"]
+        span = rec["t"][sel][-1] - (rec["t"][~sel][-1] if (~sel).any() else 0.0)
+        out["collision_rate_per_particle"] = float(rec["collisions"][sel].sum() / (p.n * span))
+    wall = sim.counters["wall_s"]
+    out["wall_s"] = wall
+    if sim.model in ("ring", "walls"):
+        out["collisions"] = int(sim.counters["collisions"])
+        out["collisions_per_s"] = sim.counters["collisions"] / wall if wall > 0 else None
+    if sim.model == "ring":
+        out["regularised_collisions"] = int(sim.counters["elastic_collisions"])
+        out["max_collisions_per_bath_step"] = int(sim.counters["max_collisions_per_step"])
+    if sim.model == "dsmc":
+        out["collisions"] = int(sim.counters["collisions"])
+        out["particle_steps_per_s"] = sim.counters["particle_steps"] / wall if wall > 0 \
+            else None
+        out["max_collision_probability"] = sim.counters["max_p"]
+        out["mode"] = p.mode
+    if sim.model == "ring" or (sim.model == "dsmc" and p.mode != "homogeneous"):
+        dim = 2 if sim.model == "dsmc" and p.mode == "2d" else 1
+        if xs:
+            radii, fit = d2_radii(p.length, p.n, dim)
+            C = obs.correlation_integral(xs, p.length, radii)
+            out["d2"], out["d2_err"] = obs.correlation_dimension(radii, C, fit)
+            out["d2_fit_range"] = list(fit)
+    return out

@@ -1,0 +1,183 @@
+"""Command line: ``particles ring|walls|dsmc`` (a thin layer over the models).
+
+Bad input exits with status 2 and one line on stderr, before anything is written; a runaway
+collision count (inelastic collapse) exits with status 3 and a one-line message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from .models import (
+    MODELS,
+    CollapseError,
+    DSMCParameters,
+    ParticleParameterError,
+    RingParameters,
+    WallsParameters,
+)
+
+
+class UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:
+        raise UsageError(message)
+
+
+def _f(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def _i(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="particles", description="Particle codes for the driven inelastic gas "
+                 "of Puglisi et al., PRL 81, 3848 (1998): ring MD, walls model, DSMC.")
+    sub = ap.add_subparsers(dest="model", required=True, parser_class=_Parser)
+    for name, hlp in (("ring", "event-driven MD on the ring with the Langevin bath"),
+                      ("walls", "Du-Li-Kadanoff walls model (elastic + thermal wall)"),
+                      ("dsmc", "the paper's Bird-like DSMC (1D ring, homogeneous, 2D)")):
+        s = sub.add_parser(name, help=hlp)
+        s.add_argument("--n", type=_i, default=200, help="number of particles (>= 2)")
+        s.add_argument("--length", type=_f, default=200.0, help="system size L > 0")
+        s.add_argument("--r", type=_f, default=0.7, help="restitution coefficient (0, 1]")
+        s.add_argument("--tf", type=_f, default=1.0,
+                       help="bath temperature T_F (walls: thermal-wall temperature)")
+        s.add_argument("--t-end", type=_f, default=None, help="final time")
+        s.add_argument("--t-equil", type=_f, default=None,
+                       help="transient excluded from the averages")
+        s.add_argument("--sample", type=_f, default=1.0, help="record interval")
+        s.add_argument("--snapshot", type=_f, default=10.0, help="x, v snapshot interval")
+        s.add_argument("--seed", type=_i, default=0, help="random seed (>= 0)")
+        s.add_argument("--out", default=f"particles-{name}.h5", help="HDF5 output")
+        s.add_argument("--resume", action="store_true",
+                       help="continue the run stored in --out to --t-end")
+        s.add_argument("--checkpoint", type=_f, default=None,
+                       help="checkpoint interval (default: 1/20 of the run)")
+        s.add_argument("--no-progress", action="store_true")
+        s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+        s.add_argument("--n-boxes", type=_i, default=100, help="boxes for N_box, N_coll")
+        if name in ("ring", "dsmc"):
+            s.add_argument("--tau", type=_f, default=100.0, help="bath relaxation time > 0")
+        if name in ("ring", "walls"):
+            s.add_argument("--delta", type=_f, default=1e-3,
+                           help="collisions with |g| < delta are elastic (collapse guard)")
+        if name == "ring":
+            s.add_argument("--dt-bath", type=_f, default=None, help="bath step (< tau)")
+            s.add_argument("--max-collisions", type=_i, default=None,
+                           help="collisions per bath step that stop the run")
+        if name == "walls":
+            s.add_argument("--max-events", type=_i, default=None,
+                           help="events per sampling interval that stop the run")
+        if name == "dsmc":
+            s.add_argument("--mode", default="1d", help="1d, homogeneous or 2d")
+            s.add_argument("--homogeneous", action="store_true", help="same as --mode homogeneous")
+            s.add_argument("--kernel", default="hard-rods", help="hard-rods or maxwell")
+            s.add_argument("--lambda", dest="Lambda", type=_f, default=1.0,
+                           help="collision-rate prefactor (1 for point particles)")
+            s.add_argument("--dt", type=_f, default=None, help="DSMC time step (< tau)")
+            s.add_argument("--l", type=_f, default=None, help="collision range")
+    return ap
+
+
+def make_params(a: argparse.Namespace):
+    common = dict(n=a.n, length=a.length, r=a.r, n_boxes=a.n_boxes)
+    if a.model == "ring":
+        return RingParameters(tau=a.tau, T_F=a.tf, delta=a.delta, dt_bath=a.dt_bath,
+                              max_collisions=a.max_collisions, **common)
+    if a.model == "walls":
+        return WallsParameters(T=a.tf, delta=a.delta, max_events=a.max_events, **common)
+    mode = "homogeneous" if a.homogeneous else a.mode
+    return DSMCParameters(tau=a.tau, T_F=a.tf, Lambda=a.Lambda, kernel=a.kernel, mode=mode,
+                          dt=a.dt, l=a.l, **common)
+
+
+def _clean(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (np.floating, np.integer)):
+            v = v.item()
+        if isinstance(v, float) and not math.isfinite(v):
+            v = None if math.isnan(v) else "inf"
+        out[k] = v
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    from . import io
+    from .analysis import summarize
+
+    try:
+        a = build_parser().parse_args(argv)
+        params = make_params(a)
+        tau = getattr(params, "tau", math.inf)
+        default_end = 2000.0 if a.model != "walls" else 500.0
+        t_end = a.t_end if a.t_end is not None else default_end
+        if not (t_end > 0) or not math.isfinite(t_end):
+            raise ParticleParameterError(f"t-end = {t_end:g} is out of range; valid (0, inf)")
+        t_equil = a.t_equil if a.t_equil is not None else min(0.2 * t_end, 5 * tau)
+        if not (0 <= t_equil < t_end):
+            raise ParticleParameterError(
+                f"t-equil = {t_equil:g} is out of range; valid [0, t-end = {t_end:g})")
+        for name, val in (("sample", a.sample), ("snapshot", a.snapshot)):
+            if not (val > 0) or not math.isfinite(val):
+                raise ParticleParameterError(f"{name} = {val:g} is out of range; valid (0, inf)")
+        out = io.check_writable(a.out)
+        cls, _ = MODELS[a.model]
+        if a.resume and out.exists():
+            sim = io.restore(out)
+            if sim.params != params or sim.seed != a.seed:
+                raise ParticleParameterError(
+                    f"cannot resume {out}: it was made with other parameters or seed")
+        else:
+            if a.resume:
+                print(f"particles: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
+            sim = cls(params, a.seed)
+        ckpt = a.checkpoint if a.checkpoint is not None else t_end / 20
+        sim.run(t_end, a.sample, a.snapshot, progress=not a.no_progress and None,
+                on_checkpoint=lambda s: io.save(s, out), checkpoint_interval=ckpt)
+        summary = _clean(summarize(sim, t_equil))
+        io.save(sim, out, summary)
+        summary["output"] = str(out)
+    except UsageError as exc:
+        print(f"particles: error: {exc}", file=sys.stderr)
+        return 2
+    except (ParticleParameterError, OSError, ValueError) as exc:
+        print(f"particles: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
+    except CollapseError as exc:
+        print(f"particles: error: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("particles: interrupted; the output holds the last checkpoint", file=sys.stderr)
+        return 130
+    if a.json:
+        print(json.dumps(summary))
+    else:
+        keys = ("temperature", "kurtosis", "energy", "dissipation", "energy_balance_residual",
+                "d2", "collisions", "collisions_per_s", "particle_steps_per_s", "wall_s")
+        for k in keys:
+            if k in summary:
+                print(f"  {k:26s} {summary[k]}")
+        print(f"  wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

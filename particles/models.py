@@ -1,0 +1,412 @@
+"""Particle models: parameters (validated) and simulation objects with a common run loop.
+
+Units and conventions: mass 1, k_B 1; T_F is the bath temperature; E = sum v^2 / (2N) is the
+energy per particle and W the collisional dissipation per particle and unit time, so the
+stationary energy balance of the ring (paper eq. 3) reads W = (T_F - 2E) / tau.
+
+Every simulation is advanced in chunks of one sampling interval. Each chunk seeds the kernels'
+generator from the run's numpy Generator, so a run is reproducible by seed, and a checkpoint
+(state, time, generator state, records) resumes it bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .kernels.dsmc import dsmc_homogeneous_chunk, dsmc_spatial_chunk
+from .kernels.ring import ring_chunk
+from .kernels.walls import walls_chunk
+
+
+class ParticleParameterError(ValueError):
+    """Invalid input; the message names the parameter, its value and the valid range."""
+
+
+class CollapseError(RuntimeError):
+    """A runaway collision count (inelastic collapse) stopped the run."""
+
+
+def _num(name: str, value, *, low: float, low_open: bool = True, high: float = math.inf,
+         high_open: bool = True, allow_inf: bool = False) -> float:
+    rng = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+    if allow_inf:
+        rng += " or inf"
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParticleParameterError(f"{name} = {value!r} is not a number; valid {rng}") from None
+    if allow_inf and x == math.inf:
+        return x
+    ok = (x > low if low_open else x >= low) and (x < high if high_open else x <= high)
+    if not ok or not math.isfinite(x):
+        raise ParticleParameterError(f"{name} = {x:g} is out of range; valid {rng}")
+    return x
+
+
+def _int(name: str, value, low: int) -> int:
+    if isinstance(value, bool) or int(value) != value or int(value) < low:
+        raise ParticleParameterError(f"{name} = {value!r} is invalid; valid: integer >= {low}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class RingParameters:
+    """Ring MD (paper eqs. 1-2): N point particles on a ring of length L with the Langevin bath.
+
+    delta: collisions with |g| < delta are elastic (regularisation of inelastic collapse).
+    dt_bath: bath step (default 0.02 min(tau, 1/(n sqrt(T_F)))). max_collisions: per bath step
+    (default 1000 N + 1e5), beyond which the run stops with :class:`CollapseError`.
+    """
+
+    n: int = 200
+    length: float = 200.0
+    r: float = 0.7
+    tau: float = 100.0
+    T_F: float = 1.0
+    delta: float = 1e-3
+    dt_bath: float | None = None
+    max_collisions: int | None = None
+    n_boxes: int = 100
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "n", _int("n", self.n, 2))
+        object.__setattr__(self, "length", _num("length", self.length, low=0.0))
+        object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
+        object.__setattr__(self, "tau", _num("tau", self.tau, low=0.0, allow_inf=True))
+        object.__setattr__(self, "T_F", _num("T_F", self.T_F, low=0.0))
+        object.__setattr__(self, "delta", _num("delta", self.delta, low=0.0, low_open=False))
+        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1))
+        if self.dt_bath is None:
+            density = self.n / self.length
+            object.__setattr__(self, "dt_bath",
+                               0.02 * min(self.tau, 1.0 / (density * math.sqrt(self.T_F))))
+        object.__setattr__(self, "dt_bath", _num("dt_bath", self.dt_bath, low=0.0))
+        if self.dt_bath >= self.tau:
+            raise ParticleParameterError(
+                f"dt_bath = {self.dt_bath:g} is out of range; valid (0, tau = {self.tau:g})")
+        if self.max_collisions is None:
+            object.__setattr__(self, "max_collisions", 1000 * self.n + 100000)
+        object.__setattr__(self, "max_collisions",
+                           _int("max_collisions", self.max_collisions, 1))
+
+    @property
+    def density(self) -> float:
+        return self.n / self.length
+
+
+@dataclass(frozen=True)
+class WallsParameters:
+    """Du-Li-Kadanoff walls model: elastic wall at 0, thermal wall at temperature T at L."""
+
+    n: int = 200
+    length: float = 200.0
+    r: float = 0.7
+    T: float = 1.0
+    delta: float = 1e-3
+    max_events: int | None = None
+    n_boxes: int = 100
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "n", _int("n", self.n, 2))
+        object.__setattr__(self, "length", _num("length", self.length, low=0.0))
+        object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
+        object.__setattr__(self, "T", _num("T", self.T, low=0.0))
+        object.__setattr__(self, "delta", _num("delta", self.delta, low=0.0, low_open=False))
+        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1))
+        if self.max_events is None:
+            object.__setattr__(self, "max_events", 10 ** 8)
+        object.__setattr__(self, "max_events", _int("max_events", self.max_events, 1))
+
+    @property
+    def T_F(self) -> float:  # noqa: N802  (the bath temperature, as in the ring)
+        return self.T
+
+
+DSMC_MODES = ("1d", "homogeneous", "2d")
+
+
+@dataclass(frozen=True)
+class DSMCParameters:
+    """The paper's Bird-like DSMC (see :mod:`particles.kernels.dsmc` for the rate mapping).
+
+    mode: ``1d`` (ring with positions), ``homogeneous`` (mean field), ``2d`` (periodic square
+    of side L). l: collision range (default 2 / n in 1D, sqrt(4 / (pi n)) in 2D: about four
+    candidates). dt: time step (default min(tau/20, 0.05 / (Lambda n sqrt(T_F)))).
+    """
+
+    n: int = 200
+    length: float = 200.0
+    r: float = 0.7
+    tau: float = 100.0
+    T_F: float = 1.0
+    Lambda: float = 1.0
+    kernel: str = "hard-rods"
+    mode: str = "1d"
+    dt: float | None = None
+    l: float | None = None
+    n_boxes: int = 100
+
+    def __post_init__(self) -> None:
+        if self.mode not in DSMC_MODES:
+            raise ParticleParameterError(
+                f"mode = {self.mode!r} is invalid; valid: {', '.join(DSMC_MODES)}")
+        if self.kernel not in ("hard-rods", "maxwell"):
+            raise ParticleParameterError(
+                f"kernel = {self.kernel!r} is invalid; valid: hard-rods, maxwell")
+        object.__setattr__(self, "n", _int("n", self.n, 2))
+        object.__setattr__(self, "length", _num("length", self.length, low=0.0))
+        object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
+        object.__setattr__(self, "tau", _num("tau", self.tau, low=0.0, allow_inf=True))
+        object.__setattr__(self, "T_F", _num("T_F", self.T_F, low=0.0))
+        object.__setattr__(self, "Lambda", _num("lambda", self.Lambda, low=0.0))
+        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1))
+        if self.dt is None:
+            object.__setattr__(self, "dt", min(self.tau / 20, 0.05 / (
+                self.Lambda * self.density * math.sqrt(self.T_F))))
+        object.__setattr__(self, "dt", _num("dt", self.dt, low=0.0))
+        if self.dt >= self.tau:
+            raise ParticleParameterError(
+                f"dt = {self.dt:g} is out of range; valid (0, tau = {self.tau:g})")
+        if self.l is None:
+            default = 2.0 / self.density if self.mode != "2d" else math.sqrt(
+                4.0 / (math.pi * self.density))
+            object.__setattr__(self, "l", default)
+        object.__setattr__(self, "l", _num("l", self.l, low=0.0, high=self.length / 2,
+                                           high_open=False))
+
+    @property
+    def dim(self) -> int:
+        return 2 if self.mode == "2d" else 1
+
+    @property
+    def density(self) -> float:
+        """Number density n = N / L (1D) or N / L^2 (2D)."""
+        return self.n / self.length ** (2 if self.mode == "2d" else 1)
+
+
+@dataclass
+class Records:
+    """Per-interval records of a run (lists while running, arrays when done)."""
+
+    t: list = field(default_factory=list)           # end time of each sampling interval
+    energy: list = field(default_factory=list)      # time average of E per particle
+    dissipation: list = field(default_factory=list)  # W per particle over the interval
+    injection: list = field(default_factory=list)   # walls: energy injected per particle
+    collisions: list = field(default_factory=list)  # collisions in the interval
+    coll_box: list = field(default_factory=list)    # collisions per box in the interval
+    occupancy: list = field(default_factory=list)   # particles per box at interval start
+    snap_t: list = field(default_factory=list)
+    snap_x: list = field(default_factory=list)
+    snap_v: list = field(default_factory=list)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {}
+        for k, vals in asdict(self).items():
+            out[k] = np.asarray(vals, dtype=np.float64)
+        return out
+
+
+class Simulation:
+    """Base: state, generator, the chunked run loop, records and checkpoints."""
+
+    model = "base"
+
+    def __init__(self, params, seed: int = 0):
+        if isinstance(seed, bool) or int(seed) != seed or seed < 0:
+            raise ParticleParameterError(f"seed = {seed!r} is invalid; valid: integer >= 0")
+        self.params = params
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.t = 0.0
+        self.records = Records()
+        self.counters = {"collisions": 0.0, "wall_s": 0.0, "particle_steps": 0.0,
+                         "max_collisions_per_step": 0.0, "elastic_collisions": 0.0,
+                         "clipped_attempts": 0.0, "max_p": 0.0}
+        self.x, self.v = self.initial_state()
+
+    # -- to be provided by the models
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _advance(self, duration: float, seed: int) -> dict:
+        raise NotImplementedError
+
+    @property
+    def step(self) -> float:
+        """The elementary time step (bath step or DSMC step; 0 for the walls model)."""
+        return 0.0
+
+    def occupancy(self) -> np.ndarray:
+        nb = self.params.n_boxes
+        xs = np.mod(self.x[:, 0] if self.x.ndim == 2 else self.x, self.params.length)
+        return np.bincount(np.minimum((xs / self.params.length * nb).astype(np.int64), nb - 1),
+                           minlength=nb)
+
+    def _snapshot(self) -> None:
+        """Store x, v now (once per time: a resumed run does not repeat its last one)."""
+        if self.records.snap_t and self.records.snap_t[-1] == self.t:
+            return
+        self.records.snap_t.append(self.t)
+        self.records.snap_x.append(self.x.copy())
+        self.records.snap_v.append(self.v.copy())
+
+    def run(self, t_end: float, sample_interval: float, snapshot_interval: float | None = None,
+            progress: bool | None = None, on_checkpoint=None,
+            checkpoint_interval: float | None = None) -> Simulation:
+        """Advance to ``t_end``, recording every ``sample_interval`` (a multiple of the step)
+        and storing snapshots of x, v every ``snapshot_interval``."""
+        t_end = _num("t_end", t_end, low=0.0)
+        sample_interval = _num("sample_interval", sample_interval, low=0.0)
+        if self.step > 0:
+            k = max(1, round(sample_interval / self.step))
+            sample_interval = k * self.step
+        snap_every = None if snapshot_interval is None else max(
+            1, round(_num("snapshot_interval", snapshot_interval, low=0.0) / sample_interval))
+        ckpt_every = None if checkpoint_interval is None else max(
+            1, round(checkpoint_interval / sample_interval))
+        show = sys.stderr.isatty() if progress is None else progress
+        bar = None
+        if show:
+            from tqdm import tqdm
+            bar = tqdm(total=t_end, initial=self.t, unit="t", file=sys.stderr)
+        wall0 = time.perf_counter()
+        index = len(self.records.t)
+        n = self.params.n
+        while self.t < t_end - 1e-9 * sample_interval:
+            if snap_every is not None and index % snap_every == 0:
+                self._snapshot()
+            duration = min(sample_interval, t_end - self.t)
+            if self.step > 0:
+                duration = max(1, round(duration / self.step)) * self.step
+            occ = self.occupancy()
+            seed = int(self.rng.integers(0, 2 ** 62))
+            out = self._advance(duration, seed)
+            self.t += duration
+            rec = self.records
+            rec.t.append(self.t)
+            rec.energy.append(out["energy_integral"] / (n * duration))
+            rec.dissipation.append(out["dissipated"] / (n * duration))
+            rec.injection.append(out.get("injected", 0.0) / (n * duration))
+            rec.collisions.append(out["collisions"])
+            rec.coll_box.append(out["coll_box"])
+            rec.occupancy.append(occ)
+            self.counters["collisions"] += out["collisions"]
+            index += 1
+            if bar is not None:
+                bar.n = self.t
+                bar.refresh()
+            if on_checkpoint is not None and ckpt_every is not None and index % ckpt_every == 0:
+                self.counters["wall_s"] += time.perf_counter() - wall0
+                wall0 = time.perf_counter()
+                on_checkpoint(self)
+        if snap_every is not None:
+            self._snapshot()
+        if bar is not None:
+            bar.close()
+        self.counters["wall_s"] += time.perf_counter() - wall0
+        return self
+
+
+class RingMD(Simulation):
+    """Event-driven MD on the ring with the Langevin bath (kernel: :mod:`.kernels.ring`)."""
+
+    model = "ring"
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        x = np.sort(self.rng.uniform(0.0, p.length, p.n))
+        v = self.rng.normal(0.0, math.sqrt(p.T_F), p.n)
+        return x, v
+
+    @property
+    def step(self) -> float:
+        return self.params.dt_bath
+
+    def _advance(self, duration: float, seed: int) -> dict:
+        p = self.params
+        n_steps = max(1, round(duration / p.dt_bath))
+        stats = np.zeros(5)
+        coll_box = np.zeros(p.n_boxes, dtype=np.int64)
+        noise = (self.rng.standard_normal((n_steps, p.n)) if math.isfinite(p.tau)
+                 else np.zeros((0, p.n)))
+        status = ring_chunk(self.x, self.v, p.length, p.r, p.delta, p.tau, p.T_F, p.dt_bath,
+                            n_steps, self.t, noise, p.n_boxes, p.max_collisions, coll_box, stats)
+        if status != 0:
+            raise CollapseError(
+                f"more than {p.max_collisions} collisions in one bath step at t = {self.t:g} "
+                f"(inelastic collapse); raise delta (now {p.delta:g}) or max_collisions")
+        self.counters["particle_steps"] += p.n * n_steps
+        self.counters["elastic_collisions"] += stats[3]
+        self.counters["max_collisions_per_step"] = max(
+            self.counters["max_collisions_per_step"], stats[4])
+        return {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
+                "coll_box": coll_box}
+
+
+class WallsMD(Simulation):
+    """Event-driven MD of the walls model (kernel: :mod:`.kernels.walls`)."""
+
+    model = "walls"
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        return (np.sort(self.rng.uniform(0.0, p.length, p.n)),
+                self.rng.normal(0.0, math.sqrt(p.T), p.n))
+
+    def _advance(self, duration: float, seed: int) -> dict:
+        p = self.params
+        stats = np.zeros(5)
+        status = walls_chunk(self.x, self.v, p.length, p.r, p.delta, p.T, self.t,
+                             self.t + duration, seed, p.max_events, stats)
+        if status != 0:
+            raise CollapseError(f"more than {p.max_events} events in one sampling interval at "
+                                f"t = {self.t:g} (inelastic collapse); raise delta")
+        cb = np.zeros(p.n_boxes, dtype=np.int64)
+        return {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
+                "injected": stats[3], "coll_box": cb}
+
+
+class DSMC(Simulation):
+    """The paper's DSMC in 1D, mean field, or 2D (kernel: :mod:`.kernels.dsmc`)."""
+
+    model = "dsmc"
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        x = self.rng.uniform(0.0, p.length, (p.n, p.dim))
+        v = self.rng.normal(0.0, math.sqrt(p.T_F), (p.n, p.dim))
+        return x, v
+
+    @property
+    def step(self) -> float:
+        return self.params.dt
+
+    def _advance(self, duration: float, seed: int) -> dict:
+        p = self.params
+        n_steps = max(1, round(duration / p.dt))
+        stats = np.zeros(5)
+        cb = np.zeros(p.n_boxes, dtype=np.int64)
+        hard = p.kernel == "hard-rods"
+        if p.mode == "homogeneous":
+            dsmc_homogeneous_chunk(self.v, p.length, p.r, p.Lambda, hard, p.tau, p.T_F, p.dt,
+                                   n_steps, seed, stats)
+        else:
+            dsmc_spatial_chunk(self.x, self.v, p.length, p.r, p.Lambda, hard, p.l, p.tau,
+                               p.T_F, p.dt, n_steps, seed, p.n_boxes, cb, stats)
+        if stats[3] > 0:
+            raise ParticleParameterError(
+                f"dt = {p.dt:g} is too large: the collision probability reached "
+                f"{stats[4]:.3g} > 1; reduce dt")
+        self.counters["particle_steps"] += p.n * n_steps
+        self.counters["max_p"] = max(self.counters["max_p"], stats[4])
+        return {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
+                "coll_box": cb}
+
+
+MODELS = {"ring": (RingMD, RingParameters), "walls": (WallsMD, WallsParameters),
+          "dsmc": (DSMC, DSMCParameters)}

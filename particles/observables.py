@@ -1,0 +1,215 @@
+"""Observables of the paper, as plain functions over arrays (no hidden state).
+
+Every function takes positions/velocities (one snapshot or a list of them) and returns numbers
+or arrays; time averages come with error bars from blocking (Flyvbjerg & Petersen 1989) or from
+the spread over snapshots/seeds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def blocking_error(series: np.ndarray) -> tuple[float, float]:
+    """Mean and its standard error for a correlated time series (Flyvbjerg-Petersen blocking:
+    the error estimate of the last plateau, taken as the maximum over levels with >= 16 blocks).
+    """
+    x = np.asarray(series, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    n = x.size
+    if n < 2:
+        return (float(x.mean()) if n else float("nan")), float("nan")
+    mean = float(x.mean())
+    best = float(x.std(ddof=1) / math.sqrt(n))
+    while x.size >= 32:
+        x = 0.5 * (x[: x.size // 2 * 2 : 2] + x[1 : x.size // 2 * 2 : 2])
+        best = max(best, float(x.std(ddof=1) / math.sqrt(x.size)))
+    return mean, best
+
+
+def kurtosis(v: np.ndarray) -> float:
+    """<(v-<v>)^4> / <(v-<v>)^2>^2 (3 for a Gaussian); v may be (N,) or (N, d) (per component)."""
+    v = np.asarray(v, dtype=np.float64).reshape(len(v), -1)
+    c = v - v.mean(axis=0)
+    return float(np.mean((c ** 4).mean(axis=0) / (c ** 2).mean(axis=0) ** 2))
+
+
+def velocity_histogram(snapshots: Sequence[np.ndarray], bins: int | np.ndarray = 60,
+                       scale: bool = False, vrange: tuple[float, float] | None = None):
+    """P(v) (or P(v / sigma) with ``scale``) pooled over snapshots, with error bars.
+
+    Each snapshot is centred on its mean (and divided by its sigma if ``scale``). The error of
+    each bin is the standard error over snapshots, blocked (snapshots are correlated in time).
+    Returns (centres, density, error).
+    """
+    samples = []
+    for v in snapshots:
+        c = np.asarray(v, dtype=np.float64).ravel()
+        c = c - c.mean()
+        if scale:
+            c = c / c.std()
+        samples.append(c)
+    allv = np.concatenate(samples)
+    if vrange is None:
+        m = np.max(np.abs(allv))
+        vrange = (-m, m)
+    edges = np.histogram_bin_edges(allv, bins=bins, range=vrange)
+    width = np.diff(edges)
+    per = np.array([np.histogram(s, bins=edges)[0] / (s.size * width) for s in samples])
+    dens = per.mean(axis=0)
+    err = np.array([blocking_error(per[:, k])[1] for k in range(per.shape[1])])
+    return 0.5 * (edges[1:] + edges[:-1]), dens, err
+
+
+def correlation_integral(snapshots: Sequence[np.ndarray], length: float,
+                         radii: np.ndarray) -> np.ndarray:
+    """C(R) = (1/N^2) < sum_{i<j} theta(R - |x_i - x_j|) > over snapshots (paper eq. 4),
+    with minimum-image distances on the ring / periodic box (scipy's periodic cKDTree)."""
+    radii = np.asarray(radii, dtype=np.float64)
+    total = np.zeros(radii.size)
+    for x in snapshots:
+        x = np.mod(np.asarray(x, dtype=np.float64).reshape(len(x), -1), length)
+        x = np.minimum(x, np.nextafter(length, 0))
+        tree = cKDTree(x, boxsize=length)
+        counts = tree.count_neighbors(tree, radii)       # ordered pairs incl. self
+        n = x.shape[0]
+        total += (counts - n) / 2.0 / n ** 2
+    return total / len(snapshots)
+
+
+def correlation_dimension(radii: np.ndarray, C: np.ndarray,
+                          fit_range: tuple[float, float]) -> tuple[float, float]:
+    """d2 and its standard error: the least-squares slope of log C against log R on
+    ``fit_range`` (inclusive)."""
+    radii = np.asarray(radii)
+    sel = (radii >= fit_range[0]) & (radii <= fit_range[1]) & (C > 0)
+    if sel.sum() < 3:
+        return float("nan"), float("nan")
+    coef, cov = np.polyfit(np.log(radii[sel]), np.log(C[sel]), 1, cov=True)
+    return float(coef[0]), float(math.sqrt(cov[0, 0]))
+
+
+def box_statistics(snapshots_x: Sequence[np.ndarray], snapshots_v: Sequence[np.ndarray],
+                   length: float, n_boxes: int = 100, m_max: int | None = None) -> dict:
+    """N_box(m), sigma^2(m) and v_rel(m) with the ring cut into ``n_boxes`` boxes.
+
+    N_box(m): mean number of boxes holding m particles; sigma^2(m): mean of <v^2> over the
+    particles of boxes holding m (paper: E_kin(m) = sigma^2(m)/2); v_rel(m): mean |v_i - v_j|
+    over pairs within boxes holding m.
+    """
+    occ_hist: dict[int, float] = {}
+    sig: dict[int, list] = {}
+    rel: dict[int, list] = {}
+    for x, v in zip(snapshots_x, snapshots_v, strict=True):
+        xs = np.mod(np.asarray(x, dtype=np.float64).ravel(), length)
+        vs = np.asarray(v, dtype=np.float64).ravel()
+        b = np.minimum((xs / length * n_boxes).astype(np.int64), n_boxes - 1)
+        counts = np.bincount(b, minlength=n_boxes)
+        for m in np.unique(counts):
+            occ_hist[int(m)] = occ_hist.get(int(m), 0.0) + float(np.sum(counts == m))
+        order = np.argsort(b, kind="stable")
+        bs, vsorted = b[order], vs[order]
+        starts = np.searchsorted(bs, np.arange(n_boxes))
+        ends = np.searchsorted(bs, np.arange(n_boxes), side="right")
+        for k in range(n_boxes):
+            m = ends[k] - starts[k]
+            if m == 0:
+                continue
+            vv = vsorted[starts[k]:ends[k]]
+            sig.setdefault(m, []).append(float(np.mean(vv ** 2)))
+            if m >= 2:
+                d = np.abs(vv[:, None] - vv[None, :])
+                rel.setdefault(m, []).append(float(d.sum() / (m * (m - 1))))
+    n_snap = len(snapshots_x)
+    ms = np.arange(0, (m_max or max(occ_hist)) + 1)
+    N_box = np.array([occ_hist.get(int(m), 0.0) / n_snap for m in ms])
+    sigma2 = np.array([np.mean(sig[m]) if m in sig else np.nan for m in ms])
+    v_rel = np.array([np.mean(rel[m]) if m in rel else np.nan for m in ms])
+    return {"m": ms, "N_box": N_box, "sigma2": sigma2, "v_rel": v_rel}
+
+
+def fit_box_exponents(stats: dict, m_min: int = 1, m_max: int | None = None,
+                      min_boxes: float = 0.05) -> dict:
+    """alpha from N_box(m) ~ exp(-alpha m)/m, beta from sigma^2(m) ~ m^-beta, gamma from
+    v_rel(m) ~ m^-gamma, fitted over m_min <= m <= m_max where N_box(m) >= min_boxes
+    (per snapshot); each with its least-squares standard error."""
+    m = stats["m"].astype(float)
+    sel = (m >= m_min) & (stats["N_box"] >= min_boxes)
+    if m_max is not None:
+        sel &= m <= m_max
+
+    def slope(xv, yv):
+        ok = np.isfinite(yv) & (yv > 0)
+        if ok.sum() < 3:
+            return float("nan"), float("nan")
+        c, cov = np.polyfit(xv[ok], np.log(yv[ok]), 1, cov=True)
+        return float(c[0]), float(math.sqrt(cov[0, 0]))
+
+    a, da = slope(m[sel], m[sel] * stats["N_box"][sel])
+    b, db = slope(np.log(m[sel]), stats["sigma2"][sel])
+    sel2 = sel & (m >= 2)
+    g, dg = slope(np.log(m[sel2]), stats["v_rel"][sel2])
+    return {"alpha": -a, "alpha_err": da, "beta": -b, "beta_err": db,
+            "gamma": -g, "gamma_err": dg}
+
+
+def collisions_vs_density(occupancy: np.ndarray, coll_box: np.ndarray, interval: np.ndarray,
+                          box_length: float) -> dict:
+    """N_coll(rho): collisions per box and unit time against the box density rho = m / box,
+    from per-interval box occupancies (at the interval start) and collision counts; with the
+    exponent of N_coll ~ rho^k fitted over m >= 1."""
+    occupancy = np.asarray(occupancy)
+    coll_box = np.asarray(coll_box)
+    dt = np.asarray(interval)[:, None] * np.ones_like(occupancy)
+    ms = np.arange(1, int(occupancy.max()) + 1)
+    rate = []
+    for m in ms:
+        sel = occupancy == m
+        rate.append(coll_box[sel].sum() / dt[sel].sum() if sel.any() else np.nan)
+    rate = np.asarray(rate)
+    rho = ms / box_length
+    ok = np.isfinite(rate) & (rate > 0)
+    k, dk = (float("nan"), float("nan"))
+    if ok.sum() >= 3:
+        c, cov = np.polyfit(np.log(rho[ok]), np.log(rate[ok]), 1, cov=True)
+        k, dk = float(c[0]), float(math.sqrt(cov[0, 0]))
+    return {"rho": rho, "rate": rate, "exponent": k, "exponent_err": dk}
+
+
+def energy_balance(energy: np.ndarray, dissipation: np.ndarray, T_F: float, tau: float) -> dict:
+    """Time averages of E and W with blocking errors and the relative residual of
+    W = (T_F - 2E)/tau (paper eq. 3), with its error."""
+    E, dE = blocking_error(energy)
+    W, dW = blocking_error(dissipation)
+    pred = (T_F - 2 * E) / tau if math.isfinite(tau) else 0.0
+    dpred = 2 * dE / tau if math.isfinite(tau) else 0.0
+    res = (W - pred) / W if W > 0 else float("nan")
+    # errors of E and W are correlated; the uncorrelated sum is a conservative bound
+    dres = math.hypot(dW, dpred) / W if W > 0 else float("nan")
+    return {"energy": E, "energy_err": dE, "dissipation": W, "dissipation_err": dW,
+            "predicted_dissipation": pred, "residual": res, "residual_err": dres}
+
+
+def toy_model_distribution(v: np.ndarray, alpha: float, beta: float,
+                           m_max: int = 2000) -> np.ndarray:
+    """The paper's toy model P_inel(v) ~ sum_{m>=1} exp(-v^2 m^beta / 2) exp(-alpha m),
+    normalised to unit integral (v in units of the box-scale velocity)."""
+    m = np.arange(1, m_max + 1, dtype=np.float64)
+    w = np.exp(-alpha * m)
+    v = np.asarray(v, dtype=np.float64)
+    p = (w[None, :] * np.exp(-0.5 * v[:, None] ** 2 * m[None, :] ** beta)).sum(axis=1)
+    # analytic normalisation: each term integrates to sqrt(2 pi / m^beta)
+    return p / (w * np.sqrt(2 * np.pi / m ** beta)).sum()
+
+
+def toy_model_scaled(u: np.ndarray, alpha: float, beta: float) -> np.ndarray:
+    """The toy model as a density of u = v / sigma (sigma its own standard deviation)."""
+    m = np.arange(1, 2001, dtype=np.float64)
+    w = np.exp(-alpha * m) * np.sqrt(2 * np.pi / m ** beta)
+    var = (w * m ** -beta).sum() / w.sum()
+    sigma = math.sqrt(var)
+    return sigma * toy_model_distribution(np.asarray(u) * sigma, alpha, beta)

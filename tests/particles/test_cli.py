@@ -1,0 +1,55 @@
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+
+def run_cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "particles", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.parametrize("model, extra, keys", [
+    ("ring", [], ["collisions", "collisions_per_s", "d2"]),
+    ("walls", [], ["collisions", "collisions_per_s"]),
+    ("dsmc", [], ["particle_steps_per_s", "d2"]),
+    ("dsmc", ["--homogeneous", "--kernel", "maxwell"], ["particle_steps_per_s"]),
+    ("dsmc", ["--mode", "2d", "--length", "14"], ["particle_steps_per_s", "d2"]),
+])
+def test_json_output(tmp_path, model, extra, keys):
+    out = run_cli(model, "--t-end", "100", "--json", "--out", "o.h5", *extra, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    for k in ["temperature", "kurtosis", "energy", "dissipation", "energy_balance_residual",
+              "wall_s", *keys]:
+        assert k in d, k
+    assert (tmp_path / "o.h5").exists()
+
+
+@pytest.mark.parametrize("args", [
+    ["ring", "--n", "1"], ["ring", "--length", "0"], ["ring", "--r", "1.5"],
+    ["ring", "--tau", "-2"], ["ring", "--tau", "1", "--dt-bath", "1"],
+    ["ring", "--t-end", "-5"], ["dsmc", "--r", "0"], ["walls", "--out", "no/dir.h5"],
+    ["dsmc", "--mode", "3d"], ["ring", "--n", "abc"],
+])
+def test_bad_input(tmp_path, args):
+    out = run_cli(*args, cwd=tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("particles: error:"), out.stderr
+    assert os.listdir(tmp_path) == []
+
+
+def test_resume_continues(tmp_path):
+    assert run_cli("ring", "--t-end", "40", "--out", "a.h5", "--seed", "3",
+                   cwd=tmp_path).returncode == 0
+    assert run_cli("ring", "--t-end", "20", "--out", "b.h5", "--seed", "3",
+                   cwd=tmp_path).returncode == 0
+    out = run_cli("ring", "--t-end", "40", "--out", "b.h5", "--seed", "3", "--resume",
+                  "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    from particles import io
+    a, b = io.restore(tmp_path / "a.h5"), io.restore(tmp_path / "b.h5")
+    assert (a.x == b.x).all() and (a.v == b.v).all() and a.t == b.t == 40.0

@@ -1,0 +1,93 @@
+"""Observables against exact results for synthetic data."""
+
+import math
+
+import numpy as np
+
+from particles import observables as obs
+
+
+def test_blocking_error_of_ar1_process():
+    rng = np.random.default_rng(0)
+    phi, n = 0.9, 2 ** 16
+    x = np.empty(n)
+    x[0] = 0
+    noise = rng.normal(size=n)
+    for k in range(1, n):
+        x[k] = phi * x[k - 1] + noise[k]
+    mean, err = obs.blocking_error(x)
+    # exact standard error of the mean of an AR(1) process (unit innovations), large n
+    exact = math.sqrt(1 / (1 - phi ** 2) * (1 + phi) / (1 - phi) / n)
+    assert 0.8 < err / exact < 1.25
+    assert abs(mean) < 5 * exact
+
+
+def test_correlation_integral_of_poisson_points_is_one_dimensional():
+    rng = np.random.default_rng(1)
+    L, N = 200.0, 400
+    snaps = [rng.uniform(0, L, N) for _ in range(50)]
+    radii = np.geomspace(0.05, 5.0, 12)
+    C = obs.correlation_integral(snaps, L, radii)
+    exact = (N - 1) / N * radii / L          # pairs within R: N(N-1)/2 * 2R/L, over N^2
+    assert np.max(np.abs(C / exact - 1)) < 0.05
+    d2, err = obs.correlation_dimension(radii, C, (0.05, 5.0))
+    assert abs(d2 - 1) < 0.02
+
+
+def test_correlation_integral_2d_minimum_image():
+    rng = np.random.default_rng(2)
+    L, N = 10.0, 300
+    snaps = [rng.uniform(0, L, (N, 2)) for _ in range(30)]
+    radii = np.array([0.2, 0.5, 1.0])
+    C = obs.correlation_integral(snaps, L, radii)
+    exact = (N - 1) / (2 * N) * math.pi * radii ** 2 / L ** 2
+    assert np.max(np.abs(C / exact - 1)) < 0.05
+
+
+def test_box_statistics_of_poisson_points():
+    rng = np.random.default_rng(3)
+    L, N = 100.0, 200
+    xs = [rng.uniform(0, L, N) for _ in range(300)]
+    vs = [rng.normal(0, 1.0, N) for _ in range(300)]
+    st = obs.box_statistics(xs, vs, L, n_boxes=100)
+    lam = N / 100
+    poisson = np.array([100 * math.exp(-lam) * lam ** m / math.factorial(m) for m in range(6)])
+    assert np.max(np.abs(st["N_box"][:6] - poisson)) < 0.03 * 100 * 0.3
+    # velocities independent of positions: sigma^2(m) = 1, v_rel(m) = 2/sqrt(pi)
+    assert np.allclose(st["sigma2"][1:5], 1.0, atol=0.05)
+    assert np.allclose(st["v_rel"][2:5], 2 / math.sqrt(math.pi), atol=0.05)
+
+
+def test_fit_box_exponents_recovers_synthetic_laws():
+    m = np.arange(0, 40)
+    stats = {"m": m, "N_box": np.where(m > 0, np.exp(-0.14 * m) / np.maximum(m, 1), 0.0) * 10,
+             "sigma2": np.where(m > 0, np.maximum(m, 1) ** -0.5, np.nan),
+             "v_rel": np.where(m > 1, np.maximum(m, 1) ** -0.3, np.nan)}
+    fit = obs.fit_box_exponents(stats)
+    assert abs(fit["alpha"] - 0.14) < 1e-10 and abs(fit["beta"] - 0.5) < 1e-10
+    assert abs(fit["gamma"] - 0.3) < 1e-10
+
+
+def test_collisions_vs_density_exponent():
+    rng = np.random.default_rng(4)
+    occ = rng.poisson(3.0, (500, 50))
+    coll = rng.poisson(0.1 * occ ** 2)
+    res = obs.collisions_vs_density(occ, coll, np.ones(500), box_length=2.0)
+    assert abs(res["exponent"] - 2) < 0.1
+
+
+def test_toy_model_normalised_and_gaussian_limit():
+    v = np.linspace(-30, 30, 20001)
+    p = obs.toy_model_distribution(v, 0.14, 0.5)
+    assert abs(np.trapezoid(p, v) - 1) < 1e-6
+    u = np.linspace(-12, 12, 4001)
+    q = obs.toy_model_scaled(u, 0.14, 0.5)
+    assert abs(np.trapezoid(q, u) - 1) < 1e-6 and abs(np.trapezoid(q * u * u, u) - 1) < 1e-6
+    assert obs.kurtosis(np.random.default_rng(5).normal(size=200000)) - 3 < 0.05
+
+
+def test_energy_balance_residual():
+    E = np.full(100, 0.4)
+    W = np.full(100, (1.0 - 0.8) / 10.0)
+    eb = obs.energy_balance(E, W, 1.0, 10.0)
+    assert abs(eb["residual"]) < 1e-12

@@ -1,0 +1,108 @@
+"""Ring MD: exact collisions, ordering, the elastic Gaussian, the energy balance, seeds,
+resume, and the collapse guard."""
+
+import math
+
+import numpy as np
+import pytest
+
+from particles import io
+from particles.analysis import summarize
+from particles.kernels.ring import collide
+from particles.models import CollapseError, RingMD, RingParameters
+from particles.observables import blocking_error, kurtosis
+
+
+@pytest.mark.parametrize("r", [0.05, 0.5, 0.9, 1.0])
+def test_collision_rule_exact(r):
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        vi, vj = np.sort(rng.normal(size=2))[::-1]
+        a, b, loss, reg = collide(vi, vj, r, 0.0)
+        g = vi - vj
+        assert not reg
+        assert abs((a + b) - (vi + vj)) <= 4e-16 * (abs(vi) + abs(vj))
+        assert abs((a - b) + r * g) <= 4e-16 * (abs(vi) + abs(vj))   # round-off of v, not g
+        e_before, e_after = 0.5 * (vi * vi + vj * vj), 0.5 * (a * a + b * b)
+        assert abs(e_before - e_after - loss) <= 1e-15 * e_before
+        assert loss == pytest.approx(0.25 * (1 - r * r) * g * g, rel=1e-15, abs=0)
+
+
+def test_regularised_collision_is_elastic_exchange():
+    a, b, loss, reg = collide(0.3, 0.2995, 0.5, 1e-3)
+    assert reg and (a, b, loss) == (0.2995, 0.3, 0.0)
+
+
+def test_free_ring_conserves_momentum_and_books_energy():
+    p = RingParameters(n=300, length=30.0, r=0.8, tau=math.inf, delta=1e-6, dt_bath=0.05)
+    sim = RingMD(p, seed=11)
+    P0, E0 = sim.v.sum(), 0.5 * (sim.v ** 2).sum()
+    sim.run(20.0, 1.0, progress=False)
+    rec = sim.records.arrays()
+    assert sim.counters["collisions"] > 1e5
+    assert abs(sim.v.sum() - P0) < 1e-11 * np.abs(sim.v).sum()
+    dissipated = (rec["dissipation"] * p.n * np.diff(rec["t"], prepend=0.0)).sum()
+    assert abs(E0 - 0.5 * (sim.v ** 2).sum() - dissipated) < 1e-10 * E0
+
+
+def test_order_on_ring_never_changes():
+    p = RingParameters(n=200, length=200.0, r=0.6, tau=100.0)
+    sim = RingMD(p, seed=5)
+    sim.run(300.0, 1.0, snapshot_interval=5.0, progress=False)
+    for x in sim.records.snap_x:
+        assert np.all(np.diff(x) >= 0) and x[-1] <= x[0] + p.length
+
+
+def test_elastic_ring_is_gaussian_at_tf():
+    """r = 1: collisions only exchange velocities; the bath makes them Gaussian at T_F."""
+    p = RingParameters(n=200, length=200.0, r=1.0, tau=1.0, T_F=1.5)
+    sim = RingMD(p, seed=2)
+    sim.run(400.0, 1.0, snapshot_interval=1.0, progress=False)
+    vs = sim.records.snap_v[20:]
+    T, dT = blocking_error(np.array([v.var() for v in vs]))
+    K, dK = blocking_error(np.array([kurtosis(v) for v in vs]))
+    assert abs(T - 1.5) < 4 * dT and dT < 0.02
+    # the per-snapshot kurtosis has an O(1/N) bias: E[m4/m2^2] = 3 (N-1)/(N+1)
+    assert abs(K - 3 * (p.n - 1) / (p.n + 1)) < 4 * dK and dK < 0.03
+
+
+def test_energy_balance_within_statistical_error():
+    p = RingParameters(n=200, length=200.0, r=0.7, tau=10.0)
+    sim = RingMD(p, seed=4)
+    sim.run(1500.0, 1.0, progress=False)
+    s = summarize(sim, t_equil=100.0)
+    assert abs(s["energy_balance_residual"]) < 4 * s["energy_balance_residual_err"]
+    assert s["energy_balance_residual_err"] < 0.03
+
+
+def test_reproducible_by_seed_and_resume_bit_for_bit(tmp_path):
+    p = RingParameters(n=100, length=100.0, r=0.7, tau=50.0)
+    a = RingMD(p, seed=9).run(40.0, 1.0, snapshot_interval=10.0, progress=False)
+    b = RingMD(p, seed=9).run(40.0, 1.0, snapshot_interval=10.0, progress=False)
+    c = RingMD(p, seed=10).run(40.0, 1.0, snapshot_interval=10.0, progress=False)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+    assert not np.array_equal(a.v, c.v)
+    half = RingMD(p, seed=9).run(20.0, 1.0, snapshot_interval=10.0, progress=False)
+    io.save(half, tmp_path / "h.h5")
+    resumed = io.restore(tmp_path / "h.h5").run(40.0, 1.0, snapshot_interval=10.0,
+                                                 progress=False)
+    assert np.array_equal(resumed.x, a.x) and np.array_equal(resumed.v, a.v)
+    assert np.array_equal(np.asarray(resumed.records.t), np.asarray(a.records.t))
+    assert np.array_equal(np.asarray(resumed.records.snap_t), np.asarray(a.records.snap_t))
+
+
+def test_collapse_trips_the_guard():
+    """Strong inelasticity, no regularisation, no bath: inelastic collapse. The run must stop
+    with a clear error, not hang."""
+    p = RingParameters(n=50, length=5.0, r=0.1, tau=math.inf, delta=0.0, dt_bath=0.1,
+                       max_collisions=20000)
+    with pytest.raises(CollapseError, match="inelastic collapse"):
+        RingMD(p, seed=1).run(1e3, 1.0, progress=False)
+
+
+@pytest.mark.parametrize("kw", [dict(n=1), dict(length=0.0), dict(r=1.2), dict(r=0.0),
+                                dict(tau=-1.0), dict(tau=1.0, dt_bath=2.0), dict(delta=-1.0)])
+def test_bad_parameters(kw):
+    from particles.models import ParticleParameterError
+    with pytest.raises(ParticleParameterError):
+        RingParameters(**kw)
