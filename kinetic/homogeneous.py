@@ -48,10 +48,10 @@ class HomogeneousFPB:
     operator (:class:`CollisionOperator`).
     """
 
-    def __init__(self, params: Parameters, grid: VelocityGrid):
+    def __init__(self, params: Parameters, grid: VelocityGrid, parallel: bool = False):
         self.params = params
         self.grid = grid
-        self.collision = CollisionOperator(params, grid)
+        self.collision = CollisionOperator(params, grid, parallel=parallel)
         self.bath = BathOperator(params, grid)
 
     def rate(self, P: np.ndarray) -> np.ndarray:
@@ -188,7 +188,7 @@ class HomogeneousSolver:
     """
 
     def __init__(self, params: Parameters, grid: VelocityGrid | None = None,
-                 dt: float | None = None, cfl: float = 0.5):
+                 dt: float | None = None, cfl: float = 0.5, parallel: bool = False):
         if dt is not None and not (dt > 0 and math.isfinite(dt)):
             raise ParameterError(f"dt = {dt!r} is invalid; valid range (0, inf)")
         if not (0 < cfl <= 1):
@@ -197,11 +197,12 @@ class HomogeneousSolver:
         self.grid = grid if grid is not None else VelocityGrid.for_parameters(params)
         self.dt_max = dt
         self.cfl = cfl
+        self.parallel = parallel
         self._set_grid(self.grid)
 
     def _set_grid(self, grid: VelocityGrid) -> None:
         self.grid = grid
-        self.equation = HomogeneousFPB(self.params, grid)
+        self.equation = HomogeneousFPB(self.params, grid, parallel=self.parallel)
         self._L = None if self.params.free_cooling else self.equation.bath.dense()
         self._phi_cache: dict[float, tuple[np.ndarray, ...]] = {}
 
@@ -219,18 +220,23 @@ class HomogeneousSolver:
         return self._phi_cache[key]
 
     def step(self, P: np.ndarray, h: float) -> np.ndarray:
-        """One ETD-RK2 step of size h (Heun's method when there is no bath)."""
+        """One ETD-RK2 step of size h (Heun's method when there is no bath), for one row
+        P[k] or a batch of independent rows P[row, k] (the local step of the phase-space
+        solver)."""
         Q = self.equation.collision
         N0 = Q(P)
         if self._L is None:
             A = P + h * N0
             return A + 0.5 * h * (Q(A) - N0)
         E, phi1, phi2 = self._phis(h)
-        A = E @ P + h * (phi1 @ N0)
-        return A + h * (phi2 @ (Q(A) - N0))
+        if P.ndim == 1:
+            A = E @ P + h * (phi1 @ N0)
+            return A + h * (phi2 @ (Q(A) - N0))
+        A = P @ E.T + h * (N0 @ phi1.T)
+        return A + h * ((Q(A) - N0) @ phi2.T)
 
     def stable_dt(self, P: np.ndarray) -> float:
-        """cfl / max collision frequency (capped by the user's dt)."""
+        """cfl / max collision frequency over all rows (capped by the user's dt)."""
         if self.params.r == 1.0:   # Q vanishes identically in 1D: no collisional limit
             nu = 0.0
         else:

@@ -1,0 +1,187 @@
+"""Phase-space solver: registered operators, exact solutions, homogeneous consistency,
+conservation, py-pde baseline, convergence orders, trackers and storage."""
+
+import math
+
+import numpy as np
+import pde
+import pytest
+
+from kinetic import HomogeneousSolver, ParameterError, Parameters, VelocityGrid
+from kinetic.phase_space import (
+    FokkerPlanckBoltzmannPDE,
+    MomentsTracker,
+    StrangSplittingSolver,
+    homogeneous_initial_state,
+    phase_space_grid,
+    solve,
+)
+
+FREE = Parameters(r=1.0, tau=math.inf)     # r = 1: Q vanishes identically in 1D
+
+
+def smooth_state(grid, T0=1.0):
+    x, v = grid.axes_coords
+    L = grid.axes_bounds[0][1]
+    f = (1 + 0.3 * np.sin(2 * np.pi * x / L))[:, None] * np.exp(-v[None, :] ** 2 / (2 * T0))
+    return pde.ScalarField(grid, f / np.sqrt(2 * np.pi * T0))
+
+
+def test_registered_operators_and_rhs_consistency():
+    p = Parameters(r=0.6, tau=3.0)
+    grid = phase_space_grid(10.0, 16, VelocityGrid(32, 4.0))
+    state = smooth_state(grid, T0=0.5)       # not the bath's null vector
+    bath = grid.make_operator("fpb_bath", bc="auto_periodic_neumann", tau=3.0, T_F=1.0)
+    stream = grid.make_operator("free_streaming", bc="auto_periodic_neumann")
+    assert abs(bath(state.data).sum()) < 1e-13 * np.abs(bath(state.data)).sum()
+    assert abs(stream(state.data).sum()) < 1e-13 * np.abs(stream(state.data)).sum()
+    applied = state.apply_operator("free_streaming", "auto_periodic_neumann")
+    assert np.array_equal(applied.data, stream(state.data))
+    eq = FokkerPlanckBoltzmannPDE(p)
+    eq.check_rhs_consistency(eq.make_evolution_rate(state), state, tol=1e-12)
+
+
+def test_free_streaming_exact_solution_and_order_in_dx():
+    errors = []
+    for nx in (32, 64, 128):
+        grid = phase_space_grid(10.0, nx, VelocityGrid(16, 2.0))
+        state = smooth_state(grid)
+        out = solve(FREE, state, 2.5, dt=0.5 * grid.discretization[0] / 2.0)
+        x, v = grid.axes_coords
+        exact = smooth_state(grid).data * 0
+        xs = (x[:, None] - v[None, :] * 2.5) % 10.0
+        exact = (1 + 0.3 * np.sin(2 * np.pi * xs / 10.0)) * np.exp(-v[None, :] ** 2 / 2)
+        exact /= np.sqrt(2 * np.pi)
+        # L1 norm: the MC limiter clips smooth extrema, which costs order in max norm only
+        errors.append(np.abs(out.data - exact).mean() / exact.mean())
+        assert np.all(out.data >= 0)
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert errors[-1] < 1e-4 and np.all(orders > 1.9), (errors, orders)
+
+
+def test_velocity_marginal_is_exact_ornstein_uhlenbeck():
+    """r = 1 with the bath: int P dx evolves by the bath alone; its variance is
+    T(t) = T_F + (T0 - T_F) exp(-2 t / tau)."""
+    p = Parameters(r=1.0, tau=0.5, T_F=1.0)
+    grid = phase_space_grid(10.0, 16, VelocityGrid(128, 8.0))
+    state = smooth_state(grid, T0=0.3)
+    out = solve(p, state, 1.0, dt=0.02)
+    v = grid.axes_coords[1]
+    marginal = out.data.sum(axis=0)
+    T = (marginal * v ** 2).sum() / marginal.sum()
+    assert abs(T - (1.0 + (0.3 - 1.0) * math.exp(-2 * 1.0 / 0.5))) < 1e-6
+
+
+def test_homogeneous_state_equals_homogeneous_solver():
+    p = Parameters(r=0.7, tau=5.0)
+    vg = VelocityGrid(48, 5.0)
+    grid = phase_space_grid(8.0, 8, vg)
+    P0 = vg.gaussian(1.0, 0.6)
+    state = pde.ScalarField(grid, np.tile(P0, (8, 1)))
+    dt = 0.05
+    out = solve(p, state, 2.0, dt=dt)
+    hom = HomogeneousSolver(p, vg, dt=dt)
+    P = P0.copy()
+    for _ in range(40):
+        P = hom.step(P, dt)
+    assert np.max(np.abs(out.data - P[None, :])) < 1e-10 * P.max()
+    assert np.max(np.abs(out.data - out.data[0])) < 1e-13 * P.max()
+
+
+def test_mass_and_momentum_conserved_on_the_ring():
+    p = Parameters(r=0.5, tau=math.inf)
+    grid = phase_space_grid(10.0, 32, VelocityGrid(48, 4.0))
+    state = smooth_state(grid)
+    x, v = grid.axes_coords
+    state.data *= (1 + 0.5 * np.tanh(v))[None, :]      # a net momentum
+    m0 = state.data.sum()
+    p0 = (state.data * v).sum()
+    out = solve(p, state, 3.0)
+    assert abs(out.data.sum() - m0) < 1e-13 * m0
+    assert abs((out.data * v).sum() - p0) < 1e-12 * np.abs(state.data * v).sum()
+    assert np.all(out.data >= 0)
+
+
+def test_agrees_with_py_pde_runge_kutta():
+    p = Parameters(r=0.6, tau=2.0)
+    grid = phase_space_grid(10.0, 16, VelocityGrid(24, 4.0))
+    state = smooth_state(grid, T0=0.8)
+    eq = FokkerPlanckBoltzmannPDE(p)
+    ref = eq.solve(state, t_range=1.0, dt=1e-3, solver="explicit", scheme="runge-kutta",
+                   adaptive=True, tolerance=1e-10, backend="numba", tracker=None)
+    ours = solve(p, state, 1.0, dt=0.0125).data
+    # same equation, different transport discretisations (semi-discrete limited upwind vs
+    # exact-shift MUSCL-Hancock): they agree to the O(dx^2) transport error, here ~1e-3
+    diff = np.abs(ours - ref.data).mean() / ref.data.mean()
+    assert diff < 2e-3, diff
+
+
+def test_second_order_at_fixed_courant_number():
+    """Splitting and transport together: dt and dx refined at a fixed Courant number (the
+    transport error depends on the Courant number, so at fixed dx the difference between two
+    dt mixes in O(dx^2) spatial error). Fine solutions are averaged onto the coarse cells."""
+    p = Parameters(r=0.6, tau=2.0)
+    sols = []
+    for nx in (16, 32, 64, 128, 256):
+        grid = phase_space_grid(10.0, nx, VelocityGrid(24, 4.0))
+        sols.append(solve(p, smooth_state(grid, 0.8), 1.0,
+                          dt=0.8 * grid.discretization[0] / 4.0).data)
+    finest = sols[-1]
+    errors = [np.abs(finest.reshape(s.shape[0], -1, s.shape[1]).mean(axis=1) - s).mean()
+              for s in sols[:-1]]
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 1.8), (errors, orders)
+
+
+def test_convergence_in_dv():
+    p = Parameters(r=0.6, tau=2.0)
+    finals = []
+    for nv in (16, 32, 64, 128):
+        grid = phase_space_grid(10.0, 8, VelocityGrid(nv, 5.0))
+        out = solve(p, smooth_state(grid, T0=0.8), 1.0, dt=0.02)
+        v = grid.axes_coords[1]
+        finals.append((out.data * v ** 2).sum() / out.data.sum())
+    d = np.abs(np.diff(finals))
+    orders = np.log2(d[:-1] / d[1:])
+    assert np.all(orders > 1.7), (finals, orders)
+
+
+def test_moments_tracker_and_file_storage(tmp_path):
+    p = Parameters(r=0.7, tau=10.0)
+    grid = phase_space_grid(20.0, 16, VelocityGrid(64, 3.0))
+    state = homogeneous_initial_state(p, grid, mode=1, amplitude=0.05)
+    tracker = MomentsTracker(p, interrupts=0.5)
+    storage = pde.FileStorage(tmp_path / "s.h5")
+    solve(p, state, 2.0, dt=0.25, trackers=[tracker, storage.tracker(0.5),
+                                            "steady_state"])
+    s = tracker.series()
+    assert s["density"].shape == (5, 16)
+    assert np.allclose(s["density"].sum(axis=1) * grid.discretization[0], 20.0, rtol=1e-13)
+    assert np.all(np.abs(s["energy_balance_residual"]) < 1e-3 * s["dissipation"])
+    back = pde.FileStorage(tmp_path / "s.h5", write_mode="read_only")
+    assert len(back) == 5 and back[0].data.shape == (16, 64)
+
+
+def test_density_wave_decays():
+    p = Parameters(r=0.7, tau=10.0)
+    grid = phase_space_grid(20.0, 32, VelocityGrid(48, 3.0))
+    state = homogeneous_initial_state(p, grid, mode=1, amplitude=0.05)
+    tr = MomentsTracker(p, interrupts=2.0)
+    solve(p, state, 10.0, trackers=[tr])
+    amp = np.abs(np.fft.rfft(tr.series()["density"], axis=1)[:, 1])
+    assert amp[-1] < 0.7 * amp[0]
+
+
+def test_bad_input():
+    p = Parameters()
+    grid = phase_space_grid(10.0, 16, VelocityGrid(32, 3.0))
+    with pytest.raises(ParameterError, match="CFL"):
+        solve(p, smooth_state(grid), 1.0, dt=10.0)
+    with pytest.raises(ParameterError, match="negative"):
+        homogeneous_initial_state(p, grid, mode=1, amplitude=1.5)
+    with pytest.raises(ParameterError, match="nx"):
+        phase_space_grid(10.0, 2, VelocityGrid(32, 3.0))
+    with pytest.raises(ParameterError):
+        StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p)).make_stepper(
+            pde.ScalarField(pde.CartesianGrid([[0, 1], [0, 2]], [8, 16], periodic=[True, False])),
+            dt=0.01)

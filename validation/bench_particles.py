@@ -1,0 +1,87 @@
+"""Benchmarks of the particle codes (not a test: machines are noisy).
+
+    python -m validation.bench_particles [--quick] [--json FILE]
+
+Ring MD: collisions per second for N = 200, 2000, 20000 at the paper's parameters
+(tau = 100, r = 0.7, n = 1, bath step 0.02), where the cost of the O(N) bath step per dt_bath
+dominates, and without the bath (tau = inf, r = 0.9, n = 10 from T = 1), which measures the
+event engine alone (heap updates per collision: O(log N)). DSMC: particle steps per second,
+1D ring and mean field. Medians over repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import time
+
+from particles.models import DSMC, DSMCParameters, RingMD, RingParameters
+
+
+def _median_rate(make, duration: float, repeats: int, counter: str) -> tuple[float, float]:
+    rates, walls = [], []
+    for k in range(repeats):
+        sim = make(k)
+        sim.run(0.1 * duration, 0.1 * duration, progress=False)      # warm up / compile
+        c0 = sim.counters[counter]
+        t0 = time.perf_counter()
+        sim.run(1.1 * duration, 0.1 * duration, progress=False)
+        wall = time.perf_counter() - t0
+        rates.append((sim.counters[counter] - c0) / wall)
+        walls.append(wall)
+    return statistics.median(rates), statistics.median(walls)
+
+
+def bench_ring(quick: bool) -> list[dict]:
+    rows = []
+    for n in (200, 2000, 20000):
+        for label, kw, dur in (
+                ("paper (tau=100, r=0.7, with bath)", dict(r=0.7, tau=100.0, length=float(n)),
+                 2000.0 * 200 / n),
+                ("event engine (no bath, r=0.9, n=10)", dict(r=0.9, tau=math.inf,
+                                                            length=n / 10.0, dt_bath=0.05),
+                 50.0 * 200 / n)):
+            p = RingParameters(n=n, **kw)
+            dur = dur / (4 if quick else 1)
+            rate, wall = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3, "collisions")
+            rows.append({"N": n, "case": label, "collisions_per_s": rate,
+                         "ns_per_collision": 1e9 / rate, "wall_s": wall})
+    return rows
+
+
+def bench_dsmc(quick: bool) -> list[dict]:
+    rows = []
+    for mode in ("1d", "homogeneous"):
+        for n in (2000, 20000):
+            p = DSMCParameters(n=n, length=float(n), mode=mode)
+            dur = (20.0 if n == 2000 else 5.0) / (4 if quick else 1)
+            rate, wall = _median_rate(lambda s, p=p: DSMC(p, seed=s), dur, 3, "particle_steps")
+            rows.append({"mode": mode, "N": n, "particle_steps_per_s": rate, "wall_s": wall})
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    res = {"ring": bench_ring(a.quick), "dsmc": bench_dsmc(a.quick)}
+    print("| N | ring case | collisions/s | ns/collision |")
+    print("|---:|---|---:|---:|")
+    for r in res["ring"]:
+        print(f"| {r['N']} | {r['case']} | {r['collisions_per_s']:.3g} | "
+              f"{r['ns_per_collision']:.0f} |")
+    print("\n| DSMC mode | N | particle steps/s |")
+    print("|---|---:|---:|")
+    for r in res["dsmc"]:
+        print(f"| {r['mode']} | {r['N']} | {r['particle_steps_per_s']:.3g} |")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(res, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
