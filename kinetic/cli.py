@@ -126,6 +126,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     cfg = parse_config(args.config)
     out = check_writable(args.out or cfg.output)
+    if cfg.phase_space:
+        return _cmd_phase_space(args, cfg, out)
     png_p = out.with_name(out.stem + "-P.png")
     png_t = out.with_name(out.stem + "-series.png")
     for p in (png_p, png_t):
@@ -178,6 +180,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
               f"rejected), T = {summary['temperature']:.8g}, kurtosis = "
               f"{summary['kurtosis']:.6g}; wrote {out}, {png_p.name}, {png_t.name}")
     return 0
+
+
+def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
+    from .phase_run import run_phase_space
+
+    for p in (out.with_name(out.stem + "-density.png"), out.with_name(out.stem + "-P.png")):
+        check_writable_png(p)
+    summary = _clean(run_phase_space(cfg, out, args.resume,
+                                     not args.no_progress and sys.stderr.isatty()))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"phase-space run to t = {summary['t']:g} on {summary['nx']} x {summary['nv']} "
+              f"cells: mode-1 density amplitude {summary['mode1_amplitude']}, energy balance "
+              f"residual {summary['energy_balance_residual']:.3g}; wrote {out} and PNGs")
+    return 0
+
+
+def check_writable_png(path) -> None:
+    from .io import check_writable
+    check_writable(path)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,8 +2,11 @@
 
     [physics]  r, tau ("inf" or inf for free cooling), T_F, density, lambda, kernel
     [grid]     nv, vmax                       (optional; defaults follow the physics)
-    [initial]  temperature                    (optional; Gaussian initial state, default the
-                                               expected granular temperature)
+               nx, length                     (both: a phase-space run P(x, v) on a ring)
+    [initial]  temperature                    (homogeneous runs: Gaussian initial state, default
+                                               the expected granular temperature)
+               perturbation = {mode = 1, amplitude = 0.01} or {random = 0.01, seed = 1}
+               restart = "run.h5"             (phase space: the state of a stored run)
     [run]      t_end (required), dt, cfl      (dt: largest step; cfl: h * nu_max bound)
     [output]   file, interval                 (HDF5 path; time between records/checkpoints)
 
@@ -23,8 +26,8 @@ from .params import ParameterError, Parameters
 SCHEMA: dict[str, dict[str, type | tuple]] = {
     "physics": {"r": (int, float), "tau": (int, float, str), "T_F": (int, float),
                 "density": (int, float), "lambda": (int, float), "kernel": str},
-    "grid": {"nv": int, "vmax": (int, float)},
-    "initial": {"temperature": (int, float)},
+    "grid": {"nv": int, "vmax": (int, float), "nx": int, "length": (int, float)},
+    "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
     "run": {"t_end": (int, float), "dt": (int, float), "cfl": (int, float)},
     "output": {"file": str, "interval": (int, float)},
 }
@@ -45,6 +48,13 @@ class RunConfig:
     output: str
     interval: float
     text: str
+    nx: int | None = None
+    length: float | None = None
+    initial: dict | None = None
+
+    @property
+    def phase_space(self) -> bool:
+        return self.nx is not None
 
 
 def parse_config(path: str | Path) -> RunConfig:
@@ -111,5 +121,26 @@ def parse_config(path: str | Path) -> RunConfig:
     if not (interval > 0 and math.isfinite(interval)):
         raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
                           "(0, inf)")
+    gc = data.get("grid", {})
+    init = dict(data.get("initial", {}))
+    if ("nx" in gc) != ("length" in gc):
+        raise ConfigError(f"{p}: [grid] nx and length go together (a phase-space run)")
+    if "nx" in gc:
+        if "temperature" in init:
+            raise ConfigError(f"{p}: [initial] temperature is for homogeneous runs; a "
+                              "phase-space run starts from the homogeneous steady state")
+        pert = init.get("perturbation", {})
+        valid = ("mode", "amplitude", "random", "seed")
+        for key in pert:
+            if key not in valid:
+                raise ConfigError(f"{p}: unknown key {key!r} in [initial] perturbation; "
+                                  f"valid keys: {', '.join(valid)}")
+        if "mode" in pert and "amplitude" not in pert:
+            raise ConfigError(f"{p}: [initial] perturbation with a mode needs an amplitude")
+        if params.free_cooling:
+            raise ConfigError(f"{p}: phase-space runs need a bath (finite tau)")
+    elif "perturbation" in init or "restart" in init:
+        raise ConfigError(f"{p}: [initial] perturbation/restart need [grid] nx and length")
     return RunConfig(params, grid, t_end, None if dt is None else float(dt), cfl, T0,
-                     str(out.get("file", p.with_suffix(".h5").name)), interval, text)
+                     str(out.get("file", p.with_suffix(".h5").name)), interval, text,
+                     gc.get("nx"), None if "length" not in gc else float(gc["length"]), init)

@@ -74,9 +74,9 @@ def test_cli_bad_input(tmp_path, args):
 
 
 def test_unknown_key_lists_valid_ones(tmp_path):
-    (tmp_path / "u.toml").write_text("[grid]\nnx = 4\n[run]\nt_end = 1\n")
+    (tmp_path / "u.toml").write_text("[grid]\nnz = 4\n[run]\nt_end = 1\n")
     out = run_cli("run", "u.toml", cwd=tmp_path)
-    assert out.returncode == 2 and "valid keys: nv, vmax" in out.stderr
+    assert out.returncode == 2 and "valid keys: nv, vmax, nx, length" in out.stderr
 
 
 CONFIG = """
@@ -129,3 +129,65 @@ def test_cli_free_cooling_run(tmp_path):
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
     assert d["temperature"] < 0.05 and d["rescalings"] >= 1
+
+
+PHASE = """
+[physics]
+r = 0.7
+tau = 100.0
+[grid]
+nv = 48
+nx = 32
+length = 100.0
+[initial]
+perturbation = {pert}
+[run]
+t_end = {t_end}
+[output]
+file = "{file}"
+interval = 4.0
+"""
+
+
+def test_cli_phase_space_run_and_resume(tmp_path):
+    pert = "{mode = 1, amplitude = 0.05}"
+    (tmp_path / "full.toml").write_text(PHASE.format(pert=pert, t_end=24.0, file="f.h5"))
+    (tmp_path / "part.toml").write_text(PHASE.format(pert=pert, t_end=12.0, file="p.h5"))
+    (tmp_path / "rest.toml").write_text(PHASE.format(pert=pert, t_end=24.0, file="p.h5"))
+    out = run_cli("run", "full.toml", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert abs(d["total_mass"] - 100.0) < 1e-10 and d["records"] == 7
+    assert 0 < d["mode1_amplitude"] < 0.05
+    for name in ("f.h5", "f-density.png", "f-P.png"):
+        assert (tmp_path / name).exists()
+    assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
+    assert run_cli("run", "rest.toml", "--resume", cwd=tmp_path).returncode == 0
+    from kinetic.phase_run import load_phase_run
+    a, b = load_phase_run(tmp_path / "f.h5"), load_phase_run(tmp_path / "p.h5")
+    assert np.array_equal(a["series"]["t"], np.arange(0.0, 25.0, 4.0)[:7])
+    assert np.array_equal(a["series"]["t"], b["series"]["t"])      # none lost or doubled
+    assert np.array_equal(a["P"], b["P"])
+
+
+@pytest.mark.parametrize("body, message", [
+    ("[grid]\nnx = 3\nlength = 10.0\nnv = 32\n[run]\nt_end = 1\n", "nx"),
+    ("[grid]\nnx = 16\nlength = 10.0\nnv = 32\n[initial]\n"
+     "perturbation = {mode = 1, amplitude = 2.0}\n[run]\nt_end = 1\n", "negative"),
+    ("[grid]\nnx = 16\nlength = 10.0\nnv = 32\n[run]\nt_end = 1\ndt = 5.0\n", "CFL"),
+    ("[grid]\nnx = 16\nnv = 32\n[run]\nt_end = 1\n", "go together"),
+    ("[grid]\nnx = 16\nlength = 10.0\n[initial]\nperturbation = {mod = 1}\n[run]\nt_end = 1\n",
+     "valid keys"),
+])
+def test_cli_phase_space_bad_input(tmp_path, body, message):
+    (tmp_path / "c.toml").write_text(body)
+    out = run_cli("run", "c.toml", cwd=tmp_path)
+    assert out.returncode == 2 and message in out.stderr, out.stderr
+    assert sorted(os.listdir(tmp_path)) == ["c.toml"]
+
+
+def test_cli_phase_space_vmax_warning(tmp_path):
+    (tmp_path / "c.toml").write_text("[physics]\ntau = 10.0\n[grid]\nnx = 8\nlength = 10.0\n"
+                                     "nv = 32\nvmax = 0.8\n[run]\nt_end = 0.5\n")
+    out = run_cli("run", "c.toml", cwd=tmp_path)
+    assert out.returncode == 0 and "too small for the state" in out.stderr

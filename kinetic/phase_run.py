@@ -1,0 +1,205 @@
+"""Phase-space runs from a configuration: py-pde Controller, trackers, atomic HDF5 checkpoints,
+resume, figures. (The I/O layer over :mod:`kinetic.phase_space`.)
+
+File layout (``kind = "phase-space"``): attrs with the version, parameters, grid, config text;
+``x``, ``v``; ``series/`` t, energy, dissipation, energy_balance_residual (per record) and
+density, velocity, temperature (record x nx); ``checkpoint/P`` the state at the last record,
+with its time. A record is written at every multiple of the output interval; a resumed run starts
+from the checkpoint and appends only later times, so no time point is lost or doubled.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pde
+from pde.trackers.base import TrackerBase
+
+from ._version import __version__
+from .io import atomic_path
+from .params import ParameterError, Parameters
+from .phase_space import (
+    FokkerPlanckBoltzmannPDE,
+    MomentsTracker,
+    StrangSplittingSolver,
+    default_dt,
+    homogeneous_initial_state,
+    phase_space_grid,
+)
+
+KIND = "phase-space"
+SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "velocity",
+          "temperature")
+
+
+def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: dict,
+                   P: np.ndarray, t: float, config_text: str, dt: float) -> None:
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs.update({"format": "granular-fpb/kinetic", "kind": KIND, "version": __version__,
+                        "created": _dt.datetime.now(_dt.UTC).isoformat(),
+                        "command": " ".join(sys.argv), "seed": "see config ([initial])",
+                        "parameters": json.dumps(params.to_dict()), "config": config_text,
+                        "grid": json.dumps({"nx": grid.shape[0], "nv": grid.shape[1],
+                                            "length": grid.axes_bounds[0][1],
+                                            "vmax": grid.axes_bounds[1][1]})})
+        f.create_dataset("x", data=grid.axes_coords[0])
+        f.create_dataset("v", data=grid.axes_coords[1])
+        s = f.create_group("series")
+        for k in SERIES:
+            s.create_dataset(k, data=np.asarray(series[k], dtype=np.float64))
+        c = f.create_group("checkpoint")
+        c.create_dataset("P", data=P)
+        c.attrs["t"] = t
+        c.attrs["dt"] = dt
+
+
+def load_phase_run(path) -> dict:
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("kind") != KIND:
+            raise ValueError(f"{path} does not hold a phase-space run")
+        g = json.loads(f.attrs["grid"])
+        return {"params": Parameters.from_dict(json.loads(f.attrs["parameters"])),
+                "grid": g, "series": {k: f["series"][k][()] for k in SERIES},
+                "P": f["checkpoint/P"][()], "t": float(f["checkpoint"].attrs["t"]),
+                "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()]}
+
+
+class _CheckpointTracker(TrackerBase):
+    """Writes the file (records so far + state) at every record, skipping times already
+    stored (the initial call of a resumed run)."""
+
+    def __init__(self, moments: MomentsTracker, write, t_min: float, interrupts):
+        super().__init__(interrupts=interrupts)
+        self.moments = moments
+        self.write = write
+        self.t_min = t_min
+
+    def handle(self, field: pde.ScalarField, t: float) -> None:
+        if t > self.t_min + 1e-9:
+            self.write(field.data, t)
+
+
+def plot_phase_run(series: dict, x: np.ndarray, v: np.ndarray, P: np.ndarray, t: float,
+                   heat_path: Path, state_path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plotting import _save
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    n = np.asarray(series["density"])
+    tt = np.asarray(series["t"])
+    im = ax.pcolormesh(x, tt, n, shading="nearest", cmap="viridis")
+    fig.colorbar(im, ax=ax, label="n(x, t)")
+    ax.set_xlabel("x")
+    ax.set_ylabel("t")
+    ax.set_title("density")
+    _save(fig, heat_path)
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    logp = np.log10(np.maximum(P, P.max() * 1e-12))
+    im = ax.pcolormesh(x, v, logp.T, shading="nearest", cmap="magma")
+    fig.colorbar(im, ax=ax, label="log10 P(x, v)")
+    ax.set_xlabel("x")
+    ax.set_ylabel("v")
+    ax.set_title(f"P(x, v) at t = {t:g}")
+    _save(fig, state_path)
+
+
+def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
+    """Run the configured phase-space case; returns the JSON summary."""
+    params = cfg.params
+    grid = phase_space_grid(cfg.length, cfg.nx, cfg.grid)
+    t0 = 0.0
+    prev = None
+    if resume and out.exists():
+        try:
+            prev = load_phase_run(out)
+        except (OSError, ValueError, KeyError) as exc:
+            raise ParameterError(f"cannot resume from {out}: {exc}") from None
+        g = prev["grid"]
+        if prev["params"] != params or (g["nx"], g["nv"]) != grid.shape or \
+                not math.isclose(g["length"], cfg.length):
+            raise ParameterError(f"cannot resume from {out}: it was made with other "
+                                 "parameters or grid")
+        state = pde.ScalarField(grid, prev["P"])
+        t0 = prev["t"]
+        if t0 >= cfg.t_end - 1e-12:
+            print(f"kinetic: {out} already reached t = {t0:g}", file=sys.stderr)
+            return _summary(prev["series"], prev["P"], grid, t0, out, params)
+    elif resume:
+        print(f"kinetic: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
+    if prev is None:
+        state = _initial(cfg, grid)
+    dx, vmax = grid.discretization[0], grid.axes_bounds[1][1]
+    if cfg.dt is not None and cfg.dt * vmax / dx > 1 + 1e-12:
+        raise ParameterError(f"dt = {cfg.dt:g} violates the transport CFL condition: vmax dt/dx "
+                             f"= {cfg.dt * vmax / dx:.3g} > 1 (need dt <= {dx / vmax:.3g})")
+    leak = (state.data[:, :2].sum() + state.data[:, -2:].sum()) / state.data.sum()
+    if leak > 1e-8:
+        print(f"kinetic: warning: vmax = {vmax:g} is too small for the state: {leak:.2e} of "
+              "the mass is in the outermost velocity cells", file=sys.stderr)
+    dt = cfg.dt if cfg.dt is not None else default_dt(params, grid, state.data, cfg.cfl)
+    dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
+    moments = MomentsTracker(params, interrupts=cfg.interval)
+    series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
+
+    def write(P: np.ndarray, t: float) -> None:
+        s = moments.series()
+        keep = s["t"] > (t0 + 1e-9 if prev is not None else -1.0)
+        merged = {k: list(series[k]) + list(np.asarray(s[k])[keep]) for k in SERIES}
+        save_phase_run(out, params, grid, merged, P, t, cfg.text, dt)
+
+    trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
+                                            cfg.interval)]
+    if progress:
+        trackers.append("progress")
+    eq = FokkerPlanckBoltzmannPDE(params)
+    solver = StrangSplittingSolver(eq, cfl=cfg.cfl)
+    controller = pde.Controller(solver, t_range=(t0, cfg.t_end), tracker=trackers)
+    final = controller.run(state, dt=dt)
+    write(final.data, cfg.t_end)
+    stored = load_phase_run(out)
+    plot_phase_run(stored["series"], stored["x"], stored["v"], final.data, cfg.t_end,
+                   out.with_name(out.stem + "-density.png"),
+                   out.with_name(out.stem + "-P.png"))
+    summary = _summary(stored["series"], final.data, grid, cfg.t_end, out, params)
+    summary.update(steps=int(solver.info.get("steps", 0)), dt=dt,
+                   rejected_steps=int(solver.info.get("rejected_steps", 0)))
+    return summary
+
+
+def _initial(cfg, grid: pde.CartesianGrid) -> pde.ScalarField:
+    init = cfg.initial
+    if "restart" in init:
+        prev = load_phase_run(init["restart"])
+        if prev["P"].shape != grid.shape:
+            raise ParameterError(f"restart file {init['restart']!r} has grid {prev['P'].shape}, "
+                                 f"the config asks for {grid.shape}")
+        return pde.ScalarField(grid, prev["P"])
+    pert = init.get("perturbation", {})
+    return homogeneous_initial_state(cfg.params, grid, mode=pert.get("mode"),
+                                     amplitude=pert.get("amplitude", 0.0),
+                                     random=pert.get("random"), seed=pert.get("seed", 0))
+
+
+def _summary(series: dict, P: np.ndarray, grid, t: float, out: Path, params) -> dict:
+    n = np.asarray(series["density"])
+    amp = np.abs(np.fft.rfft(n, axis=1)[:, 1]) * 2 / n.shape[1] if n.size else np.array([])
+    v = grid.axes_coords[1]
+    dv = grid.discretization[1]
+    edge = (P[:, :2].sum() + P[:, -2:].sum()) / P.sum()
+    return {"t": t, "nx": grid.shape[0], "nv": grid.shape[1], "output": str(out),
+            "energy": float(series["energy"][-1]), "dissipation": float(series["dissipation"][-1]),
+            "energy_balance_residual": float(series["energy_balance_residual"][-1]),
+            "total_mass": float(P.sum() * grid.discretization[0] * dv),
+            "momentum": float((P * v).sum() * grid.discretization[0] * dv),
+            "mode1_amplitude": float(amp[-1]) if amp.size else None,
+            "leakage": float(edge), "records": int(len(series["t"]))}
