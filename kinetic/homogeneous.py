@@ -240,7 +240,7 @@ class HomogeneousSolver:
         if self.params.r == 1.0:   # Q vanishes identically in 1D: no collisional limit
             nu = 0.0
         else:
-            nu = float(np.max(self.equation.collision.frequency(P)))
+            nu = self.equation.collision.max_frequency(P)
         h = self.cfl / nu if nu > 0 else math.inf
         if self.dt_max is not None:
             h = min(h, self.dt_max)

@@ -71,6 +71,36 @@ class CollisionOperator:
                                       self.kernel_code, nu)
         return nu[0] if single else nu
 
+    def max_frequency(self, P: np.ndarray) -> float:
+        """max over rows and cells of :meth:`frequency`, in O(nrows nv): nu(v) is convex in v,
+        so its maximum is at an edge cell, nu = Lambda (v_top n + |j|) with j = sum v P dv
+        (hard rods), and nu <= Lambda n (Maxwell)."""
+        rows, _ = _rows(P)
+        dv = self.grid.dv
+        n = rows.sum(axis=1) * dv
+        if self.kernel_code == coll.HARD_RODS:
+            j = rows @ self.grid.v * dv
+            return float(self.params.Lambda * np.max(self.grid.v[-1] * n + np.abs(j)))
+        return float(self.params.Lambda * np.max(n))
+
+    def support_frequency(self, P: np.ndarray, threshold: float = 1e-10) -> float:
+        """max of :meth:`frequency` over the cells that carry mass (P_k > threshold max P of
+        the row), in O(nrows nv): nu is convex in v, so the maximum sits at the two ends of
+        the support. It sets the accuracy of a collision step; cells beyond carry no mass."""
+        rows, _ = _rows(P)
+        v, dv = self.grid.v, self.grid.dv
+        mass = rows > threshold * rows.max(axis=1, keepdims=True)
+        lo = np.argmax(mass, axis=1)
+        hi = rows.shape[1] - 1 - np.argmax(mass[:, ::-1], axis=1)
+        if self.kernel_code == coll.HARD_RODS:
+            ends = np.stack([v[lo], v[hi]], axis=1)                     # (rows, 2)
+            nu = (np.abs(ends[:, :, None] - v[None, None, :]) * rows[:, None, :]).sum(-1)
+        else:
+            n = rows.sum(axis=1, keepdims=True)
+            nu = n - np.stack([rows[np.arange(len(rows)), lo],
+                               rows[np.arange(len(rows)), hi]], axis=1)
+        return float(self.params.Lambda * dv * nu.max())
+
     def dissipation(self, P: np.ndarray) -> np.ndarray | float:
         """Energy loss per unit length, from the pair rule (independent of the tables)."""
         rows, single = _rows(P)

@@ -33,6 +33,7 @@ import pde
 from pde.backends.numpy.backend import NumpyBackend
 from pde.solvers.base import SolverBase
 from pde.trackers.base import TrackerBase
+from threadpoolctl import threadpool_limits
 
 from .grid import VelocityGrid
 from .homogeneous import HomogeneousSolver
@@ -196,8 +197,8 @@ class StrangSplittingSolver(SolverBase):
         info = self.info
 
         def local_step(P: np.ndarray, h: float) -> np.ndarray:
-            nu = float(np.max(local.equation.collision.frequency(P))) if \
-                self.pde.params.r < 1.0 else 0.0
+            coll = local.equation.collision
+            nu = coll.support_frequency(P) if self.pde.params.r < 1.0 else 0.0
             n_sub = max(1, math.ceil(h * nu / self.cfl))
             while True:
                 sub = h / n_sub
@@ -220,11 +221,14 @@ class StrangSplittingSolver(SolverBase):
             steps = max(1, round((t_end - t_start) / dt))
             P = np.ascontiguousarray(state_data, dtype=np.float64)
             buf = np.empty_like(P)
-            for _ in range(steps):
-                stream_rows(P, half_shift, buf)
-                P = local_step(buf, dt)
-                stream_rows(P, half_shift, buf)
-                P, buf = buf, P
+            # the collision kernel uses numba's threads; a threaded BLAS for the small
+            # exponential-matrix products competes with them (measured: 1.6x slower)
+            with threadpool_limits(1, user_api="blas"):
+                for _ in range(steps):
+                    stream_rows(P, half_shift, buf)
+                    P = local_step(buf, dt)
+                    stream_rows(P, half_shift, buf)
+                    P, buf = buf, P
             state_data[...] = P
             info["steps"] += steps
             return t_start + steps * dt
@@ -238,7 +242,7 @@ def default_dt(params: Parameters, grid: pde.CartesianGrid, P: np.ndarray | None
     vg = velocity_grid_of(grid)
     dt = grid.discretization[0] / vg.vmax
     if P is not None and params.r < 1.0:
-        nu = float(np.max(CollisionOperator(params, vg).frequency(P)))
+        nu = CollisionOperator(params, vg).max_frequency(P)
         if nu > 0:
             dt = min(dt, 4 * cfl / nu)
     return dt

@@ -136,3 +136,25 @@ def test_second_order_convergence_in_dv():
         errors.append(np.max(np.abs(np.interp(vs, grid.v, Q) - exact)))
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(orders > 1.8), (errors, orders)
+
+
+def test_max_frequency_is_the_maximum_of_frequency():
+    for kernel in ("hard-rods", "maxwell"):
+        grid = VelocityGrid(50, 3.0)
+        op = CollisionOperator(Parameters(kernel=kernel, Lambda=0.7), grid)
+        P = np.stack([random_state(50) for _ in range(4)])
+        nu = op.frequency(P)
+        if kernel == "hard-rods":
+            assert abs(op.max_frequency(P) - nu.max()) < 1e-13 * nu.max()
+        else:
+            assert nu.max() <= op.max_frequency(P) * (1 + 1e-14) <= nu.max() * 1.2
+
+
+def test_support_frequency_is_max_over_the_support():
+    for kernel in ("hard-rods", "maxwell"):
+        grid = VelocityGrid(60, 3.0)
+        op = CollisionOperator(Parameters(kernel=kernel), grid)
+        P = np.stack([grid.gaussian(1.0, 0.2, velocity=u) for u in (-0.5, 0.0, 0.7)])
+        nu = op.frequency(P)
+        support = P > 1e-10 * P.max(axis=1, keepdims=True)
+        assert abs(op.support_frequency(P) - nu[support].max()) < 1e-13 * nu.max()
