@@ -75,14 +75,13 @@ def stiff_comparison(quick: bool) -> dict:
     t_end = 0.5
 
     def pde_rk(tol: float):
-        solver = pde.ExplicitSolver(eq, scheme="runge-kutta", adaptive=True, tolerance=tol,
-                                    backend="numba")
+        solver = pde.RungeKuttaSolver(eq, adaptive=True, tolerance=tol, backend="numba")
         ctrl = pde.Controller(solver, t_range=t_end, tracker=None)
         t0 = time.perf_counter()
         out = ctrl.run(state.copy(), dt=1e-5)
         wall = time.perf_counter() - t0
         steps = solver.info.get("steps", 0)
-        return out.data, wall, 6 * steps   # Dormand-Prince/Cash-Karp: 6 evaluations a step
+        return out.data, wall, 6 * steps   # RK 5(4) (Cash-Karp): 6 evaluations a step
 
     ref, _, _ = pde_rk(1e-10)
     pde_rk(1e-4)                                              # compile

@@ -107,8 +107,8 @@ def test_agrees_with_py_pde_runge_kutta():
     grid = phase_space_grid(10.0, 16, VelocityGrid(24, 4.0))
     state = smooth_state(grid, T0=0.8)
     eq = FokkerPlanckBoltzmannPDE(p)
-    ref = eq.solve(state, t_range=1.0, dt=1e-3, solver="explicit", scheme="runge-kutta",
-                   adaptive=True, tolerance=1e-10, backend="numba", tracker=None)
+    ref = eq.solve(state, t_range=1.0, dt=1e-3, solver="runge-kutta", adaptive=True,
+                   tolerance=1e-10, backend="numba", tracker=None)
     ours = solve(p, state, 1.0, dt=0.0125).data
     # same equation, different transport discretisations (semi-discrete limited upwind vs
     # exact-shift MUSCL-Hancock): they agree to the O(dx^2) transport error, here ~1e-3
