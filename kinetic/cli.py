@@ -183,10 +183,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
+    from .io import check_writable
     from .phase_run import run_phase_space
 
     for p in (out.with_name(out.stem + "-density.png"), out.with_name(out.stem + "-P.png")):
-        check_writable_png(p)
+        check_writable(p)
     summary = _clean(run_phase_space(cfg, out, args.resume,
                                      not args.no_progress and sys.stderr.isatty()))
     if args.json:
@@ -196,11 +197,6 @@ def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
               f"cells: mode-1 density amplitude {summary['mode1_amplitude']}, energy balance "
               f"residual {summary['energy_balance_residual']:.3g}; wrote {out} and PNGs")
     return 0
-
-
-def check_writable_png(path) -> None:
-    from .io import check_writable
-    check_writable(path)
 
 
 def main(argv: list[str] | None = None) -> int:

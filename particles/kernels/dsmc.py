@@ -22,16 +22,13 @@ import math
 import numpy as np
 from numba import njit
 
+from .bath import ou_coefficients
+
 
 @njit(cache=True)
 def _bath(x, v, dt, tau, T_F, L, move):
     n = v.shape[0]
-    if math.isinf(tau):
-        decay = 1.0
-        kick = 0.0
-    else:
-        decay = math.exp(-dt / tau)
-        kick = math.sqrt(T_F * (1.0 - decay * decay))
+    decay, kick = ou_coefficients(dt, tau, T_F)
     for k in range(n):
         if move:
             for d in range(x.shape[1]):

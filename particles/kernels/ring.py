@@ -15,11 +15,11 @@ Bath: every dt the exact Ornstein-Uhlenbeck update
     v <- v e^{-dt/tau} + sqrt(T_F (1-e^{-2dt/tau})) xi.
 """
 
-import math
 
 import numpy as np
 from numba import njit
 
+from .bath import ou_coefficients
 from .heap import heap_build, heap_update
 
 INF = np.inf
@@ -71,12 +71,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
     keys = np.empty(n)
     heap = np.empty(n, dtype=np.int64)
     pos = np.empty(n, dtype=np.int64)
-    if math.isinf(tau):
-        decay = 1.0
-        kick = 0.0
-    else:
-        decay = math.exp(-dt / tau)
-        kick = math.sqrt(T_F * (1.0 - decay * decay))
+    decay, kick = ou_coefficients(dt, tau, T_F)
     box = L / n_boxes
     energy = 0.0
     for k in range(n):
