@@ -1,0 +1,78 @@
+"""The quick validation report: every row present, rows compare what they claim, verdicts
+computed, resumable, failures reported without sinking the sweep."""
+
+import json
+
+import pytest
+
+from validation.__main__ import build
+from validation.checks import GROUPS
+from validation.runner import run_all
+
+EXPECTED = {
+    "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
+    "paper_thermo_limit": 2, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 16,
+    "kinetic_vs_spatial_dsmc": 1, "md_vs_kinetic": 6, "performance": 4,
+}
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    summary = build(out, quick=True, log=lambda m: None)
+    return out, summary
+
+
+def test_every_row_is_there_and_well_formed(report):
+    out, s = report
+    assert json.loads((out / "summary.json").read_text()) == json.loads(json.dumps(s))
+    assert (out / "index.html").exists()
+    groups = {}
+    for r in s["rows"]:
+        groups[r["group"]] = groups.get(r["group"], 0) + 1
+        assert r["verdict"] in ("pass", "fail", "info"), r       # no errored check or run
+        for key in ("name", "quantity", "reference", "reference_source", "measured",
+                    "tolerance", "comparison"):
+            assert key in r
+        if r["verdict"] in ("pass", "fail") and r["uncertainty"] is not None:
+            # the verdict is the stated comparison of the numbers
+            assert r["tolerance"] is not None and r["measured"] is not None
+    assert groups == EXPECTED
+    assert {g.name for g in GROUPS} == set(EXPECTED)
+    assert s["failed_runs"] == []
+    for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png"):
+        assert (out / "figures" / fig).exists()
+
+
+def test_rows_compare_what_they_claim(report):
+    _, s = report
+    for r in s["rows"]:
+        if r["group"] == "kinetic_vs_dsmc":
+            assert r["reference_source"] == "kinetic steady state"
+            assert "DSMC" in r["quantity"] and "kinetic vs DSMC" in r["comparison"]
+            assert (abs(r["measured"] - r["reference"]) <= r["tolerance"]) == \
+                (r["verdict"] == "pass")
+        if r["group"] == "md_vs_kinetic":
+            assert "MD" in r["comparison"] and r["reference_source"].startswith("kinetic")
+        if r["group"].startswith("paper_") and r["group"] != "paper_dsmc_2d":
+            assert "MD" in r["comparison"] or "walls" in r["comparison"]
+    kd = [r for r in s["rows"] if r["group"] == "kinetic_vs_dsmc"]
+    # where the Boltzmann equation is exact the kinetic solver must agree with DSMC
+    assert all(r["verdict"] == "pass" for r in kd)
+
+
+def test_stored_runs_are_reused(report):
+    out, _ = report
+    messages = []
+    build(out, quick=True, log=messages.append)
+    assert any("0 to run" in m for m in messages), messages
+
+
+def test_a_failing_run_is_reported_not_fatal(tmp_path):
+    specs = [{"kind": "kinetic_steady", "r": 0.7, "tau": 10.0, "kernel": "hard-rods"},
+             {"kind": "kinetic_steady", "r": 1.7, "tau": 10.0, "kernel": "hard-rods"}]
+    res = run_all(specs, tmp_path, log=lambda m: None)
+    oks = sorted(rec["ok"] for rec in res.values())
+    assert oks == [False, True]
+    bad = next(rec for rec in res.values() if not rec["ok"])
+    assert "ParameterError" in bad["error"]

@@ -1,0 +1,610 @@
+"""The checks of the report: each group turns its case (TOML) into run specs, and the runs'
+results into rows (name, quantity, reference, measured, uncertainty, tolerance, verdict) and
+figures. Verdicts are computed here from the numbers; tolerances come from the case files."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .runner import spec_key  # noqa: E402
+
+
+def row(group: str, name: str, quantity: str, reference, source: str, measured,
+        uncertainty, tolerance, passed: bool | str | None, comparison: str) -> dict:
+    def clean(x):
+        if isinstance(x, (np.floating, np.integer)):
+            x = x.item()
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        return x
+
+    if passed is None:
+        verdict = "error"
+    elif passed == "info":
+        verdict = "info"          # a quantified comparison with no expectation to test
+    else:
+        verdict = "pass" if passed else "fail"
+    return {"group": group, "name": name, "quantity": quantity, "reference": clean(reference),
+            "reference_source": source, "measured": clean(measured),
+            "uncertainty": clean(uncertainty), "tolerance": clean(tolerance),
+            "verdict": verdict, "comparison": comparison}
+
+
+class Group:
+    name = ""
+    title = ""
+
+    def __init__(self, case: dict, mode: str):
+        self.case = case
+        self.mode = mode
+
+    def size(self, section: dict) -> dict:
+        return section[self.mode]
+
+    def specs(self) -> list[dict]:
+        raise NotImplementedError
+
+    def rows(self, res: dict, figdir: Path) -> tuple[list[dict], list[str]]:
+        raise NotImplementedError
+
+    @staticmethod
+    def get(res: dict, spec: dict):
+        rec = res.get(spec_key(spec))
+        if rec is None or not rec.get("ok"):
+            return None
+        return rec["result"]
+
+    def failed_row(self, name: str, quantity: str, spec: dict, res: dict) -> dict:
+        rec = res.get(spec_key(spec), {})
+        return row(self.name, name, quantity, None, "", None, None, None, None,
+                   f"run failed: {rec.get('error', 'missing')}")
+
+
+def _save(fig, figdir: Path, name: str) -> str:
+    path = figdir / name
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return name
+
+
+# ------------------------------------------------------------------------ the paper (MD)
+class PaperD2(Group):
+    name = "paper_d2"
+    title = "Correlation dimension d2 of the ring (paper Fig. 2)"
+
+    def _specs(self):
+        c = self.case["d2"]
+        q = self.size(c)
+        return [[{"kind": "ring", "r": r, "tau": c["tau"], "t_end": q["t_end"],
+                  "t_equil": q["t_equil"], "seed": s, "extras": True, "cost": q["t_end"] / 1e3}
+                 for s in range(q["seeds"])] for r in c["r"]]
+
+    def specs(self):
+        return [s for group in self._specs() for s in group]
+
+    def rows(self, res, figdir):
+        c = self.case["d2"]
+        rows, figs = [], []
+        fig, ax = plt.subplots(figsize=(5.5, 4))
+        for r, ref, group in zip(c["r"], c["reference"], self._specs(), strict=True):
+            outs = [self.get(res, s) for s in group]
+            if any(o is None for o in outs):
+                rows.append(self.failed_row(f"d2 r={r}", "d2", group[0], res))
+                continue
+            d2 = np.array([o["summary"]["d2"] for o in outs])
+            err = (d2.std(ddof=1) / math.sqrt(len(d2)) if len(d2) > 1
+                   else outs[0]["summary"]["d2_err"])
+            tol = c["tolerance"] + 4 * err
+            rows.append(row(self.name, f"d2 tau={c['tau']:g} r={r}", "d2 from C(R), fit on "
+                            f"{c['fit_range'][0]}-{c['fit_range'][1]} mean spacings", ref,
+                            "paper", d2.mean(), err, tol, abs(d2.mean() - ref) <= tol,
+                            "ring MD vs the paper"))
+            C = outs[0]["C"]
+            ax.loglog(C["R"], C["C"], label=f"r = {r}: d2 = {d2.mean():.2f}")
+        ax.set_xlabel("R")
+        ax.set_ylabel("C(R)")
+        ax.legend(frameon=False)
+        ax.set_title(f"tau = {c['tau']:g}, N = 200, L = 200")
+        figs.append(_save(fig, figdir, "d2.png"))
+        # density snapshot (paper Fig. 1) from the first r
+        out = self.get(res, self._specs()[0][0])
+        if out is not None:
+            fig, ax = plt.subplots(figsize=(5.5, 3))
+            counts, edges = np.histogram(out["snapshot"], bins=100, range=(0, 200))
+            ax.step(edges[:-1], counts, where="post")
+            ax.axhline(2.0, ls="--", color="k", lw=0.8)
+            ax.set_xlabel("x")
+            ax.set_ylabel("particles per box")
+            ax.set_title(f"snapshot, tau = {c['tau']:g}, r = {c['r'][0]}")
+            figs.append(_save(fig, figdir, "snapshot.png"))
+        return rows, figs
+
+
+class VelocityDistribution(Group):
+    name = "paper_pv"
+    title = "Velocity distribution P(v/sigma) (paper Fig. 3)"
+
+    def _specs(self):
+        c = self.case["velocity_distribution"]
+        q = self.size(c)
+        out = []
+        for tau, r in c["cases"]:
+            t_end = q["t_end"] if tau > 1 else q["t_end_short_tau"]
+            out.append({"kind": "ring", "r": r, "tau": tau, "t_end": t_end,
+                        "t_equil": min(q["t_equil"], 0.2 * t_end), "extras": True,
+                        "snapshot": 5.0 if tau > 1 else 0.5, "cost": t_end / 1e3 * (
+                            1 if tau > 1 else 100)})
+        return out
+
+    def specs(self):
+        return self._specs()
+
+    def rows(self, res, figdir):
+        from particles.observables import toy_model_scaled
+
+        rows, figs = [], []
+        fig, ax = plt.subplots(figsize=(5.5, 4))
+        u = np.linspace(-6, 6, 241)
+        ax.semilogy(u, np.exp(-u * u / 2) / math.sqrt(2 * math.pi), "k-.", label="Gaussian")
+        for spec in self._specs():
+            out = self.get(res, spec)
+            label = f"tau={spec['tau']:g}, r={spec['r']}"
+            if out is None:
+                rows.append(self.failed_row(f"kurtosis {label}", "kurtosis", spec, res))
+                continue
+            s = out["summary"]
+            K, dK = s["kurtosis"], s["kurtosis_err"]
+            n = 200
+            if spec["tau"] < 1:
+                ref = 3 * (n - 1) / (n + 1)
+                rows.append(row(self.name, f"kurtosis {label}", "kurtosis of v (Gaussian)",
+                                ref, "paper: Gaussian", K, dK, 4 * dK, abs(K - ref) <= 4 * dK,
+                                "ring MD vs the Gaussian"))
+            else:
+                rows.append(row(self.name, f"kurtosis {label}", "kurtosis of v (> 3: "
+                                "non-Gaussian)", 3.0, "paper: non-Gaussian", K, dK, 4 * dK,
+                                K - 3.0 > 4 * dK, "ring MD vs the Gaussian"))
+                bf = out["box_fit"]
+                ax.semilogy(u, toy_model_scaled(u, bf["alpha"], bf["beta"]), "--",
+                            label=f"toy model (alpha={bf['alpha']:.2f}, beta={bf['beta']:.2f})")
+            h = out["hist_scaled"]
+            d = np.array(h["density"])
+            e = np.array(h["error"])
+            ok = d > 0
+            ax.errorbar(np.array(h["centres"])[ok], d[ok], yerr=e[ok], fmt="o", ms=3,
+                        label=f"MD {label}")
+        ax.set_ylim(1e-5, 1)
+        ax.set_xlabel("v / sigma")
+        ax.set_ylabel("P(v / sigma)")
+        ax.legend(frameon=False, fontsize=7)
+        figs.append(_save(fig, figdir, "pv.png"))
+        return rows, figs
+
+
+class Boxes(Group):
+    name = "paper_boxes"
+    title = "Box statistics at tau = 100, r = 0.7"
+
+    def spec(self):
+        c = self.case["boxes"]
+        q = self.size(c)
+        return {"kind": "ring", "r": c["r"], "tau": c["tau"], "t_end": q["t_end"],
+                "t_equil": q["t_equil"], "extras": True, "seed": 7, "cost": q["t_end"] / 1e3}
+
+    def specs(self):
+        return [self.spec()]
+
+    def rows(self, res, figdir):
+        c = self.case["boxes"]
+        out = self.get(res, self.spec())
+        names = [("alpha", "N_box(m) ~ exp(-alpha m)/m"), ("beta", "sigma^2(m) ~ m^-beta"),
+                 ("gamma", "v_rel(m) ~ m^-gamma"), ("ncoll_exponent", "N_coll(rho) ~ rho^k")]
+        if out is None:
+            return [self.failed_row(k, q, self.spec(), res) for k, q in names], []
+        rows = []
+        fit = dict(out["box_fit"])
+        fit["ncoll_exponent"] = out["ncoll"]["exponent"]
+        fit["ncoll_exponent_err"] = out["ncoll"]["exponent_err"]
+        for key, quantity in names:
+            ref = c[key]
+            m, e = fit[key], fit[f"{key}_err"]
+            tol = c["relative_tolerance"] * ref + 4 * e
+            rows.append(row(self.name, key, quantity, ref, "paper", m, e, tol,
+                            abs(m - ref) <= tol, "ring MD vs the paper"))
+        b = out["boxes"]
+        fig, axes = plt.subplots(2, 2, figsize=(8, 6))
+        m = np.array(b["m"], dtype=float)
+        axes[0, 0].semilogy(m[1:], np.array(b["N_box"])[1:] * m[1:], "o")
+        axes[0, 0].set_title("m N_box(m)")
+        axes[0, 1].loglog(m[1:], np.array(b["sigma2"])[1:], "o")
+        axes[0, 1].set_title("sigma^2(m)")
+        axes[1, 0].loglog(m[2:], np.array(b["v_rel"])[2:], "o")
+        axes[1, 0].set_title("v_rel(m)")
+        axes[1, 1].loglog(out["ncoll"]["rho"], out["ncoll"]["rate"], "o")
+        axes[1, 1].set_title("N_coll(rho)")
+        for ax in axes.flat:
+            ax.grid(alpha=0.3)
+        return rows, [_save(fig, figdir, "boxes.png")]
+
+
+class EnergyBalance(Group):
+    name = "paper_energy_balance"
+    title = "Energy balance W = (T_F - 2E)/tau (paper eq. 3)"
+
+    def _specs(self):
+        c = self.case["energy_balance"]
+        q = self.size(c)
+        return [{"kind": "ring", "r": r, "tau": tau, "t_end": q["t_end"],
+                 "t_equil": q["t_equil"], "seed": 3, "cost": q["t_end"] / 1e3}
+                for tau in c["tau"] for r in c["r"]]
+
+    def specs(self):
+        return self._specs()
+
+    def rows(self, res, figdir):
+        k = self.case["energy_balance"]["sigmas"]
+        rows, pts = [], []
+        for spec in self._specs():
+            out = self.get(res, spec)
+            name = f"tau={spec['tau']:g} r={spec['r']}"
+            if out is None:
+                rows.append(self.failed_row(name, "W/[(T_F-2E)/tau] - 1", spec, res))
+                continue
+            s = out["summary"]
+            res_, err = s["energy_balance_residual"], s["energy_balance_residual_err"]
+            rows.append(row(self.name, name, "W / [(T_F - 2E)/tau] - 1", 0.0, "paper eq. 3",
+                            res_, err, k * err, abs(res_) <= k * err, "ring MD vs eq. 3"))
+            pts.append(((1 - 2 * s["energy"]) / spec["tau"], s["dissipation"]))
+        figs = []
+        if pts:
+            fig, ax = plt.subplots(figsize=(4.5, 4))
+            p = np.array(pts)
+            ax.loglog(p[:, 0], p[:, 1], "o")
+            lim = [p.min() * 0.8, p.max() * 1.2]
+            ax.plot(lim, lim, "k--", lw=0.8)
+            ax.set_xlabel("(T_F - 2E)/tau")
+            ax.set_ylabel("W")
+            figs.append(_save(fig, figdir, "energy_balance.png"))
+        return rows, figs
+
+
+class ThermodynamicLimit(Group):
+    name = "paper_thermo_limit"
+    title = "<E> and <W> against N: ring vs walls model"
+
+    def _specs(self):
+        c = self.case["thermodynamic_limit"]
+        q = self.size(c)
+        ring = [{"kind": "ring", "n": n, "length": float(n), "r": c["r"], "tau": c["tau"],
+                 "t_end": q["t_end"], "t_equil": q["t_equil"], "seed": 5,
+                 "cost": q["t_end"] / 1e3 * n / 200} for n in c["n"]]
+        walls = [{"kind": "walls", "n": n, "length": float(n), "r": c["r"],
+                  "t_end": q["walls_t_end"], "t_equil": 0.2 * q["walls_t_end"], "seed": 5}
+                 for n in c["n"]]
+        return ring, walls
+
+    def specs(self):
+        ring, walls = self._specs()
+        return ring + walls
+
+    def rows(self, res, figdir):
+        c = self.case["thermodynamic_limit"]
+        ring, walls = self._specs()
+        rows = []
+        data = {}
+        for label, specs in (("ring", ring), ("walls", walls)):
+            outs = [self.get(res, s) for s in specs]
+            if any(o is None for o in outs):
+                rows.append(self.failed_row(f"{label} E(N)", "E(N)", specs[0], res))
+                continue
+            E = np.array([o["summary"]["energy"] for o in outs])
+            dE = np.array([o["summary"]["energy_err"] for o in outs])
+            W = np.array([o["summary"]["dissipation"] for o in outs])
+            data[label] = (np.array(c["n"]), E, dE, W)
+        k = c["sigmas"]
+        if "ring" in data:
+            n, E, dE, _ = data["ring"]
+            diff = E[-1] - E[-2]
+            err = math.hypot(dE[-1], dE[-2])
+            rows.append(row(self.name, "ring: E(N) independent of N", "E(N=max) - E(N=max/2)",
+                            0.0, "paper: thermodynamic limit", diff, err, k * err,
+                            abs(diff) <= k * err, "ring MD, two largest N"))
+        if "walls" in data:
+            n, E, dE, _ = data["walls"]
+            coef, cov = np.polyfit(n, np.log(E), 1, cov=True)
+            cdec, cerr = -coef[0], math.sqrt(cov[0, 0])
+            rows.append(row(self.name, "walls: E(N) ~ exp(-cN)", "decay constant c", 0.0,
+                            "paper: exp(-cN), c > 0", cdec, cerr, k * cerr, cdec > k * cerr,
+                            "walls MD: c significantly > 0"))
+        figs = []
+        if data:
+            fig, axes = plt.subplots(1, 2, figsize=(8, 3.5))
+            for label, (n, E, dE, W) in data.items():
+                axes[0].errorbar(n, E, yerr=dE, fmt="o-", label=label)
+                axes[1].plot(n, W, "o-", label=label)
+            axes[0].set_yscale("log")
+            axes[1].set_yscale("log")
+            axes[0].set_xlabel("N")
+            axes[1].set_xlabel("N")
+            axes[0].set_ylabel("<E>")
+            axes[1].set_ylabel("<W>")
+            axes[0].legend(frameon=False)
+            figs.append(_save(fig, figdir, "thermo_limit.png"))
+        return rows, figs
+
+
+class DSMC2D(Group):
+    name = "paper_dsmc_2d"
+    title = "2D DSMC at large tau and strong inelasticity"
+
+    def spec(self):
+        c = self.case["dsmc_2d"]
+        q = self.size(c)
+        return {"kind": "dsmc", "mode": "2d", "n": c["n"], "length": c["length"], "r": c["r"],
+                "tau": c["tau"], "t_end": q["t_end"], "t_equil": q["t_equil"], "snapshot": 2.0,
+                "cost": q["t_end"] / 100}
+
+    def specs(self):
+        return [self.spec()]
+
+    def rows(self, res, figdir):
+        out = self.get(res, self.spec())
+        if out is None:
+            return [self.failed_row("d2 < 2", "d2", self.spec(), res)], []
+        s = out["summary"]
+        K, dK = out["K"], out["K_err"]
+        return [row(self.name, "d2 < 2", "d2 (2D, fit 0.01-1 spacings)", 2.0,
+                    "paper: below 2", s["d2"], s["d2_err"], 4 * s["d2_err"],
+                    s["d2"] + 4 * s["d2_err"] < 2.0, "2D DSMC vs the paper"),
+                row(self.name, "non-Gaussian tails", "kurtosis per component", 3.0,
+                    "paper: non-Gaussian", K, dK, 4 * dK, K - 3 > 4 * dK,
+                    "2D DSMC vs the Gaussian")], []
+
+
+# -------------------------------------------------------------- kinetic against DSMC
+class KineticDSMC(Group):
+    name = "kinetic_vs_dsmc"
+    title = "Kinetic solver against homogeneous DSMC (Boltzmann exact)"
+
+    def points(self):
+        c = self.case["homogeneous"]
+        q = self.size(c)
+        pts = []
+        for kernel in c["kernels"]:
+            for r in q["r"]:
+                for tau in q["tau"]:
+                    dt = min(tau / 20, 0.05)
+                    base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"],
+                            "length": float(q["n"]), "r": r, "tau": tau, "kernel": kernel,
+                            "t_end": q["t_end"], "t_equil": q["t_equil"], "seed": 11}
+                    cost = q["n"] * q["t_end"] / dt / 1e7
+                    pts.append({"kin": {"kind": "kinetic_steady", "r": r, "tau": tau,
+                                        "kernel": kernel},
+                                "d1": dict(base, dt=dt, cost=cost),
+                                "d2": dict(base, dt=dt / 2, cost=2 * cost)})
+        return pts
+
+    def dist_specs(self):
+        c = self.case["distribution"]
+        q = self.size(c)
+        base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"], "length": float(q["n"]),
+                "r": c["r"], "tau": c["tau"], "kernel": c["kernel"], "t_end": q["t_end"],
+                "t_equil": q["t_equil"], "histogram": True, "seed": 12, "dt": 0.025,
+                "cost": q["n"] * q["t_end"] / 0.025 / 1e7}
+        return {"kind": "kinetic_steady", "r": c["r"], "tau": c["tau"],
+                "kernel": c["kernel"]}, base
+
+    def specs(self):
+        out = []
+        for p in self.points():
+            out += [p["kin"], p["d1"], p["d2"]]
+        return out + list(self.dist_specs())
+
+    def rows(self, res, figdir):
+        k = self.case["homogeneous"]["sigmas"]
+        rows = []
+        devs = []
+        for p in self.points():
+            kin, a, b = (self.get(res, p[x]) for x in ("kin", "d1", "d2"))
+            name = (f"{p['kin']['kernel']} r={p['kin']['r']} tau={p['kin']['tau']:g}")
+            if kin is None or a is None or b is None:
+                bad = next(p[x] for x in ("kin", "d1", "d2") if self.get(res, p[x]) is None)
+                rows.append(self.failed_row(name, "T", bad, res))
+                continue
+            for q, disc in (("T", "T_disc"), ("K", "K_disc")):
+                extrap = 2 * b[q] - a[q]
+                err = math.sqrt(4 * b[f"{q}_err"] ** 2 + a[f"{q}_err"] ** 2)
+                tol = k * err + kin[disc]
+                label = "temperature" if q == "T" else "kurtosis"
+                rows.append(row(self.name, f"{label} {name}", f"{label} (DSMC extrapolated "
+                                "to dt = 0)", kin[q], "kinetic steady state", extrap, err, tol,
+                                abs(extrap - kin[q]) <= tol, "kinetic vs DSMC (homogeneous)"))
+                if q == "T":
+                    devs.append((name, extrap / kin[q] - 1, err / kin[q]))
+        figs = []
+        if devs:
+            fig, ax = plt.subplots(figsize=(7, 3.5))
+            ax.errorbar(range(len(devs)), [d[1] for d in devs], yerr=[4 * d[2] for d in devs],
+                        fmt="o")
+            ax.axhline(0, color="k", lw=0.8)
+            ax.set_xticks(range(len(devs)))
+            ax.set_xticklabels([d[0] for d in devs], rotation=60, ha="right", fontsize=7)
+            ax.set_ylabel("T_DSMC / T_kinetic - 1 (4 sigma bars)")
+            figs.append(_save(fig, figdir, "kinetic_dsmc_T.png"))
+        kin_spec, d_spec = self.dist_specs()
+        kin, d = self.get(res, kin_spec), self.get(res, d_spec)
+        if kin is not None and d is not None:
+            fig, ax = plt.subplots(figsize=(5.5, 4))
+            h = d["hist"]
+            dens, err = np.array(h["density"]), np.array(h["error"])
+            ok = dens > 0
+            ax.errorbar(np.array(h["centres"])[ok], dens[ok], yerr=err[ok], fmt="o", ms=3,
+                        label="DSMC (dt = 0.025)")
+            P = np.array(kin["P"])
+            ax.semilogy(kin["v"], P / P.sum() / (kin["v"][1] - kin["v"][0]), "-",
+                        label="kinetic")
+            ax.set_ylim(P.max() / P.sum() / (kin["v"][1] - kin["v"][0]) * 1e-6, None)
+            ax.set_xlabel("v")
+            ax.set_ylabel("P(v) / n")
+            ax.legend(frameon=False)
+            ax.set_title(f"r = {kin_spec['r']}, tau = {kin_spec['tau']:g}")
+            figs.append(_save(fig, figdir, "kinetic_dsmc_pv.png"))
+        return rows, figs
+
+
+class DensityWave(Group):
+    name = "kinetic_vs_spatial_dsmc"
+    title = "Decay of a density wave: phase-space kinetic solver against 1D DSMC"
+
+    def _specs(self):
+        import kinetic
+
+        c = self.case["wave"]
+        q = self.size(c)
+        kp = kinetic.Parameters(r=c["r"], tau=c["tau"], density=c["density"],
+                                Lambda=c["Lambda"])
+        T0 = kinetic.steady_state(kp).temperature
+        kin = {"kind": "kinetic_wave", "r": c["r"], "tau": c["tau"], "density": c["density"],
+               "Lambda": c["Lambda"], "length": c["length"], "wave": c["amplitude"],
+               "t_end": q["t_end"], "nx": q["nx"], "nv": q["nv"], "interval": 2.0}
+        ds = [{"kind": "dsmc", "mode": "1d", "n": q["n"], "length": c["length"], "r": c["r"],
+               "tau": c["tau"], "Lambda": c["Lambda"], "wave": c["amplitude"], "T0": T0,
+               "t_end": q["t_end"], "seed": s, "interval": 2.0,
+               "cost": q["n"] * q["t_end"] / 0.05 / 4e6} for s in range(q["seeds"])]
+        return kin, ds
+
+    def specs(self):
+        kin, ds = self._specs()
+        return [kin] + ds
+
+    def rows(self, res, figdir):
+        c = self.case["wave"]
+        kin_spec, ds_specs = self._specs()
+        kin = self.get(res, kin_spec)
+        outs = [self.get(res, s) for s in ds_specs]
+        if kin is None or any(o is None for o in outs):
+            bad = kin_spec if kin is None else ds_specs[[o is None for o in outs].index(True)]
+            return [self.failed_row("density wave", "mode-1 amplitude", bad, res)], []
+        A = np.array([o["amplitude"] for o in outs])
+        mean = A.mean(axis=0)
+        sem = A.std(axis=0, ddof=1) / math.sqrt(len(A))
+        t = np.array(outs[0]["t"])
+        Ak = np.interp(t, kin["t"], kin["amplitude"])
+        allowed = c["sigmas"] * sem + c["bias"] * c["amplitude"]
+        worst = float(np.max(np.abs(mean - Ak) / allowed))
+        j = int(np.argmax(np.abs(mean - Ak) / allowed))
+        rows = [row(self.name, "density wave A(t)", "mode-1 amplitude, worst time "
+                    f"t = {t[j]:g}", float(Ak[j]), "kinetic phase-space solver",
+                    float(mean[j]), float(sem[j]), float(allowed[j]), worst <= 1.0,
+                    f"kinetic vs ensemble of {len(A)} DSMC runs; worst |diff|/tol = "
+                    f"{worst:.2f}")]
+        fig, ax = plt.subplots(figsize=(5.5, 4))
+        ax.plot(kin["t"], kin["amplitude"], "-", label="kinetic")
+        ax.errorbar(t, mean, yerr=4 * sem, fmt="o", ms=3, label=f"DSMC, {len(A)} seeds")
+        ax.set_xlabel("t")
+        ax.set_ylabel("mode-1 density amplitude")
+        ax.legend(frameon=False)
+        return rows, [_save(fig, figdir, "density_wave.png")]
+
+
+class MDvsKinetic(Group):
+    name = "md_vs_kinetic"
+    title = "Where the 1D MD departs from the Boltzmann description"
+
+    def _specs(self):
+        c = self.case["md"]
+        q = self.size(c)
+        return [({"kind": "ring", "r": c["r"], "tau": tau, "t_end": q["t_end"],
+                  "t_equil": q["t_equil"], "seed": 9, "snapshot": min(5.0, tau),
+                  "cost": q["t_end"] / 1e3 * max(1.0, 1.0 / tau)},
+                 {"kind": "kinetic_steady", "r": c["r"], "tau": tau, "kernel": "hard-rods"})
+                for tau in c["tau"]]
+
+    def specs(self):
+        return [s for pair in self._specs() for s in pair]
+
+    def rows(self, res, figdir):
+        k = self.case["md"]["sigmas"]
+        rows, pts = [], []
+        for md_spec, kin_spec in self._specs():
+            md, kin = self.get(res, md_spec), self.get(res, kin_spec)
+            tau = md_spec["tau"]
+            if md is None or kin is None:
+                rows.append(self.failed_row(f"T tau={tau:g}", "T", md_spec, res))
+                continue
+            s = md["summary"]
+            dev = s["temperature"] / kin["T"] - 1
+            err = s["temperature_err"] / kin["T"]
+            pts.append((tau, dev, err, s["kurtosis"], kin["K"], s.get("d2")))
+        if pts:
+            small, large = pts[0], pts[-1]
+            rows.append(row(self.name, f"MD = Boltzmann at tau = {small[0]:g}",
+                            "T_MD / T_kinetic - 1", 0.0, "kinetic (molecular chaos)",
+                            small[1], small[2], k * small[2] + 0.01,
+                            abs(small[1]) <= k * small[2] + 0.01,
+                            "1D MD vs kinetic, bath-dominated regime"))
+            rows.append(row(self.name, f"MD departs at tau = {large[0]:g}",
+                            "T_MD / T_kinetic - 1", 0.0, "kinetic (molecular chaos)",
+                            large[1], large[2], k * large[2],
+                            abs(large[1]) > k * large[2],
+                            "1D MD vs kinetic, clustering regime (not molecularly chaotic)"))
+            for tau, _dev, _err, K_md, K_kin, d2 in pts:
+                rows.append(row(self.name, f"kurtosis tau = {tau:g}", "kurtosis MD (ref: "
+                                "kinetic)", K_kin, "kinetic steady state", K_md, None, None,
+                                "info", f"quantified departure; MD d2 = {d2:.3f}"
+                                if d2 is not None else "quantified departure"))
+            fig, ax = plt.subplots(figsize=(5, 3.5))
+            p = np.array([(a, b, c) for a, b, c, *_ in pts])
+            ax.errorbar(p[:, 0], p[:, 1], yerr=4 * p[:, 2], fmt="o-")
+            ax.set_xscale("log")
+            ax.axhline(0, color="k", lw=0.8)
+            ax.set_xlabel("tau")
+            ax.set_ylabel("T_MD / T_kinetic - 1")
+            return rows, [_save(fig, figdir, "md_vs_kinetic.png")]
+        return rows, []
+
+
+class Performance(Group):
+    name = "performance"
+    title = "Performance on this machine"
+
+    def spec(self):
+        return {"kind": "benchmarks", "quick": True, "cost": 30.0}
+
+    def specs(self):
+        return [self.spec()]
+
+    def rows(self, res, figdir):
+        out = self.get(res, self.spec())
+        if out is None:
+            return [self.failed_row("benchmarks", "", self.spec(), res)], []
+        rows = []
+        c256 = next(r for r in out["kinetic_collision"] if r["nv"] == 256)
+        rows.append(row(self.name, "collision kernel nv=256", "ordered pair updates/s", 3e8,
+                        "target", c256["pair_updates_per_s"], None, None,
+                        c256["pair_updates_per_s"] >= 3e8, "kinetic, one core"))
+        st = out["kinetic_steady"]
+        rows.append(row(self.name, "steady state nv=256", "Newton wall time [s]", 1.0,
+                        "target: well under 1 s", st["newton_wall_s"], None, None,
+                        st["newton_wall_s"] < 1.0, f"time stepping: {st['timestep_wall_s']:.2f}"
+                        " s to the same state"))
+        ring200 = next(r for r in out["ring"] if r["N"] == 200 and "engine" in r["case"])
+        rows.append(row(self.name, "ring MD N=200 (event engine)", "collisions/s", 1e7,
+                        "target", ring200["collisions_per_s"], None, None,
+                        ring200["collisions_per_s"] >= 1e7, "particles, one core"))
+        d = next(r for r in out["dsmc"] if r["mode"] == "1d" and r["N"] == 2000)
+        rows.append(row(self.name, "DSMC 1D N=2000", "particle steps/s", 5e7, "target",
+                        d["particle_steps_per_s"], None, None,
+                        d["particle_steps_per_s"] >= 5e7, "particles, one core"))
+        return rows, []
+
+
+GROUPS = [PaperD2, VelocityDistribution, Boxes, EnergyBalance, ThermodynamicLimit, DSMC2D,
+          KineticDSMC, DensityWave, MDvsKinetic, Performance]

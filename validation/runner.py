@@ -1,0 +1,88 @@
+"""The sweep: specs from the cases, run on Dask, results stored one file per run.
+
+A run's key is the hash of its spec; a finished run is read back from ``DIR/runs/KEY.json``
+instead of being run again, so a killed sweep resumes where it stopped. A failing run is stored
+as a failure for the report (and retried next time); it does not sink the others.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .tasks import run_task
+
+
+def spec_key(spec: dict) -> str:
+    return hashlib.sha1(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _write_json(path: Path, data: dict) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f)
+    os.replace(tmp, path)
+
+
+def run_all(specs: list[dict], out: Path, scheduler: str | None = None,
+            log=print) -> dict[str, dict]:
+    """Run every spec not already stored; return {key: stored record}."""
+    runs = out / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    results: dict[str, dict] = {}
+    todo = []
+    for spec in specs:
+        key = spec_key(spec)
+        path = runs / f"{key}.json"
+        if path.exists():
+            rec = json.loads(path.read_text())
+            if rec.get("ok"):
+                results[key] = rec
+                continue
+        if key not in {spec_key(s) for s in todo}:
+            todo.append(spec)
+    log(f"validation: {len(results)} runs stored, {len(todo)} to run")
+    if not todo:
+        return results
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=min(2, os.cpu_count() or 1), threads_per_worker=1,
+                               processes=True, dashboard_address=None)
+        client = Client(cluster)
+    t0 = time.perf_counter()
+    try:
+        # longest first keeps both workers busy to the end
+        todo.sort(key=lambda s: -s.get("cost", 1.0))
+        futures = [client.submit(run_task, s, pure=False, key=f"run-{spec_key(s)}")
+                   for s in todo]
+        for k, fut in enumerate(as_completed(futures), 1):
+            try:
+                rec = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a worker died: report, go on
+                rec = {"spec": None, "ok": False, "error": f"{type(exc).__name__}: {exc}"}
+            if rec.get("spec") is None:
+                continue
+            key = spec_key(rec["spec"])
+            _write_json(runs / f"{key}.json", rec)
+            results[key] = rec
+            status = "ok" if rec["ok"] else f"FAILED ({rec['error']})"
+            log(f"  [{k}/{len(todo)}] {rec['spec']['kind']} {status} "
+                f"({time.perf_counter() - t0:.0f} s)")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return results
+
+
+def stderr_log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)

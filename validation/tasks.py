@@ -1,0 +1,159 @@
+"""Runs of the validation sweep: one function per kind, a JSON-able spec in, a JSON-able result
+out. They run on Dask workers; :func:`run_task` dispatches on ``spec["kind"]``."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from particles import observables as obs
+from particles.analysis import d2_radii, summarize
+from particles.models import DSMC, DSMCParameters, RingMD, RingParameters, WallsMD, WallsParameters
+
+
+def _hist(vs, scale: bool, bins: int = 61, vrange=None) -> dict:
+    c, d, e = obs.velocity_histogram(vs, bins=bins, scale=scale, vrange=vrange)
+    return {"centres": c.tolist(), "density": d.tolist(), "error": e.tolist()}
+
+
+def ring(spec: dict) -> dict:
+    p = RingParameters(n=spec.get("n", 200), length=spec.get("length", 200.0), r=spec["r"],
+                       tau=spec["tau"])
+    sim = RingMD(p, seed=spec.get("seed", 0))
+    sim.run(spec["t_end"], 1.0, snapshot_interval=spec.get("snapshot", 5.0), progress=False)
+    s = summarize(sim, spec["t_equil"])
+    keep = [k for k, t in enumerate(sim.records.snap_t) if t >= spec["t_equil"]]
+    xs = [sim.records.snap_x[k] for k in keep]
+    vs = [sim.records.snap_v[k] for k in keep]
+    out = {"summary": s}
+    if spec.get("extras"):
+        radii, fit = d2_radii(p.length, p.n)
+        out["C"] = {"R": radii.tolist(),
+                    "C": obs.correlation_integral(xs, p.length, radii).tolist(), "fit": fit}
+        out["hist_scaled"] = _hist(vs, True, vrange=(-6, 6))
+        st = obs.box_statistics(xs, vs, p.length, p.n_boxes)
+        out["boxes"] = {k: np.asarray(v).tolist() for k, v in st.items()}
+        out["box_fit"] = obs.fit_box_exponents(st)
+        rec = sim.records.arrays()
+        sel = rec["t"] > spec["t_equil"]
+        nc = obs.collisions_vs_density(rec["occupancy"][sel], rec["coll_box"][sel],
+                                       np.ones(int(sel.sum())), p.length / p.n_boxes)
+        out["ncoll"] = {"rho": nc["rho"].tolist(), "rate": nc["rate"].tolist(),
+                        "exponent": nc["exponent"], "exponent_err": nc["exponent_err"]}
+        out["snapshot"] = np.mod(xs[-1], p.length).tolist()
+    return out
+
+
+def walls(spec: dict) -> dict:
+    p = WallsParameters(n=spec["n"], length=spec["length"], r=spec["r"], T=1.0)
+    sim = WallsMD(p, seed=spec.get("seed", 0)).run(spec["t_end"], 1.0, progress=False)
+    return {"summary": summarize(sim, spec["t_equil"])}
+
+
+def dsmc(spec: dict) -> dict:
+    p = DSMCParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"],
+                       Lambda=spec.get("Lambda", 1.0), kernel=spec.get("kernel", "hard-rods"),
+                       mode=spec["mode"], dt=spec.get("dt"), l=spec.get("l"))
+    sim = DSMC(p, seed=spec.get("seed", 0))
+    if "wave" in spec:                       # density wave initial condition (1D)
+        A = spec["wave"]
+        rng = np.random.default_rng(spec.get("seed", 0) + 10 ** 6)
+        u = rng.uniform(0, 1, p.n)
+        x = u * p.length
+        for _ in range(60):                  # invert the CDF of 1 + A sin(2 pi x / L)
+            k = 2 * np.pi / p.length
+            F = x + A / k * (1 - np.cos(k * x)) - u * p.length
+            x -= F / (1 + A * np.sin(k * x))
+        sim.x[:, 0] = np.mod(x, p.length)
+        sim.v[:, 0] = rng.normal(0, math.sqrt(spec["T0"]), p.n)
+        sim.v -= sim.v.mean(axis=0)
+    times, amps = [], []
+    interval = spec.get("interval", 1.0)
+    snap = spec.get("snapshot", 1.0)
+    t = 0.0
+    if "wave" in spec:
+        while t < spec["t_end"] - 1e-9:
+            xs = sim.x[:, 0]
+            amps.append(float(2 * np.sin(2 * np.pi * xs / p.length).mean()))
+            times.append(t)
+            t = min(spec["t_end"], t + interval)
+            sim.run(t, interval, progress=False)
+        xs = sim.x[:, 0]
+        amps.append(float(2 * np.sin(2 * np.pi * xs / p.length).mean()))
+        times.append(t)
+        return {"t": times, "amplitude": amps}
+    sim.run(spec["t_end"], 1.0, snapshot_interval=snap, progress=False)
+    keep = [k for k, tt in enumerate(sim.records.snap_t) if tt >= spec["t_equil"]]
+    vs = [sim.records.snap_v[k] for k in keep]
+    T, dT = obs.blocking_error(np.array([np.asarray(v).var(axis=0).mean() for v in vs]))
+    K, dK = obs.blocking_error(np.array([obs.kurtosis(v) for v in vs]))
+    out = {"T": T, "T_err": dT, "K": K, "K_err": dK, "summary": summarize(sim, spec["t_equil"])}
+    if spec.get("histogram"):
+        out["hist"] = _hist([np.asarray(v)[:, 0] for v in vs], False, bins=81)
+    return out
+
+
+def kinetic_steady(spec: dict) -> dict:
+    import kinetic
+
+    p = kinetic.Parameters(r=spec["r"], tau=spec["tau"], kernel=spec["kernel"],
+                           density=spec.get("density", 1.0))
+    g = kinetic.VelocityGrid.for_parameters(p)
+    st = kinetic.steady_state(p, g)
+    fine = kinetic.steady_state(p, kinetic.VelocityGrid(2 * g.nv, g.vmax))
+    return {"T": st.temperature, "K": st.kurtosis, "T_disc": abs(st.temperature - fine.temperature),
+            "K_disc": abs(st.kurtosis - fine.kurtosis), "converged": st.converged,
+            "v": g.v.tolist(), "P": st.P.tolist(), "residual": st.residual}
+
+
+def kinetic_wave(spec: dict) -> dict:
+    import kinetic
+    from kinetic.phase_space import (
+        MomentsTracker,
+        homogeneous_initial_state,
+        phase_space_grid,
+        solve,
+    )
+
+    p = kinetic.Parameters(r=spec["r"], tau=spec["tau"], density=spec["density"],
+                           Lambda=spec["Lambda"])
+    vg = kinetic.VelocityGrid(spec["nv"], p.expected_vmax())
+    grid = phase_space_grid(spec["length"], spec["nx"], vg)
+    state = homogeneous_initial_state(p, grid, mode=1, amplitude=spec["wave"])
+    tr = MomentsTracker(p, interrupts=spec.get("interval", 1.0))
+    solve(p, state, spec["t_end"], trackers=[tr])
+    s = tr.series()
+    n = s["density"]
+    # projection on the initial mode, as for DSMC (no noise bias, keeps the sign)
+    x = grid.axes_coords[0]
+    amp = 2 * (n * np.sin(2 * np.pi * x / spec["length"])).sum(axis=1) / n.sum(axis=1)
+    return {"t": s["t"].tolist(), "amplitude": amp.tolist(), "T0": p.expected_temperature(),
+            "T_steady": float(np.mean(s["temperature"][0]))}
+
+
+def benchmarks(spec: dict) -> dict:
+    from validation import bench_kinetic, bench_particles
+
+    quick = spec.get("quick", True)
+    return {"kinetic_collision": bench_kinetic.bench_collision(quick),
+            "kinetic_steady": bench_kinetic.bench_steady(quick),
+            "ring": bench_particles.bench_ring(True),
+            "dsmc": bench_particles.bench_dsmc(True)}
+
+
+KINDS = {"ring": ring, "walls": walls, "dsmc": dsmc, "kinetic_steady": kinetic_steady,
+         "kinetic_wave": kinetic_wave, "benchmarks": benchmarks}
+
+
+def run_task(spec: dict) -> dict:
+    """Run one spec; errors are returned, not raised, so one failure does not sink the sweep."""
+    t0 = time.perf_counter()
+    try:
+        result = KINDS[spec["kind"]](spec)
+        result["wall_s"] = time.perf_counter() - t0
+        return {"spec": spec, "ok": True, "result": result}
+    except Exception as exc:  # noqa: BLE001 - reported in the summary
+        return {"spec": spec, "ok": False, "error": f"{type(exc).__name__}: {exc}",
+                "wall_s": time.perf_counter() - t0}
