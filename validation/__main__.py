@@ -6,7 +6,8 @@ Runs the cases of validation/cases/*.toml on Dask (a local cluster of 2 workers 
 the scheduler at ADDRESS), reusing stored runs in DIR/runs/, and writes DIR/summary.json (a row
 per check: name, quantity, reference, measured value and uncertainty, tolerance fixed in the case
 files, verdict computed from the data) and DIR/index.html with the figures. ``--quick`` uses the
-short run lengths (minutes on 2 cores); the full mode takes hours (see the README).
+short run lengths (about a minute on 2 cores); the full mode needs about 3 core-hours
+(estimated from the per-run costs, see the README).
 """
 
 from __future__ import annotations

@@ -381,10 +381,13 @@ class KineticDSMC(Group):
             for r in q["r"]:
                 for tau in q["tau"]:
                     dt = min(tau / 20, 0.05)
+                    # below tau = 0.1 the bath decorrelates the state fast: a tenth as long
+                    short = 0.1 if tau < 0.1 else 1.0
                     base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"],
                             "length": float(q["n"]), "r": r, "tau": tau, "kernel": kernel,
-                            "t_end": q["t_end"], "t_equil": q["t_equil"], "seed": 11}
-                    cost = q["n"] * q["t_end"] / dt / 1e7
+                            "t_end": q["t_end"] * short, "t_equil": q["t_equil"] * short,
+                            "seed": 11}
+                    cost = q["n"] * q["t_end"] * short / dt / 1e7
                     pts.append({"kin": {"kind": "kinetic_steady", "r": r, "tau": tau,
                                         "kernel": kernel},
                                 "d1": dict(base, dt=dt, cost=cost),
@@ -468,14 +471,15 @@ class DensityWave(Group):
 
         c = self.case["wave"]
         q = self.size(c)
-        kp = kinetic.Parameters(r=c["r"], tau=c["tau"], density=c["density"],
-                                Lambda=c["Lambda"])
+        density = q["n"] / c["length"]
+        Lambda = c["Lambda_n"] / density
+        kp = kinetic.Parameters(r=c["r"], tau=c["tau"], density=density, Lambda=Lambda)
         T0 = kinetic.steady_state(kp).temperature
-        kin = {"kind": "kinetic_wave", "r": c["r"], "tau": c["tau"], "density": c["density"],
-               "Lambda": c["Lambda"], "length": c["length"], "wave": c["amplitude"],
+        kin = {"kind": "kinetic_wave", "r": c["r"], "tau": c["tau"], "density": density,
+               "Lambda": Lambda, "length": c["length"], "wave": c["amplitude"],
                "t_end": q["t_end"], "nx": q["nx"], "nv": q["nv"], "interval": 2.0}
         ds = [{"kind": "dsmc", "mode": "1d", "n": q["n"], "length": c["length"], "r": c["r"],
-               "tau": c["tau"], "Lambda": c["Lambda"], "wave": c["amplitude"], "T0": T0,
+               "tau": c["tau"], "Lambda": Lambda, "wave": c["amplitude"], "T0": T0,
                "t_end": q["t_end"], "seed": s, "interval": 2.0,
                "cost": q["n"] * q["t_end"] / 0.05 / 4e6} for s in range(q["seeds"])]
         return kin, ds
