@@ -15,6 +15,7 @@ Bath: every dt the exact Ornstein-Uhlenbeck update
     v <- v e^{-dt/tau} + sqrt(T_F (1-e^{-2dt/tau})) xi.
 """
 
+import math
 
 import numpy as np
 from numba import njit
@@ -112,7 +113,8 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
             stats[1] += loss
             if regularised:
                 stats[3] += 1.0
-            b = int(((x[i] % L) + L) % L / box)
+            xm = x[i] - L * math.floor(x[i] / L)
+            b = int(xm / box)
             if b >= n_boxes:
                 b = n_boxes - 1
             coll_box[b] += 1
@@ -120,7 +122,8 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
             if count > max_collisions:
                 stats[0] += count
                 return 1
-            heap_update(keys, heap, pos, p, _pair_time(p, tc, x, v, tl, L))
+            # the pair now recedes (v_i' - v_j' = -r g or -g < 0): no further event
+            heap_update(keys, heap, pos, p, INF)
             pm = p - 1 if p > 0 else n - 1
             heap_update(keys, heap, pos, pm, _pair_time(pm, tc, x, v, tl, L))
             pp = p + 1 if p + 1 < n else 0
