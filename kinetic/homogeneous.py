@@ -355,7 +355,6 @@ class HomogeneousSolver:
             t_max = 1e4 * max(self.params.tau, 1.0 / (self.params.Lambda * self.params.density))
         t = 0.0
         res = self.equation.residual(P)
-        check = max(1, int(1.0 / (h * max(1e-300, 1.0 / self.params.tau)) / 10))
         k = 0
         while res > tol and t < t_max:
             P_new = self.step(P, h)
@@ -365,7 +364,7 @@ class HomogeneousSolver:
             P = P_new
             t += h
             k += 1
-            if k % min(check, 50) == 0:
+            if k % 20 == 0:       # the residual costs about one collision evaluation
                 res = self.equation.residual(P)
         return P, t, self.equation.residual(P)
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-import numpy as np
 from scipy.optimize import brentq
 
 KERNELS = ("hard-rods", "maxwell")
@@ -155,7 +154,3 @@ class Parameters:
             v_tail = decades / math.sqrt(rate)
         v_bath = math.sqrt(2.0 * self.T_F * decades)
         return float(min(max(v_gauss, v_tail), v_bath))
-
-
-def as_array(x: object) -> np.ndarray:
-    return np.ascontiguousarray(np.asarray(x, dtype=np.float64))

@@ -185,3 +185,17 @@ def test_bad_input():
         StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p)).make_stepper(
             pde.ScalarField(pde.CartesianGrid([[0, 1], [0, 2]], [8, 16], periodic=[True, False])),
             dt=0.01)
+
+
+def test_collision_step_safe_at_high_local_density():
+    """A 20x density contrast: the local step sub-steps where the collision frequency is high
+    and P stays non-negative with the mass exact."""
+    p = Parameters(r=0.5, tau=100.0, density=1.0)
+    grid = phase_space_grid(20.0, 32, VelocityGrid(48, 3.0))
+    state = homogeneous_initial_state(p, grid, mode=1, amplitude=0.9)
+    eq = FokkerPlanckBoltzmannPDE(p)
+    solver = StrangSplittingSolver(eq)
+    out = pde.Controller(solver, t_range=5.0, tracker=None).run(state, dt=0.2)
+    assert np.all(out.data >= 0)
+    assert abs(out.data.sum() / state.data.sum() - 1) < 1e-13
+    assert solver.info["local_substeps"] > solver.info["steps"]   # it did sub-step
