@@ -92,7 +92,7 @@ class PaperD2(Group):
     def rows(self, res, figdir):
         c = self.case["d2"]
         rows, figs = [], []
-        fig, ax = plt.subplots(figsize=(5.5, 4))
+        fig, (ax, ax_slope) = plt.subplots(1, 2, figsize=(10, 4))
         for r, ref, group in zip(c["r"], c["reference"], self._specs(), strict=True):
             outs = [self.get(res, s) for s in group]
             if any(o is None for o in outs):
@@ -108,9 +108,21 @@ class PaperD2(Group):
                             "ring MD vs the paper"))
             C = outs[0]["C"]
             ax.loglog(C["R"], C["C"], label=f"r = {r}: d2 = {d2.mean():.2f}")
+            # local slope d log C / d log R: how d2 depends on the fit range
+            R, CC = np.array(C["R"]), np.array(C["C"])
+            ok = CC > 0
+            slope = np.diff(np.log(CC[ok])) / np.diff(np.log(R[ok]))
+            ax_slope.semilogx(np.sqrt(R[ok][1:] * R[ok][:-1]), slope, label=f"r = {r}")
+            ax_slope.axhline(ref, ls=":", lw=0.8)
         ax.set_xlabel("R")
         ax.set_ylabel("C(R)")
         ax.legend(frameon=False)
+        lo, hi = c["fit_range"]
+        ax_slope.axvspan(lo, hi, alpha=0.1, label="fit range")
+        ax_slope.set_xlabel("R (mean spacings)")
+        ax_slope.set_ylabel("local slope of C(R)")
+        ax_slope.set_ylim(0.3, 1.3)
+        ax_slope.legend(frameon=False, fontsize=8)
         ax.set_title(f"tau = {c['tau']:g}, N = 200, L = 200")
         figs.append(_save(fig, figdir, "d2.png"))
         # density snapshot (paper Fig. 1) from the first r
