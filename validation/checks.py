@@ -507,26 +507,30 @@ class DensityWave(Group):
         outs = [self.get(res, s) for s in ds_specs]
         if kin is None or any(o is None for o in outs):
             bad = kin_spec if kin is None else ds_specs[[o is None for o in outs].index(True)]
-            return [self.failed_row("density wave", "mode-1 amplitude", bad, res)], []
-        A = np.array([o["amplitude"] for o in outs])
-        mean = A.mean(axis=0)
-        sem = A.std(axis=0, ddof=1) / math.sqrt(len(A))
+            return [self.failed_row(f"{w} wave", "mode-1 amplitude", bad, res)
+                    for w in ("density", "kinetic-energy density")], []
         t = np.array(outs[0]["t"])
-        Ak = np.interp(t, kin["t"], kin["amplitude"])
-        allowed = c["sigmas"] * sem + c["bias"] * c["amplitude"]
-        worst = float(np.max(np.abs(mean - Ak) / allowed))
-        j = int(np.argmax(np.abs(mean - Ak) / allowed))
-        rows = [row(self.name, "density wave A(t)", "mode-1 amplitude, worst time "
-                    f"t = {t[j]:g}", float(Ak[j]), "kinetic phase-space solver",
-                    float(mean[j]), float(sem[j]), float(allowed[j]), worst <= 1.0,
-                    f"kinetic vs ensemble of {len(A)} DSMC runs; worst |diff|/tol = "
-                    f"{worst:.2f}")]
-        fig, ax = plt.subplots(figsize=(5.5, 4))
-        ax.plot(kin["t"], kin["amplitude"], "-", label="kinetic")
-        ax.errorbar(t, mean, yerr=4 * sem, fmt="o", ms=3, label=f"DSMC, {len(A)} seeds")
-        ax.set_xlabel("t")
-        ax.set_ylabel("mode-1 density amplitude")
-        ax.legend(frameon=False)
+        rows = []
+        fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+        for ax, key, label in ((axes[0], "amplitude", "density"),
+                               (axes[1], "energy_amplitude", "kinetic-energy density")):
+            A = np.array([o[key] for o in outs])
+            mean = A.mean(axis=0)
+            sem = A.std(axis=0, ddof=1) / math.sqrt(len(A))
+            Ak = np.interp(t, kin["t"], kin[key])
+            allowed = c["sigmas"] * sem + c["bias"] * c["amplitude"]
+            worst = float(np.max(np.abs(mean - Ak) / allowed))
+            j = int(np.argmax(np.abs(mean - Ak) / allowed))
+            rows.append(row(self.name, f"{label} wave", f"mode-1 {label} amplitude, worst "
+                            f"time t = {t[j]:g}", float(Ak[j]), "kinetic phase-space solver",
+                            float(mean[j]), float(sem[j]), float(allowed[j]), worst <= 1.0,
+                            f"kinetic vs ensemble of {len(A)} DSMC runs; worst |diff|/tol = "
+                            f"{worst:.2f}"))
+            ax.plot(kin["t"], kin[key], "-", label="kinetic")
+            ax.errorbar(t, mean, yerr=4 * sem, fmt="o", ms=3, label=f"DSMC, {len(A)} seeds")
+            ax.set_xlabel("t")
+            ax.set_ylabel(f"mode-1 {label} amplitude")
+            ax.legend(frameon=False)
         return rows, [_save(fig, figdir, "density_wave.png")]
 
 

@@ -15,11 +15,17 @@ import tempfile
 import time
 from pathlib import Path
 
-from .tasks import run_task
+from .tasks import TASK_VERSION, run_task
 
 
 def spec_key(spec: dict) -> str:
-    return hashlib.sha1(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+    """Hash of the spec, the task version and the package versions (a stored run is reused only
+    for the same code)."""
+    from kinetic import __version__ as kv
+    from particles import __version__ as pv
+
+    data = {"spec": spec, "task_version": TASK_VERSION, "kinetic": kv, "particles": pv}
+    return hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def _write_json(path: Path, data: dict) -> None:

@@ -12,6 +12,9 @@ from particles import observables as obs
 from particles.analysis import d2_radii, summarize
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters, WallsMD, WallsParameters
 
+#: Bump when what a task returns changes: stored runs of older versions are then run again.
+TASK_VERSION = 2
+
 
 def _hist(vs, scale: bool, bins: int = 61, vrange=None) -> dict:
     c, d, e = obs.velocity_histogram(vs, bins=bins, scale=scale, vrange=vrange)
@@ -69,21 +72,29 @@ def dsmc(spec: dict) -> dict:
         sim.x[:, 0] = np.mod(x, p.length)
         sim.v[:, 0] = rng.normal(0, math.sqrt(spec["T0"]), p.n)
         sim.v -= sim.v.mean(axis=0)
-    times, amps = [], []
+    times, amps, eamps = [], [], []
     interval = spec.get("interval", 1.0)
+
+    def energy_mode() -> float:
+        # mode-1 amplitude of the kinetic-energy density e(x) = sum_i v_i^2 delta(x - x_i)
+        e = sim.v[:, 0] ** 2
+        return float(2 * (e * np.sin(2 * np.pi * sim.x[:, 0] / p.length)).sum() / e.sum())
+
     snap = spec.get("snapshot", 1.0)
     t = 0.0
     if "wave" in spec:
         while t < spec["t_end"] - 1e-9:
             xs = sim.x[:, 0]
             amps.append(float(2 * np.sin(2 * np.pi * xs / p.length).mean()))
+            eamps.append(energy_mode())
             times.append(t)
             t = min(spec["t_end"], t + interval)
             sim.run(t, interval, progress=False)
         xs = sim.x[:, 0]
         amps.append(float(2 * np.sin(2 * np.pi * xs / p.length).mean()))
+        eamps.append(energy_mode())
         times.append(t)
-        return {"t": times, "amplitude": amps}
+        return {"t": times, "amplitude": amps, "energy_amplitude": eamps}
     sim.run(spec["t_end"], 1.0, snapshot_interval=snap, progress=False)
     keep = [k for k, tt in enumerate(sim.records.snap_t) if tt >= spec["t_equil"]]
     vs = [sim.records.snap_v[k] for k in keep]
@@ -128,8 +139,12 @@ def kinetic_wave(spec: dict) -> dict:
     n = s["density"]
     # projection on the initial mode, as for DSMC (no noise bias, keeps the sign)
     x = grid.axes_coords[0]
-    amp = 2 * (n * np.sin(2 * np.pi * x / spec["length"])).sum(axis=1) / n.sum(axis=1)
-    return {"t": s["t"].tolist(), "amplitude": amp.tolist(), "T0": p.expected_temperature(),
+    sin = np.sin(2 * np.pi * x / spec["length"])
+    amp = 2 * (n * sin).sum(axis=1) / n.sum(axis=1)
+    e = n * (s["temperature"] + s["velocity"] ** 2)      # kinetic-energy density (x 2)
+    eamp = 2 * (e * sin).sum(axis=1) / e.sum(axis=1)
+    return {"t": s["t"].tolist(), "amplitude": amp.tolist(), "energy_amplitude": eamp.tolist(),
+            "T0": p.expected_temperature(),
             "T_steady": float(np.mean(s["temperature"][0]))}
 
 
