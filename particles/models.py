@@ -392,12 +392,22 @@ class DSMC(Simulation):
         stats = np.zeros(5)
         cb = np.zeros(p.n_boxes, dtype=np.int64)
         hard = p.kernel == "hard-rods"
-        if p.mode == "homogeneous":
-            dsmc_homogeneous_chunk(self.v, p.length, p.r, p.Lambda, hard, p.tau, p.T_F, p.dt,
-                                   n_steps, seed, stats)
-        else:
-            dsmc_spatial_chunk(self.x, self.v, p.length, p.r, p.Lambda, hard, p.l, p.tau,
-                               p.T_F, p.dt, n_steps, seed, p.n_boxes, cb, stats)
+        bath = math.isfinite(p.tau)
+        # the bath's normals come from the run's Generator, a few million at a time
+        per = max(1, 2_000_000 // (p.n * p.dim))
+        done = 0
+        while done < n_steps:
+            m = min(per, n_steps - done)
+            noise = (self.rng.standard_normal((m, p.n, p.dim)) if bath
+                     else np.zeros((0, p.n, p.dim)))
+            sub_seed = seed + done
+            if p.mode == "homogeneous":
+                dsmc_homogeneous_chunk(self.v, p.length, p.r, p.Lambda, hard, p.tau, p.T_F,
+                                       p.dt, m, sub_seed, noise, stats)
+            else:
+                dsmc_spatial_chunk(self.x, self.v, p.length, p.r, p.Lambda, hard, p.l, p.tau,
+                                   p.T_F, p.dt, m, sub_seed, noise, p.n_boxes, cb, stats)
+            done += m
         if stats[3] > 0:
             raise ParticleParameterError(
                 f"dt = {p.dt:g} is too large: the collision probability reached "

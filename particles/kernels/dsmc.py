@@ -1,6 +1,7 @@
 """DSMC of the paper's Bird-like process, in 1D on the ring, homogeneous, and 2D.
 
-Every step of length dt: the bath moves each particle (x += v dt, then the exact OU update of v);
+Every step of length dt: the bath moves each particle (x += v dt, then the exact OU update of v,
+with normal deviates drawn by the caller's numpy Generator: ``noise[step, k, d]``);
 then each particle i in turn attempts a collision with probability p_i, with a partner j drawn
 uniformly among its N_l(i) candidates (within distance l; all other particles in the homogeneous
 variant), accepted with probability |g_ij| / g_max (hard rods) or 1 (Maxwell).
@@ -26,15 +27,25 @@ from .bath import ou_coefficients
 
 
 @njit(cache=True)
-def _bath(x, v, dt, tau, T_F, L, move):
+def _bath(x, v, dt, tau, T_F, L, move, normals):
+    """Move (x += v dt, periodic) and apply the exact OU update with the given normals
+    (``normals[k, d]``; unused, may be empty, without a bath)."""
     n = v.shape[0]
     decay, kick = ou_coefficients(dt, tau, T_F)
     for k in range(n):
         if move:
             for d in range(x.shape[1]):
-                x[k, d] = (x[k, d] + v[k, d] * dt) % L
-        for d in range(v.shape[1]):
-            v[k, d] = v[k, d] * decay + kick * np.random.standard_normal()
+                xk = x[k, d] + v[k, d] * dt
+                if xk >= L:
+                    xk -= L
+                elif xk < 0.0:
+                    xk += L
+                if xk >= L or xk < 0.0:
+                    xk = xk % L
+                x[k, d] = xk
+        if kick > 0.0:
+            for d in range(v.shape[1]):
+                v[k, d] = v[k, d] * decay + kick * normals[k, d]
 
 
 @njit(cache=True)
@@ -79,14 +90,15 @@ def _collide_pair(v, i, j, r, hard_rods, g_max, stats):
 
 
 @njit(cache=True)
-def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, seed, stats):
+def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, seed, noise,
+                           stats):
     """Mean-field DSMC (no positions). stats: [0] collisions, [1] energy dissipated,
     [2] time integral of E (sampled after each step), [3] clipped attempts, [4] max p."""
     np.random.seed(seed)
     n = v.shape[0]
     dummy = np.zeros((n, 1))
-    for _ in range(n_steps):
-        _bath(dummy, v, dt, tau, T_F, L, False)
+    for step in range(n_steps):
+        _bath(dummy, v, dt, tau, T_F, L, False, noise[step] if noise.shape[0] else noise[0:0, 0])
         g_max = _gmax(v) if hard_rods else 1.0
         p = (n - 1) * Lambda * dt * g_max / (2.0 * L)
         if p > stats[4]:
@@ -138,17 +150,22 @@ def _cell_sort(x, L, n_cells, cell_start, order):
 
 @njit(cache=True)
 def _min_image2(x, i, j, L):
+    """Squared minimum-image distance (positions are kept in [0, L))."""
     s = 0.0
+    half = 0.5 * L
     for d in range(x.shape[1]):
         dx = x[i, d] - x[j, d]
-        dx -= L * round(dx / L)
+        if dx > half:
+            dx -= L
+        elif dx < -half:
+            dx += L
         s += dx * dx
     return s
 
 
 @njit(cache=True)
 def dsmc_spatial_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, seed,
-                       n_boxes, coll_box, stats):
+                       noise, n_boxes, coll_box, stats):
     """DSMC with positions on a ring (x.shape[1] == 1) or a periodic square (== 2).
 
     stats: [0] collisions, [1] energy dissipated, [2] time integral of E, [3] clipped
@@ -164,8 +181,8 @@ def dsmc_spatial_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, 
     cand = np.empty(n, dtype=np.int64)
     area = 2.0 * l if dim == 1 else math.pi * l * l
     l2 = l * l
-    for _ in range(n_steps):
-        _bath(x, v, dt, tau, T_F, L, True)
+    for step in range(n_steps):
+        _bath(x, v, dt, tau, T_F, L, True, noise[step] if noise.shape[0] else noise[0:0, 0])
         cell_of = _cell_sort(x, L, n_cells, cell_start, order)
         g_max = _gmax(v) if hard_rods else 1.0
         for i in range(n):
