@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from .bath import ou_coefficients
-from .heap import heap_build, heap_update
+from .heap import subset_build, subset_set
 
 INF = np.inf
 
@@ -72,6 +72,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
     keys = np.empty(n)
     heap = np.empty(n, dtype=np.int64)
     pos = np.empty(n, dtype=np.int64)
+    items = np.empty(n, dtype=np.int64)
     decay, kick = ou_coefficients(dt, tau, T_F)
     box = L / n_boxes
     energy = 0.0
@@ -88,12 +89,18 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
                 v[k] = v[k] * decay + kick * noise[step, k]
                 energy += 0.5 * v[k] * v[k]
         t_end = t0 + (step + 1) * seg_dt
+        # only the pairs that collide within this step enter the heap
+        m = 0
         for p in range(n):
-            keys[p] = _pair_time(p, t, x, v, tl, L)
-        heap_build(keys, heap, pos)
+            tp = _pair_time(p, t, x, v, tl, L)
+            keys[p] = tp
+            if tp < t_end:
+                items[m] = p
+                m += 1
+        subset_build(keys, heap, pos, items, m)
         count = 0
         t_last = t
-        while True:
+        while m > 0:
             p = heap[0]
             tc = keys[p]
             if tc >= t_end:
@@ -123,11 +130,11 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
                 stats[0] += count
                 return 1
             # the pair now recedes (v_i' - v_j' = -r g or -g < 0): no further event
-            heap_update(keys, heap, pos, p, INF)
+            m = subset_set(keys, heap, pos, m, p, INF, t_end)
             pm = p - 1 if p > 0 else n - 1
-            heap_update(keys, heap, pos, pm, _pair_time(pm, tc, x, v, tl, L))
+            m = subset_set(keys, heap, pos, m, pm, _pair_time(pm, tc, x, v, tl, L), t_end)
             pp = p + 1 if p + 1 < n else 0
-            heap_update(keys, heap, pos, pp, _pair_time(pp, tc, x, v, tl, L))
+            m = subset_set(keys, heap, pos, m, pp, _pair_time(pp, tc, x, v, tl, L), t_end)
         stats[2] += energy * (t_end - t_last)
         for k in range(n):
             x[k] += v[k] * (t_end - tl[k])
