@@ -31,12 +31,13 @@ CASE_OF = {"paper_d2": "paper", "paper_pv": "paper", "paper_boxes": "paper",
            "performance": None}
 
 
-def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log) -> dict:
+def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
+          only: list[str] | None = None) -> dict:
     mode = "quick" if quick else "full"
     t0 = time.perf_counter()
     cases = {p.stem: tomllib.loads(p.read_text()) for p in sorted(CASES.glob("*.toml"))}
     groups = [g(cases.get(CASE_OF[g.name], {}) if CASE_OF[g.name] else {}, mode)
-              for g in GROUPS]
+              for g in GROUPS if only is None or g.name in only]
     specs = [s for g in groups for s in g.specs()]
     results = run_all(specs, out, scheduler, log=log)
     figdir = out / "figures"
@@ -53,7 +54,8 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log) 
         rows += r
         sections.append((g, r, figs))
     failed_runs = [rec.get("error") for rec in results.values() if not rec.get("ok")]
-    summary = {"mode": mode, "runtime_s": time.perf_counter() - t0, "runs": len(results),
+    summary = {"mode": mode, "groups": [g.name for g in groups],
+               "runtime_s": time.perf_counter() - t0, "runs": len(results),
                "failed_runs": failed_runs, "rows": rows,
                "counts": {v: sum(r["verdict"] == v for r in rows)
                           for v in ("pass", "fail", "error", "info")}}
@@ -102,14 +104,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="short runs (minutes)")
     ap.add_argument("--out", default="validation/out", help="output directory")
     ap.add_argument("--scheduler", default=None, help="address of a Dask scheduler")
+    ap.add_argument("--only", default=None,
+                    help="comma-separated check groups (default: all): " +
+                    ", ".join(g.name for g in GROUPS))
     a = ap.parse_args(argv)
+    only = None
+    if a.only:
+        only = [x.strip() for x in a.only.split(",") if x.strip()]
+        unknown = sorted(set(only) - {g.name for g in GROUPS})
+        if unknown:
+            print(f"validation: error: unknown group(s) {', '.join(unknown)}; valid: "
+                  + ", ".join(g.name for g in GROUPS), file=sys.stderr)
+            return 2
     out = Path(a.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         print(f"validation: error: cannot create {out}: {exc.strerror}", file=sys.stderr)
         return 2
-    s = build(out, a.quick, a.scheduler)
+    s = build(out, a.quick, a.scheduler, only=only)
     print(f"validation: {s['counts']} in {s['runtime_s']:.0f} s; wrote {out / 'index.html'}")
     return 0
 
