@@ -552,6 +552,7 @@ class MDvsKinetic(Group):
 
     def rows(self, res, figdir):
         k = self.case["md"]["sigmas"]
+        allowance = self.case["md"]["allowance"]
         rows, pts = [], []
         for md_spec, kin_spec in self._specs():
             md, kin = self.get(res, md_spec), self.get(res, kin_spec)
@@ -567,8 +568,8 @@ class MDvsKinetic(Group):
             small, large = pts[0], pts[-1]
             rows.append(row(self.name, f"MD = Boltzmann at tau = {small[0]:g}",
                             "T_MD / T_kinetic - 1", 0.0, "kinetic (molecular chaos)",
-                            small[1], small[2], k * small[2] + 0.01,
-                            abs(small[1]) <= k * small[2] + 0.01,
+                            small[1], small[2], k * small[2] + allowance,
+                            abs(small[1]) <= k * small[2] + allowance,
                             "1D MD vs kinetic, bath-dominated regime"))
             rows.append(row(self.name, f"MD departs at tau = {large[0]:g}",
                             "T_MD / T_kinetic - 1", 0.0, "kinetic (molecular chaos)",
