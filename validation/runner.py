@@ -62,7 +62,7 @@ def run_all(specs: list[dict], out: Path, scheduler: str | None = None,
         client = Client(scheduler)
     else:
         cluster = LocalCluster(n_workers=min(2, os.cpu_count() or 1), threads_per_worker=1,
-                               processes=True, dashboard_address=None)
+                               processes=True, dashboard_address=":0")
         client = Client(cluster)
     t0 = time.perf_counter()
     try:
