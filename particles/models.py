@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .kernels.dsmc import dsmc_homogeneous_chunk, dsmc_spatial_chunk
+from .kernels.dsmc import dsmc_homogeneous_chunk, dsmc_plane_chunk, dsmc_ring_chunk
 from .kernels.ring import ring_chunk
 from .kernels.walls import walls_chunk
 
@@ -332,10 +332,8 @@ class RingMD(Simulation):
         n_steps = max(1, round(duration / p.dt_bath))
         stats = np.zeros(5)
         coll_box = np.zeros(p.n_boxes, dtype=np.int64)
-        noise = (self.rng.standard_normal((n_steps, p.n)) if math.isfinite(p.tau)
-                 else np.zeros((0, p.n)))
         status = ring_chunk(self.x, self.v, p.length, p.r, p.delta, p.tau, p.T_F, p.dt_bath,
-                            n_steps, self.t, noise, p.n_boxes, p.max_collisions, coll_box, stats)
+                            n_steps, self.t, seed, p.n_boxes, p.max_collisions, coll_box, stats)
         if status != 0:
             raise CollapseError(
                 f"more than {p.max_collisions} collisions in one bath step at t = {self.t:g} "
@@ -392,22 +390,16 @@ class DSMC(Simulation):
         stats = np.zeros(5)
         cb = np.zeros(p.n_boxes, dtype=np.int64)
         hard = p.kernel == "hard-rods"
-        bath = math.isfinite(p.tau)
-        # the bath's normals come from the run's Generator, a few million at a time
-        per = max(1, 2_000_000 // (p.n * p.dim))
-        done = 0
-        while done < n_steps:
-            m = min(per, n_steps - done)
-            noise = (self.rng.standard_normal((m, p.n, p.dim)) if bath
-                     else np.zeros((0, p.n, p.dim)))
-            sub_seed = seed + done
-            if p.mode == "homogeneous":
-                dsmc_homogeneous_chunk(self.v, p.length, p.r, p.Lambda, hard, p.tau, p.T_F,
-                                       p.dt, m, sub_seed, noise, stats)
-            else:
-                dsmc_spatial_chunk(self.x, self.v, p.length, p.r, p.Lambda, hard, p.l, p.tau,
-                                   p.T_F, p.dt, m, sub_seed, noise, p.n_boxes, cb, stats)
-            done += m
+        if p.mode == "homogeneous":
+            dsmc_homogeneous_chunk(self.v, p.length, p.r, p.Lambda, hard, p.tau, p.T_F, p.dt,
+                                   n_steps, seed, stats)
+        elif p.mode == "1d":
+            # contiguous 1D views; the kernel permutes them into position order
+            dsmc_ring_chunk(self.x.reshape(-1), self.v.reshape(-1), p.length, p.r, p.Lambda,
+                            hard, p.l, p.tau, p.T_F, p.dt, n_steps, seed, p.n_boxes, cb, stats)
+        else:
+            dsmc_plane_chunk(self.x, self.v, p.length, p.r, p.Lambda, hard, p.l, p.tau, p.T_F,
+                             p.dt, n_steps, seed, p.n_boxes, cb, stats)
         if stats[3] > 0:
             raise ParticleParameterError(
                 f"dt = {p.dt:g} is too large: the collision probability reached "

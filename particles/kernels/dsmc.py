@@ -1,10 +1,10 @@
 """DSMC of the paper's Bird-like process, in 1D on the ring, homogeneous, and 2D.
 
 Every step of length dt: the bath moves each particle (x += v dt, then the exact OU update of v,
-with normal deviates drawn by the caller's numpy Generator: ``noise[step, k, d]``);
-then each particle i in turn attempts a collision with probability p_i, with a partner j drawn
-uniformly among its N_l(i) candidates (within distance l; all other particles in the homogeneous
-variant), accepted with probability |g_ij| / g_max (hard rods) or 1 (Maxwell).
+with normals from the kernel's own generator, :mod:`.rng`); then each particle i in turn
+attempts a collision with probability p_i, with a partner j drawn uniformly among its N_l(i)
+candidates (within distance l; all other particles in the homogeneous variant), accepted with
+probability |g_ij| / g_max (hard rods) or 1 (Maxwell).
 
 Mapping to the kinetic equation: a pair (i, j) then collides at the rate
 (p_i / N_l(i) + p_j / N_l(j)) acc(g) / dt. Choosing p_i = N_l(i) Lambda dt g_max / (2 A) (hard rods;
@@ -13,6 +13,12 @@ pi l^2 in 2D), gives each pair the rate Lambda |g| / A: the Boltzmann collision 
 Lambda |g| P(x, v') of eq. (6) with the local density N_l / A, exactly, for any N, in the limit
 dt, l -> 0. p_i > 1 cannot be honoured: it is clipped and counted (``stats[3]``), and the
 driver refuses such steps.
+
+The 1D ring keeps its particles sorted by position (an insertion sort after each move: O(N)
+for the few neighbours that pass each other in a step), so the candidates of every particle are
+a contiguous run of the sorted array, found by two pointers in O(1) amortised: a step costs
+O(N) with no cell lists, and the particles attempt in the order of their positions. Particle
+labels are therefore not kept in 1D (the arrays are permuted in place). 2D uses cell lists.
 
 Collision rules: 1D v_i' - v_j' = -r (v_i - v_j); 2D v_i' - v_j' = r |v_i - v_j| e with e a random
 unit vector; the centre of mass velocity is kept, so energy loss is (1-r^2)/4 g^2 in both.
@@ -24,59 +30,59 @@ import numpy as np
 from numba import njit
 
 from .bath import ou_coefficients
+from .rng import seed_state, standard_normal, uniform
 
 
 @njit(cache=True)
-def _bath(x, v, dt, tau, T_F, L, move, normals):
-    """Move (x += v dt, periodic) and apply the exact OU update with the given normals
-    (``normals[k, d]``; unused, may be empty, without a bath)."""
-    n = v.shape[0]
+def _bath_pass(x, v, dt, tau, T_F, move, state, spread):
+    """x += v dt (unwrapped; the caller wraps), then the exact OU update of v. Returns the
+    kinetic energy sum v^2 / 2 after the update; spread[d] = max - min of v[:, d]."""
+    n, dim = v.shape
     decay, kick = ou_coefficients(dt, tau, T_F)
-    for k in range(n):
-        if move:
-            for d in range(x.shape[1]):
-                xk = x[k, d] + v[k, d] * dt
-                if xk >= L:
-                    xk -= L
-                elif xk < 0.0:
-                    xk += L
-                if xk >= L or xk < 0.0:
-                    xk = xk % L
-                x[k, d] = xk
-        if kick > 0.0:
-            for d in range(v.shape[1]):
-                v[k, d] = v[k, d] * decay + kick * normals[k, d]
+    energy = 0.0
+    for d in range(dim):
+        lo = np.inf
+        hi = -np.inf
+        for k in range(n):
+            if move:
+                x[k, d] += v[k, d] * dt
+            vk = v[k, d]
+            if kick > 0.0:
+                vk = vk * decay + kick * standard_normal(state)
+                v[k, d] = vk
+            energy += 0.5 * vk * vk
+            lo = min(lo, vk)
+            hi = max(hi, vk)
+        spread[d] = hi - lo
+    return energy
 
 
 @njit(cache=True)
-def _gmax(v):
-    """Upper bound of |v_i - v_j|: the spread per component, combined."""
+def _g_max(spread):
+    """Upper bound of |v_i - v_j| from the spread per component."""
     s = 0.0
-    for d in range(v.shape[1]):
-        lo = v[0, d]
-        hi = v[0, d]
-        for k in range(v.shape[0]):
-            lo = min(lo, v[k, d])
-            hi = max(hi, v[k, d])
-        s += (hi - lo) ** 2
+    for d in range(spread.shape[0]):
+        s += spread[d] ** 2
     return math.sqrt(s)
 
 
 @njit(cache=True)
-def _collide_pair(v, i, j, r, hard_rods, g_max, stats):
+def _collide_pair(v, i, j, r, hard_rods, g_max, state, stats):
+    """Accept (probability |g| / g_max for hard rods, 1 for Maxwell) and collide i, j.
+    Returns the energy dissipated (0 if rejected)."""
     dim = v.shape[1]
     g2 = 0.0
     for d in range(dim):
         g2 += (v[i, d] - v[j, d]) ** 2
     g = math.sqrt(g2)
-    if hard_rods and np.random.random() * g_max >= g:
-        return
+    if hard_rods and uniform(state) * g_max >= g:
+        return 0.0
     if dim == 1:
         h = 0.5 * (1.0 + r) * (v[i, 0] - v[j, 0])
         v[i, 0] -= h
         v[j, 0] += h
     else:
-        phi = 2.0 * math.pi * np.random.random()
+        phi = 2.0 * math.pi * uniform(state)
         ex = math.cos(phi)
         ey = math.sin(phi)
         cx = 0.5 * (v[i, 0] + v[j, 0])
@@ -85,55 +91,220 @@ def _collide_pair(v, i, j, r, hard_rods, g_max, stats):
         v[i, 1] = cy + 0.5 * r * g * ey
         v[j, 0] = cx - 0.5 * r * g * ex
         v[j, 1] = cy - 0.5 * r * g * ey
+    loss = 0.25 * (1.0 - r * r) * g2
     stats[0] += 1.0
-    stats[1] += 0.25 * (1.0 - r * r) * g2
+    stats[1] += loss
+    return loss
 
 
 @njit(cache=True)
-def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, seed, noise,
-                           stats):
-    """Mean-field DSMC (no positions). stats: [0] collisions, [1] energy dissipated,
-    [2] time integral of E (sampled after each step), [3] clipped attempts, [4] max p."""
-    np.random.seed(seed)
+def _track_probability(p, stats):
+    if p > stats[4]:
+        stats[4] = p
+    if p > 1.0:
+        stats[3] += 1.0
+
+
+@njit(cache=True)
+def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, seed, stats):
+    """Mean-field DSMC (no positions): every particle attempts with p = (N-1) Lambda dt g_max
+    / (2 L) against a uniformly chosen other particle. stats: [0] collisions, [1] energy
+    dissipated, [2] time integral of E (sampled after each step), [3] clipped attempts,
+    [4] max p."""
+    state = seed_state(seed)
     n = v.shape[0]
-    dummy = np.zeros((n, 1))
-    for step in range(n_steps):
-        _bath(dummy, v, dt, tau, T_F, L, False, noise[step] if noise.shape[0] else noise[0:0, 0])
-        g_max = _gmax(v) if hard_rods else 1.0
+    dummy = np.zeros((1, 1))
+    spread = np.zeros(v.shape[1])
+    for _step in range(n_steps):
+        energy = _bath_pass(dummy, v, dt, tau, T_F, False, state, spread)
+        g_max = _g_max(spread) if hard_rods else 1.0
         p = (n - 1) * Lambda * dt * g_max / (2.0 * L)
-        if p > stats[4]:
-            stats[4] = p
-        if p > 1.0:
-            stats[3] += 1.0
+        _track_probability(p, stats)
         for i in range(n):
-            if np.random.random() >= p:
+            if uniform(state) >= p:
                 continue
-            j = int(np.random.random() * (n - 1))
+            j = int(uniform(state) * (n - 1))
             if j >= i:
                 j += 1
-            _collide_pair(v, i, j, r, hard_rods, g_max, stats)
-        e = 0.0
+            energy -= _collide_pair(v, i, j, r, hard_rods, g_max, state, stats)
+        stats[2] += energy * dt
+
+
+@njit(cache=True)
+def _insertion_sort(x, v):
+    """Sort (x, v) by x in place; O(N + number of inversions)."""
+    for k in range(1, x.shape[0]):
+        xk = x[k]
+        if xk >= x[k - 1]:
+            continue
+        vk = v[k]
+        m = k
+        while m > 0 and x[m - 1] > xk:
+            x[m] = x[m - 1]
+            v[m] = v[m - 1]
+            m -= 1
+        x[m] = xk
+        v[m] = vk
+
+
+@njit(cache=True)
+def _wrap_sorted(x, v, L):
+    """Bring sorted, slightly unwrapped positions back to [0, L) and keep them sorted."""
+    n = x.shape[0]
+    if x[0] >= 0.0 and x[n - 1] < L:
+        return
+    if x[0] < -L or x[n - 1] >= 2.0 * L:         # a particle crossed the ring in one step
         for k in range(n):
-            for d in range(v.shape[1]):
-                e += 0.5 * v[k, d] ** 2
-        stats[2] += e * dt
+            x[k] = x[k] % L
+        order = np.argsort(x, kind="mergesort")
+        xs = x[order]
+        vs = v[order]
+        x[:] = xs
+        v[:] = vs
+        return
+    head = 0                                      # leading x < 0: they move to the end
+    while head < n and x[head] < 0.0:
+        head += 1
+    tail = 0                                      # trailing x >= L: they move to the front
+    while tail < n - head and x[n - 1 - tail] >= L:
+        tail += 1
+    xs = np.empty(n)
+    vs = np.empty(n)
+    m = 0
+    for k in range(n - tail, n):
+        xs[m] = x[k] - L
+        vs[m] = v[k]
+        m += 1
+    for k in range(head, n - tail):
+        xs[m] = x[k]
+        vs[m] = v[k]
+        m += 1
+    for k in range(head):
+        xs[m] = x[k] + L
+        vs[m] = v[k]
+        m += 1
+    x[:] = xs
+    v[:] = vs
+    _insertion_sort(x, v)                         # the wrapped ones may interleave
+
+
+@njit(cache=True)
+def sort_ring(x, v, L):
+    """Wrap x into [0, L) and sort (x, v) by position (once per chunk; O(N) if sorted)."""
+    for k in range(x.shape[0]):
+        if x[k] < 0.0 or x[k] >= L:
+            x[k] = x[k] % L
+    for k in range(1, x.shape[0]):
+        if x[k] < x[k - 1]:
+            order = np.argsort(x, kind="mergesort")
+            xs = x[order]
+            vs = v[order]
+            x[:] = xs
+            v[:] = vs
+            return
+
+
+@njit(cache=True)
+def ring_windows(x, L, l, back, front):
+    """For positions x sorted in [0, L) on a ring: the particles at distance < l from x[k]
+    (minimum image) are the indices back[k]..k-1 and k+1..front[k], taken modulo N
+    (back[k] > k - N, front[k] < k + N). Two pointers that only move forward: O(N)."""
+    n = x.shape[0]
+    fr = 0
+    bk = 0
+    while bk - 1 > -n and x[0] - (x[bk - 1 + n] - L) < l:
+        bk -= 1
+    for k in range(n):
+        if fr < k:
+            fr = k
+        while fr + 1 < k + n:
+            e = fr + 1
+            xe = x[e] if e < n else x[e - n] + L
+            if xe - x[k] >= l:
+                break
+            fr = e
+        while True:
+            xb = x[bk] if bk >= 0 else x[bk + n] - L
+            if x[k] - xb < l:
+                break
+            bk += 1
+        back[k] = bk
+        front[k] = fr
+
+
+@njit(cache=True)
+def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, seed,
+                    n_boxes, coll_box, stats):
+    """1D DSMC on the ring with positions (contiguous ``x``, ``v`` of shape (N,), permuted in
+    place into position order). The candidates of particle k are the particles at distance
+    < l (minimum image): indices back..k-1 and k+1..front of the sorted ring.
+
+    stats as :func:`dsmc_homogeneous_chunk`; coll_box counts collisions per box."""
+    state = seed_state(seed)
+    n = x.shape[0]
+    x2 = x.reshape((n, 1))
+    v2 = v.reshape((n, 1))
+    sort_ring(x, v, L)
+    spread = np.zeros(1)
+    back = np.empty(n, dtype=np.int64)
+    front = np.empty(n, dtype=np.int64)
+    area = 2.0 * l
+    for _step in range(n_steps):
+        energy = _bath_pass(x2, v2, dt, tau, T_F, True, state, spread)
+        _insertion_sort(x, v)
+        _wrap_sorted(x, v, L)
+        g_max = _g_max(spread) if hard_rods else 1.0
+        rate = Lambda * dt * g_max / (2.0 * area)
+        ring_windows(x, L, l, back, front)
+        for k in range(n):
+            ahead = front[k] - k
+            behind = k - back[k]
+            ncand = ahead + behind
+            if ncand == 0:
+                continue
+            if ncand > n - 1:                     # the window covers the whole ring
+                ncand = n - 1
+            p = ncand * rate
+            _track_probability(p, stats)
+            if uniform(state) >= p:
+                continue
+            m = int(uniform(state) * ncand)
+            if ncand == n - 1:
+                j = k + 1 + m
+            elif m < behind:
+                j = back[k] + m
+            else:
+                j = k + 1 + (m - behind)
+            if j >= n:
+                j -= n
+            elif j < 0:
+                j += n
+            before = stats[0]
+            energy -= _collide_pair(v2, k, j, r, hard_rods, g_max, state, stats)
+            if stats[0] > before:
+                _count_box(x[k], L, n_boxes, coll_box)
+        stats[2] += energy * dt
+
+
+@njit(cache=True)
+def _count_box(xk, L, n_boxes, coll_box):
+    b = int(xk / L * n_boxes)
+    if b >= n_boxes:
+        b = n_boxes - 1
+    coll_box[b] += 1
 
 
 @njit(cache=True)
 def _cell_sort(x, L, n_cells, cell_start, order):
-    """Counting sort of particles by cell (cell size L / n_cells), per dimension flattened."""
+    """Counting sort of the particles by square cell (side L / n_cells)."""
     n = x.shape[0]
-    dim = x.shape[1]
-    total = n_cells ** dim
+    total = n_cells * n_cells
     counts = np.zeros(total + 1, dtype=np.int64)
     cell_of = np.empty(n, dtype=np.int64)
     for k in range(n):
-        c = 0
-        for d in range(dim):
-            cd = int(x[k, d] / L * n_cells)
-            if cd >= n_cells:
-                cd = n_cells - 1
-            c = c * n_cells + cd
+        cx = min(int(x[k, 0] / L * n_cells), n_cells - 1)
+        cy = min(int(x[k, 1] / L * n_cells), n_cells - 1)
+        c = cx * n_cells + cy
         cell_of[k] = c
         counts[c + 1] += 1
     for c in range(total):
@@ -164,71 +335,60 @@ def _min_image2(x, i, j, L):
 
 
 @njit(cache=True)
-def dsmc_spatial_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, seed,
-                       noise, n_boxes, coll_box, stats):
-    """DSMC with positions on a ring (x.shape[1] == 1) or a periodic square (== 2).
+def dsmc_plane_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, seed,
+                     n_boxes, coll_box, stats):
+    """2D DSMC in the periodic square of side L, with cell lists of side >= l.
 
-    stats: [0] collisions, [1] energy dissipated, [2] time integral of E, [3] clipped
-    attempts (p_i > 1), [4] max p_i seen. coll_box counts collisions per box (along x)."""
-    np.random.seed(seed)
-    n, dim = x.shape
+    stats as :func:`dsmc_homogeneous_chunk`; coll_box counts collisions per box along x."""
+    state = seed_state(seed)
+    n = x.shape[0]
     n_cells = max(1, int(L / l))
     if n_cells < 3:
         n_cells = 1
-    total = n_cells ** dim
-    cell_start = np.empty(total + 1, dtype=np.int64)
+    cell_start = np.empty(n_cells * n_cells + 1, dtype=np.int64)
     order = np.empty(n, dtype=np.int64)
     cand = np.empty(n, dtype=np.int64)
-    area = 2.0 * l if dim == 1 else math.pi * l * l
+    spread = np.zeros(2)
+    area = math.pi * l * l
     l2 = l * l
-    for step in range(n_steps):
-        _bath(x, v, dt, tau, T_F, L, True, noise[step] if noise.shape[0] else noise[0:0, 0])
+    lo = -1 if n_cells > 1 else 0
+    hi = 2 if n_cells > 1 else 1
+    for _step in range(n_steps):
+        energy = _bath_pass(x, v, dt, tau, T_F, True, state, spread)
+        for k in range(n):
+            for d in range(2):
+                xk = x[k, d]
+                if xk >= L:
+                    xk -= L
+                elif xk < 0.0:
+                    xk += L
+                if xk >= L or xk < 0.0:
+                    xk = xk % L
+                x[k, d] = xk
         cell_of = _cell_sort(x, L, n_cells, cell_start, order)
-        g_max = _gmax(v) if hard_rods else 1.0
+        g_max = _g_max(spread) if hard_rods else 1.0
         for i in range(n):
-            # candidates within l (neighbouring cells, minimum image)
             ncand = 0
             c = cell_of[i]
-            lo = -1 if n_cells > 1 else 0
-            hi = 2 if n_cells > 1 else 1
-            if dim == 1:
-                for dc in range(lo, hi):
-                    cc = (c + dc) % n_cells
+            cx = c // n_cells
+            cy = c % n_cells
+            for dx in range(lo, hi):
+                for dy in range(lo, hi):
+                    cc = ((cx + dx) % n_cells) * n_cells + (cy + dy) % n_cells
                     for s in range(cell_start[cc], cell_start[cc + 1]):
                         j = order[s]
                         if j != i and _min_image2(x, i, j, L) < l2:
                             cand[ncand] = j
                             ncand += 1
-            else:
-                cx = c // n_cells
-                cy = c % n_cells
-                for dx in range(lo, hi):
-                    for dy in range(lo, hi):
-                        cc = ((cx + dx) % n_cells) * n_cells + (cy + dy) % n_cells
-                        for s in range(cell_start[cc], cell_start[cc + 1]):
-                            j = order[s]
-                            if j != i and _min_image2(x, i, j, L) < l2:
-                                cand[ncand] = j
-                                ncand += 1
             if ncand == 0:
                 continue
             p = ncand * Lambda * dt * g_max / (2.0 * area)
-            if p > stats[4]:
-                stats[4] = p
-            if p > 1.0:
-                stats[3] += 1.0
-            if np.random.random() >= p:
+            _track_probability(p, stats)
+            if uniform(state) >= p:
                 continue
-            j = cand[int(np.random.random() * ncand)]
+            j = cand[int(uniform(state) * ncand)]
             before = stats[0]
-            _collide_pair(v, i, j, r, hard_rods, g_max, stats)
+            energy -= _collide_pair(v, i, j, r, hard_rods, g_max, state, stats)
             if stats[0] > before:
-                b = int(x[i, 0] / L * n_boxes)
-                if b >= n_boxes:
-                    b = n_boxes - 1
-                coll_box[b] += 1
-        e = 0.0
-        for k in range(n):
-            for d in range(dim):
-                e += 0.5 * v[k, d] ** 2
-        stats[2] += e * dt
+                _count_box(x[i, 0], L, n_boxes, coll_box)
+        stats[2] += energy * dt

@@ -3,8 +3,9 @@
 Positions are unwrapped and ordered, x_0 <= x_1 <= ... <= x_{N-1} <= x_0 + L (particles never
 pass in 1D); pair p is (p, p+1), pair N-1 is (N-1, 0) across the seam. Each particle carries the
 time of its last update (lazy positions). Between bath steps the motion is ballistic with exact
-collisions taken from an indexed heap of the N pair-collision times: a collision touches two
-particles, so only three keys change (O(log N) per collision).
+collisions taken from a tournament tree of the N pair-collision times (:mod:`.tournament`): a
+collision touches two particles, so only the three adjacent keys change, restored by one
+climb of the tree (O(log N) per collision).
 
 Collision rule: g = v_i - v_j > 0 (approaching),
     v_i' = v_i - (1+r)/2 g,  v_j' = v_j + (1+r)/2 g   (momentum exact; energy loss (1-r^2)/4 g^2).
@@ -12,7 +13,8 @@ Regularisation of inelastic collapse: if g < delta the collision is elastic (vel
 exchanged). A bath step with more than ``max_collisions`` collisions stops the run (status 1).
 
 Bath: every dt the exact Ornstein-Uhlenbeck update
-    v <- v e^{-dt/tau} + sqrt(T_F (1-e^{-2dt/tau})) xi.
+    v <- v e^{-dt/tau} + sqrt(T_F (1-e^{-2dt/tau})) xi,
+with xi from the kernel's generator (:mod:`.rng`) seeded once per chunk.
 """
 
 import math
@@ -21,7 +23,8 @@ import numpy as np
 from numba import njit
 
 from .bath import ou_coefficients
-from .heap import subset_build, subset_set
+from .rng import seed_state, standard_normal
+from .tournament import tree_build, tree_leaves, tree_set_neighbours
 
 INF = np.inf
 
@@ -56,11 +59,11 @@ def collide(vi, vj, r, delta):
 
 
 @njit(cache=True)
-def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
+def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
                max_collisions, coll_box, stats):
-    """Advance ``n_steps`` bath steps from time t0; ``noise[step, k]`` are the standard
-    normals of the OU kicks (ignored, and may be empty, when tau = inf: then the chunk is a
-    single ballistic segment with collisions).
+    """Advance ``n_steps`` bath steps from time t0, the OU kicks drawn from a generator
+    seeded with ``seed`` (when tau = inf there is no bath and the chunk is a single ballistic
+    segment with collisions).
 
     stats (in/out, accumulated): [0] collisions, [1] energy dissipated (total, not per
     particle), [2] time integral of E = sum v^2/2, [3] elastic (regularised) collisions,
@@ -70,15 +73,19 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
     n = x.shape[0]
     tl = np.full(n, t0)
     keys = np.empty(n)
-    heap = np.empty(n, dtype=np.int64)
-    pos = np.empty(n, dtype=np.int64)
-    items = np.empty(n, dtype=np.int64)
+    leaves = tree_leaves(n)
+    node_key = np.empty(2 * leaves)
+    node_item = np.empty(2 * leaves, dtype=np.int64)
+    state = seed_state(seed)
     decay, kick = ou_coefficients(dt, tau, T_F)
-    box = L / n_boxes
+    inv_length = 1.0 / L
     energy = 0.0
     for k in range(n):
         energy += 0.5 * v[k] * v[k]
     t = t0
+    dissipated = 0.0          # accumulated locally: stores to stats would alias x and v
+    energy_integral = 0.0
+    elastic = 0.0
     segments = n_steps if kick > 0.0 else 1
     seg_dt = dt if kick > 0.0 else dt * n_steps
     for step in range(segments):
@@ -86,23 +93,17 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
         if kick > 0.0:
             energy = 0.0
             for k in range(n):
-                v[k] = v[k] * decay + kick * noise[step, k]
+                v[k] = v[k] * decay + kick * standard_normal(state)
                 energy += 0.5 * v[k] * v[k]
         t_end = t0 + (step + 1) * seg_dt
-        # only the pairs that collide within this step enter the heap
-        m = 0
         for p in range(n):
-            tp = _pair_time(p, t, x, v, tl, L)
-            keys[p] = tp
-            if tp < t_end:
-                items[m] = p
-                m += 1
-        subset_build(keys, heap, pos, items, m)
+            keys[p] = _pair_time(p, t, x, v, tl, L)
+        tree_build(keys, n, node_key, node_item)
         count = 0
         t_last = t
-        while m > 0:
-            p = heap[0]
-            tc = keys[p]
+        while True:
+            p = node_item[1]
+            tc = node_key[1]
             if tc >= t_end:
                 break
             i = p
@@ -111,31 +112,33 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
             tl[i] = tc
             x[j] += v[j] * (tc - tl[j])
             tl[j] = tc
-            stats[2] += energy * (tc - t_last)
+            energy_integral += energy * (tc - t_last)
             t_last = tc
             vi, vj, loss, regularised = collide(v[i], v[j], r, delta)
             energy += 0.5 * (vi * vi + vj * vj - v[i] * v[i] - v[j] * v[j])
             v[i] = vi
             v[j] = vj
-            stats[1] += loss
+            dissipated += loss
             if regularised:
-                stats[3] += 1.0
-            xm = x[i] - L * math.floor(x[i] / L)
-            b = int(xm / box)
+                elastic += 1.0
+            turns = x[i] * inv_length
+            b = int((turns - math.floor(turns)) * n_boxes)
             if b >= n_boxes:
                 b = n_boxes - 1
             coll_box[b] += 1
             count += 1
             if count > max_collisions:
                 stats[0] += count
+                stats[1] += dissipated
+                stats[2] += energy_integral
+                stats[3] += elastic
                 return 1
             # the pair now recedes (v_i' - v_j' = -r g or -g < 0): no further event
-            m = subset_set(keys, heap, pos, m, p, INF, t_end)
             pm = p - 1 if p > 0 else n - 1
-            m = subset_set(keys, heap, pos, m, pm, _pair_time(pm, tc, x, v, tl, L), t_end)
             pp = p + 1 if p + 1 < n else 0
-            m = subset_set(keys, heap, pos, m, pp, _pair_time(pp, tc, x, v, tl, L), t_end)
-        stats[2] += energy * (t_end - t_last)
+            tree_set_neighbours(node_key, node_item, p, n, _pair_time(pm, tc, x, v, tl, L),
+                                INF, _pair_time(pp, tc, x, v, tl, L))
+        energy_integral += energy * (t_end - t_last)
         for k in range(n):
             x[k] += v[k] * (t_end - tl[k])
             tl[k] = t_end
@@ -143,4 +146,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, noise, n_boxes,
         stats[0] += count
         if count > stats[4]:
             stats[4] = count
+    stats[1] += dissipated
+    stats[2] += energy_integral
+    stats[3] += elastic
     return 0

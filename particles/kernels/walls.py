@@ -14,6 +14,7 @@ from numba import njit
 
 from .heap import heap_build, heap_update
 from .ring import collide
+from .rng import seed_state, uniform
 
 INF = np.inf
 
@@ -45,7 +46,7 @@ def walls_chunk(x, v, L, r, delta, T, t0, t1, seed, max_events, stats):
     """Advance from t0 to t1. stats (accumulated): [0] collisions, [1] energy dissipated,
     [2] time integral of E = sum v^2/2, [3] energy injected by the thermal wall, [4] wall hits.
     Returns 0, or 1 when more than ``max_events`` events happened (collapse)."""
-    np.random.seed(seed)
+    state = seed_state(seed)
     n = x.shape[0]
     m = n + 1
     tl = np.full(n, t0)
@@ -79,7 +80,7 @@ def walls_chunk(x, v, L, r, delta, T, t0, t1, seed, max_events, stats):
                 v[k] = -v[k]
             else:
                 x[k] = L
-                w = -math.sqrt(-2.0 * T * math.log(1.0 - np.random.random()))
+                w = -math.sqrt(-2.0 * T * math.log(1.0 - uniform(state)))
                 stats[3] += 0.5 * (w * w - v[k] * v[k])
                 energy += 0.5 * (w * w - v[k] * v[k])
                 v[k] = w

@@ -34,7 +34,9 @@ def test_regularised_collision_is_elastic_exchange():
 
 
 def test_free_ring_conserves_momentum_and_books_energy():
-    p = RingParameters(n=300, length=30.0, r=0.8, tau=math.inf, delta=1e-6, dt_bath=0.05)
+    # a dense free ring near inelastic collapse: bursts of 1e4-1e5 collisions per interval,
+    # many of them regularised (delta = 1e-6 collapses: the guard trips within t = 20)
+    p = RingParameters(n=300, length=30.0, r=0.8, tau=math.inf, delta=1e-5, dt_bath=0.05)
     sim = RingMD(p, seed=11)
     P0, E0 = sim.v.sum(), 0.5 * (sim.v ** 2).sum()
     sim.run(20.0, 1.0, progress=False)

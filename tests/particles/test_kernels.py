@@ -1,0 +1,112 @@
+"""The particle kernels' building blocks: the generator's laws, the tournament tree, and the
+1D DSMC candidate windows, each against an independent computation."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from particles.kernels.dsmc import ring_windows, sort_ring
+from particles.kernels.rng import ZIGGURAT_R, fill_standard_normal, fill_uniform, seed_state
+from particles.kernels.tournament import tree_build, tree_leaves, tree_set, tree_set_neighbours
+
+
+def test_splitmix_seeding_matches_reference_values():
+    # splitmix64 from state 0: first output 0xE220A8397B1DCDAF (Vigna's reference code)
+    assert int(seed_state(0)[0]) == 0xE220A8397B1DCDAF
+    assert not np.array_equal(seed_state(1), seed_state(2))
+
+
+def test_uniform_law():
+    u = np.empty(2_000_000)
+    fill_uniform(seed_state(3), u)
+    assert u.min() >= 0.0 and u.max() < 1.0
+    assert stats.kstest(u[:500_000], "uniform").pvalue > 1e-3
+    # mean and variance within 5 standard errors
+    n = u.size
+    assert abs(u.mean() - 0.5) < 5 * math.sqrt(1 / 12 / n)
+    assert abs(u.var() - 1 / 12) < 5 * math.sqrt(1 / 180 / n)
+
+
+def test_standard_normal_law_including_the_tail():
+    z = np.empty(4_000_000)
+    fill_standard_normal(seed_state(4), z)
+    n = z.size
+    assert stats.kstest(z[:1_000_000], "norm").pvalue > 1e-3
+    assert abs(z.mean()) < 5 / math.sqrt(n)
+    assert abs(z.var() - 1) < 5 * math.sqrt(2 / n)
+    assert abs(np.mean(z ** 4) - 3) < 5 * math.sqrt(96 / n)
+    # the tail beyond the ziggurat's base layer (sampled by Marsaglia's method) and the
+    # wedges: counts against the exact probabilities, 5 binomial standard errors
+    for a in (1.0, 2.5, ZIGGURAT_R, 4.5):
+        p = 2 * stats.norm.sf(a)
+        k = np.count_nonzero(np.abs(z) > a)
+        assert abs(k - n * p) < 5 * math.sqrt(n * p * (1 - p)) + 1, (a, k, n * p)
+
+
+def test_generator_is_reproducible_and_stateful():
+    a = np.empty(1000)
+    b = np.empty(1000)
+    s1, s2 = seed_state(9), seed_state(9)
+    fill_standard_normal(s1, a)
+    fill_standard_normal(s2, b)
+    assert np.array_equal(a, b)
+    fill_standard_normal(s1, b)
+    assert not np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 200, 1000])
+def test_tournament_tree_tracks_the_minimum(n):
+    rng = np.random.default_rng(n)
+    keys = rng.uniform(size=n)
+    m = tree_leaves(n)
+    assert m >= n and m & (m - 1) == 0
+    node_key = np.empty(2 * m)
+    node_item = np.empty(2 * m, dtype=np.int64)
+    tree_build(keys, n, node_key, node_item)
+    for step in range(3000):
+        assert node_key[1] == keys.min() and node_item[1] == np.argmin(keys)
+        p = int(rng.integers(n))
+        if step % 2 or n < 3:
+            keys[p] = rng.uniform() if step % 5 else np.inf
+            tree_set(node_key, node_item, p, keys[p])
+        else:                     # the three neighbours of a ring collision, with wrap
+            new = rng.uniform(size=3)
+            new[1] = np.inf
+            for d, key in zip((-1, 0, 1), new, strict=True):
+                keys[(p + d) % n] = key
+            tree_set_neighbours(node_key, node_item, p, n, new[0], new[1], new[2])
+
+
+def test_tournament_ties_go_to_the_lowest_item():
+    keys = np.array([3.0, 1.0, 2.0, 1.0, 1.0])
+    m = tree_leaves(5)
+    nk, ni = np.empty(2 * m), np.empty(2 * m, dtype=np.int64)
+    tree_build(keys, 5, nk, ni)
+    assert ni[1] == 1
+    tree_set(nk, ni, 1, 5.0)
+    assert ni[1] == 3
+
+
+@pytest.mark.parametrize("n, length, l", [(50, 10.0, 0.3), (500, 100.0, 2.0),
+                                          (40, 10.0, 5.0), (3, 10.0, 1.0), (2, 1.0, 0.5)])
+def test_ring_windows_equal_brute_force_minimum_image(n, length, l):
+    rng = np.random.default_rng(n)
+    x = rng.uniform(0, length, n)
+    x[: n // 5] = rng.uniform(0, 0.1, n // 5)         # clusters, also across the seam
+    x[n // 5: n // 3] = rng.uniform(length - 0.1, length, n // 3 - n // 5)
+    v = np.arange(n, dtype=float)
+    sort_ring(x, v, length)
+    assert np.all(np.diff(x) >= 0) and x[0] >= 0 and x[-1] < length
+    back = np.empty(n, dtype=np.int64)
+    front = np.empty(n, dtype=np.int64)
+    ring_windows(x, length, l, back, front)
+    for k in range(n):
+        d = np.abs(x - x[k])
+        d = np.minimum(d, length - d)
+        expected = set(np.flatnonzero(d < l)) - {k}
+        got = {j % n for j in range(back[k], front[k] + 1)} - {k}
+        if front[k] - back[k] >= n - 1:              # window covers the ring
+            got = set(range(n)) - {k}
+        assert got == expected, k
