@@ -14,9 +14,34 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
+def integrated_autocorrelation_time(series: np.ndarray, c: float = 5.0) -> float:
+    """tau_int = 1/2 + sum_{t=1}^{W} rho(t) with Sokal's automatic window: the smallest W with
+    W >= c tau_int(W). The variance of the mean of n samples is then 2 tau_int var / n."""
+    x = np.asarray(series, dtype=np.float64)
+    n = x.size
+    if n < 4:
+        return 0.5
+    d = x - x.mean()
+    var = float(d @ d) / n
+    if var == 0.0:
+        return 0.5
+    f = np.fft.rfft(d, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n] / (n * var)
+    tau = 0.5
+    for w in range(1, n):
+        tau += acf[w]
+        if w >= c * tau:
+            break
+    return max(float(tau), 0.5)
+
+
 def blocking_error(series: np.ndarray) -> tuple[float, float]:
-    """Mean and its standard error for a correlated time series (Flyvbjerg-Petersen blocking:
-    the error estimate of the last plateau, taken as the maximum over levels with >= 16 blocks).
+    """Mean and its standard error for a correlated time series: the larger of two estimates,
+    Flyvbjerg-Petersen blocking (the maximum over levels with >= 16 blocks) and Sokal's
+    windowed integrated autocorrelation time, sqrt(2 tau_int var / (n (1 - 2 tau_int / n))),
+    with the bias of the sample variance undone. Blocking alone is
+    biased low for short series (n of order 100 samples with tau_int of a few samples: its last
+    level still has blocks shorter than the correlation time); the windowed estimate is not.
     """
     x = np.asarray(series, dtype=np.float64)
     x = x[np.isfinite(x)]
@@ -24,11 +49,14 @@ def blocking_error(series: np.ndarray) -> tuple[float, float]:
     if n < 2:
         return (float(x.mean()) if n else float("nan")), float("nan")
     mean = float(x.mean())
+    tau = integrated_autocorrelation_time(x)
+    # E[sample variance] = var (1 - 2 tau / n) for a correlated series: undo that bias
+    windowed = math.sqrt(2.0 * tau * x.var() / n / max(1.0 - 2.0 * tau / n, 0.25))
     best = float(x.std(ddof=1) / math.sqrt(n))
     while x.size >= 32:
         x = 0.5 * (x[: x.size // 2 * 2 : 2] + x[1 : x.size // 2 * 2 : 2])
         best = max(best, float(x.std(ddof=1) / math.sqrt(x.size)))
-    return mean, best
+    return mean, max(best, windowed)
 
 
 def kurtosis(v: np.ndarray) -> float:

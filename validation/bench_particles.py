@@ -2,11 +2,14 @@
 
     python -m validation.bench_particles [--quick] [--json FILE]
 
-Ring MD: collisions per second for N = 200, 2000, 20000 at the paper's parameters
-(tau = 100, r = 0.7, n = 1, bath step 0.02), where the cost of the O(N) bath step per dt_bath
-dominates, and without the bath (tau = inf, r = 0.9, n = 10 from T = 1), which measures the
-event engine alone (heap updates per collision: O(log N)). DSMC: particle steps per second,
-1D ring and mean field. Medians over repeats.
+Ring MD: collisions per second for N = 200, 2000, 20000
+- at the paper's parameters (tau = 100, r = 0.7, n = 1, bath step 0.02), where the O(N) bath
+  step every dt_bath (about 2 collisions per step) sets the cost;
+- for the event engine alone: no bath, elastic (r = 1), n = 10 from T = 1, a stationary state
+  with the same collision rate per particle at every N, so the per-collision cost of the
+  tournament tree (O(log N)) is compared like with like.
+DSMC: particle steps per second, 1D ring and mean field, at the default dt of the paper's
+parameters. Medians over 3 repeats of about 0.3-1 s each (a quarter with --quick).
 """
 
 from __future__ import annotations
@@ -39,10 +42,10 @@ def bench_ring(quick: bool) -> list[dict]:
     for n in (200, 2000, 20000):
         for label, kw, dur in (
                 ("paper (tau=100, r=0.7, with bath)", dict(r=0.7, tau=100.0, length=float(n)),
-                 2000.0 * 200 / n),
-                ("event engine (no bath, r=0.9, n=10)", dict(r=0.9, tau=math.inf,
-                                                            length=n / 10.0, dt_bath=0.05),
-                 50.0 * 200 / n)):
+                 4000.0 * 200 / n),
+                ("event engine (no bath, r=1, n=10)", dict(r=1.0, tau=math.inf,
+                                                          length=n / 10.0, dt_bath=0.05),
+                 1000.0 * 200 / n)):
             p = RingParameters(n=n, **kw)
             dur = dur / (4 if quick else 1)
             rate, wall = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3, "collisions")
@@ -56,7 +59,7 @@ def bench_dsmc(quick: bool) -> list[dict]:
     for mode in ("1d", "homogeneous"):
         for n in (2000, 20000):
             p = DSMCParameters(n=n, length=float(n), mode=mode)
-            dur = (20.0 if n == 2000 else 5.0) / (4 if quick else 1)
+            dur = (400.0 if n == 2000 else 40.0) / (4 if quick else 1)
             rate, wall = _median_rate(lambda s, p=p: DSMC(p, seed=s), dur, 3, "particle_steps")
             rows.append({"mode": mode, "N": n, "particle_steps_per_s": rate, "wall_s": wall})
     return rows

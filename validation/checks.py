@@ -397,13 +397,15 @@ class KineticDSMC(Group):
                     short = 0.1 if tau < 0.1 else 1.0
                     base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"],
                             "length": float(q["n"]), "r": r, "tau": tau, "kernel": kernel,
-                            "t_end": q["t_end"] * short, "t_equil": q["t_equil"] * short,
-                            "seed": 11}
+                            "t_end": q["t_end"] * short, "t_equil": q["t_equil"] * short}
                     cost = q["n"] * q["t_end"] * short / dt / 1e7
+                    # a seed of its own for every run: with one shared seed the rows' errors
+                    # were correlated (the same random streams at neighbouring parameters)
+                    seed = 11 + 2 * len(pts)
                     pts.append({"kin": {"kind": "kinetic_steady", "r": r, "tau": tau,
                                         "kernel": kernel},
-                                "d1": dict(base, dt=dt, cost=cost),
-                                "d2": dict(base, dt=dt / 2, cost=2 * cost)})
+                                "d1": dict(base, dt=dt, cost=cost, seed=seed),
+                                "d2": dict(base, dt=dt / 2, cost=2 * cost, seed=seed + 1)})
         return pts
 
     def dist_specs(self):
@@ -597,7 +599,8 @@ class Performance(Group):
     title = "Performance on this machine"
 
     def spec(self):
-        return {"kind": "benchmarks", "quick": True, "cost": 30.0}
+        quick = self.mode == "quick"
+        return {"kind": "benchmarks", "quick": quick, "cost": 30.0 if quick else 120.0}
 
     def specs(self):
         return [self.spec()]
@@ -620,10 +623,17 @@ class Performance(Group):
         rows.append(row(self.name, "ring MD N=200 (event engine)", "collisions/s", 1e7,
                         "target", ring200["collisions_per_s"], None, None,
                         ring200["collisions_per_s"] >= 1e7, "particles, one core"))
-        d = next(r for r in out["dsmc"] if r["mode"] == "1d" and r["N"] == 2000)
-        rows.append(row(self.name, "DSMC 1D N=2000", "particle steps/s", 5e7, "target",
-                        d["particle_steps_per_s"], None, None,
-                        d["particle_steps_per_s"] >= 5e7, "particles, one core"))
+        engine = {r["N"]: r["ns_per_collision"] for r in out["ring"] if "engine" in r["case"]}
+        growth = engine[20000] / engine[200]
+        log_growth = math.log(20000) / math.log(200)
+        rows.append(row(self.name, "ring MD per-collision cost N=20000 / N=200", "ratio",
+                        log_growth, "target: log N growth", growth, None, None,
+                        growth <= log_growth * 1.1, "event engine; 10 % allowance for noise"))
+        for mode, label in (("1d", "DSMC 1D N=2000"), ("homogeneous", "DSMC mean field N=2000")):
+            d = next(r for r in out["dsmc"] if r["mode"] == mode and r["N"] == 2000)
+            rows.append(row(self.name, label, "particle steps/s", 5e7, "target",
+                            d["particle_steps_per_s"], None, None,
+                            d["particle_steps_per_s"] >= 5e7, "particles, one core"))
         return rows, []
 
 

@@ -13,7 +13,7 @@ from particles.analysis import d2_radii, summarize
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters, WallsMD, WallsParameters
 
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
-TASK_VERSION = 2
+TASK_VERSION = 3
 
 
 def _hist(vs, scale: bool, bins: int = 61, vrange=None) -> dict:
@@ -154,8 +154,8 @@ def benchmarks(spec: dict) -> dict:
     quick = spec.get("quick", True)
     return {"kinetic_collision": bench_kinetic.bench_collision(quick),
             "kinetic_steady": bench_kinetic.bench_steady(quick),
-            "ring": bench_particles.bench_ring(True),
-            "dsmc": bench_particles.bench_dsmc(True)}
+            "ring": bench_particles.bench_ring(quick),
+            "dsmc": bench_particles.bench_dsmc(quick)}
 
 
 KINDS = {"ring": ring, "walls": walls, "dsmc": dsmc, "kinetic_steady": kinetic_steady,

@@ -22,6 +22,21 @@ def test_blocking_error_of_ar1_process():
     assert abs(mean) < 5 * exact
 
 
+def test_error_of_short_correlated_series_is_calibrated():
+    """n = 121 samples with tau_int = 3.5 (AR(1), phi = 0.75): the regime of a validation run
+    (snapshots every time unit, energy correlation time of a few units). Blocking alone
+    reports about 0.55 of the true standard error here; the windowed estimate about 0.87."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(7)
+    phi, n, reps = 0.75, 121, 600
+    x = lfilter([1.0], [1.0, -phi], rng.normal(size=(reps, n + 100)), axis=1)[:, 100:]
+    means, errs = np.array([obs.blocking_error(row) for row in x]).T
+    ratio = errs.mean() / means.std()
+    assert 0.8 < ratio < 1.2, ratio
+    assert abs(obs.integrated_autocorrelation_time(x.ravel()[: 200000]) - 3.5) < 0.3
+
+
 def test_correlation_integral_of_poisson_points_is_one_dimensional():
     rng = np.random.default_rng(1)
     L, N = 200.0, 400
