@@ -48,6 +48,18 @@ def _pair_time(p, now, x, v, tl, L):
 
 
 @njit(cache=True)
+def _step_pair_time(gap, closing, now, horizon):
+    """Collision time of a pair at the start of a bath step (all positions current), or inf
+    if it does not collide within ``horizon``: only keys below the step's end are ever used,
+    and every key is recomputed at the next step."""
+    if closing <= 0.0 or gap >= closing * horizon:
+        return INF
+    if gap < 0.0:
+        gap = 0.0
+    return now + gap / closing
+
+
+@njit(cache=True)
 def collide(vi, vj, r, delta):
     """Post-collision velocities, the energy lost, and whether the collision was regularised
     (made elastic because g = vi - vj < delta)."""
@@ -89,15 +101,21 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
     segments = n_steps if kick > 0.0 else 1
     seg_dt = dt if kick > 0.0 else dt * n_steps
     for step in range(segments):
-        # bath kick (exact OU) at the start of the step
+        # bath kick (exact OU) at the start of the step, and the pairs (k-1, k) that collide
+        # within it, in one pass (positions are current: tl = t for every particle)
+        t_end = t0 + (step + 1) * seg_dt
+        horizon = t_end - t
         if kick > 0.0:
             energy = 0.0
             for k in range(n):
                 v[k] = v[k] * decay + kick * standard_normal(state)
                 energy += 0.5 * v[k] * v[k]
-        t_end = t0 + (step + 1) * seg_dt
-        for p in range(n):
-            keys[p] = _pair_time(p, t, x, v, tl, L)
+                if k > 0:
+                    keys[k - 1] = _step_pair_time(x[k] - x[k - 1], v[k - 1] - v[k], t, horizon)
+        else:
+            for k in range(1, n):
+                keys[k - 1] = _step_pair_time(x[k] - x[k - 1], v[k - 1] - v[k], t, horizon)
+        keys[n - 1] = _step_pair_time(x[0] + L - x[n - 1], v[n - 1] - v[0], t, horizon)
         tree_build(keys, n, node_key, node_item)
         count = 0
         t_last = t
