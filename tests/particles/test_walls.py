@@ -25,7 +25,7 @@ def test_energy_books_balance_exactly_and_order_kept():
 def test_elastic_gas_equilibrates_at_wall_temperature():
     p = WallsParameters(n=50, length=50.0, r=1.0, T=2.0)
     sim = WallsMD(p, seed=1)
-    sim.run(3000.0, 1.0, snapshot_interval=2.0, progress=False)
+    sim.run(8000.0, 1.0, snapshot_interval=2.0, progress=False)
     T, dT = blocking_error(np.array([np.mean(v ** 2) for v in sim.records.snap_v[100:]]))
     assert abs(T - 2.0) < 4 * dT and dT < 0.1
     s = summarize(sim, t_equil=200.0)
