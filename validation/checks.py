@@ -294,59 +294,92 @@ class ThermodynamicLimit(Group):
     def _specs(self):
         c = self.case["thermodynamic_limit"]
         q = self.size(c)
-        ring = [{"kind": "ring", "n": n, "length": float(n), "r": c["r"], "tau": c["tau"],
-                 "t_end": q["t_end"], "t_equil": q["t_equil"], "seed": 5,
-                 "cost": q["t_end"] / 1e3 * n / 200} for n in c["n"]]
-        walls = [{"kind": "walls", "n": n, "length": float(n), "r": c["r"],
-                  "t_end": q["walls_t_end"], "t_equil": 0.2 * q["walls_t_end"], "seed": 5}
-                 for n in c["n"]]
+        ring = {r: [{"kind": "ring", "n": n, "length": float(n), "r": r, "tau": c["tau"],
+                     "t_end": q["t_end"], "t_equil": q["t_equil"], "seed": 5,
+                     "cost": q["t_end"] / 1e3 * n / 200} for n in c["n"]] for r in c["r"]}
+        t_per_n = q["walls_t_per_n"]
+        walls = {delta: {n: [{"kind": "walls", "n": n, "length": float(n), "r": c["walls_r"],
+                              "delta": delta, "t_end": t_per_n * n,
+                              "t_equil": 0.2 * t_per_n * n, "seed": seed}
+                             for seed in range(c["walls_seeds"])]
+                         for n in (c["walls_n"] if delta == c["walls_delta"][0]
+                                   else c["walls_n"][-1:])}
+                 for delta in c["walls_delta"]}
         return ring, walls
 
     def specs(self):
         ring, walls = self._specs()
-        return ring + walls
+        out = [s for specs in ring.values() for s in specs]
+        out += [s for by_n in walls.values() for specs in by_n.values() for s in specs]
+        return out
+
+    def _walls_energy(self, res, specs):
+        """Mean E over seeds and its standard error from the seed-to-seed spread."""
+        outs = [self.get(res, s) for s in specs]
+        if any(o is None for o in outs):
+            return None
+        E = np.array([o["summary"]["energy"] for o in outs])
+        W = np.array([o["summary"]["dissipation"] for o in outs])
+        return E.mean(), E.std(ddof=1) / math.sqrt(E.size), W.mean()
 
     def rows(self, res, figdir):
         c = self.case["thermodynamic_limit"]
         ring, walls = self._specs()
+        k = c["sigmas"]
         rows = []
         data = {}
-        for label, specs in (("ring", ring), ("walls", walls)):
+        for r, specs in ring.items():
             outs = [self.get(res, s) for s in specs]
             if any(o is None for o in outs):
-                rows.append(self.failed_row(f"{label} E(N)", "E(N)", specs[0], res))
+                rows.append(self.failed_row(f"ring E(N) r={r:g}", "E(N)", specs[0], res))
                 continue
             E = np.array([o["summary"]["energy"] for o in outs])
             dE = np.array([o["summary"]["energy_err"] for o in outs])
             W = np.array([o["summary"]["dissipation"] for o in outs])
-            data[label] = (np.array(c["n"]), E, dE, W)
-        k = c["sigmas"]
-        if "ring" in data:
-            n, E, dE, _ = data["ring"]
+            data[f"ring r={r:g}"] = (np.array(c["n"]), E, dE, W)
             diff = E[-1] - E[-2]
             err = math.hypot(dE[-1], dE[-2])
-            rows.append(row(self.name, "ring: E(N) independent of N", "E(N=max) - E(N=max/2)",
-                            0.0, "paper: thermodynamic limit", diff, err, k * err,
-                            abs(diff) <= k * err, "ring MD, two largest N"))
-        if "walls" in data:
-            n, E, dE, _ = data["walls"]
-            coef, cov = np.polyfit(n, np.log(E), 1, cov=True)
+            rows.append(row(self.name, f"ring r={r:g}: E(N) independent of N",
+                            "E(N=max) - E(N=max/2)", 0.0, "paper: thermodynamic limit", diff,
+                            err, k * err, abs(diff) <= k * err,
+                            f"ring MD, tau = {c['tau']:g}, two largest N"))
+        d0, d1 = c["walls_delta"]
+        ws = [self._walls_energy(res, walls[d0][n]) for n in c["walls_n"]]
+        if any(w is None for w in ws):
+            rows.append(self.failed_row("walls E(N)", "E(N)", walls[d0][c["walls_n"][0]][0],
+                                        res))
+        else:
+            n = np.array(c["walls_n"], dtype=float)
+            E, dE, W = (np.array(a) for a in zip(*ws, strict=True))
+            data[f"walls r={c['walls_r']:g}"] = (n, E, dE, W)
+            # weighted fit of ln E = a - c N, with d ln E = dE / E
+            coef, cov = np.polyfit(n, np.log(E), 1, w=E / dE, cov="unscaled")
             cdec, cerr = -coef[0], math.sqrt(cov[0, 0])
-            rows.append(row(self.name, "walls: E(N) ~ exp(-cN)", "decay constant c", 0.0,
-                            "paper: exp(-cN), c > 0", cdec, cerr, k * cerr, cdec > k * cerr,
-                            "walls MD: c significantly > 0"))
+            rows.append(row(self.name, f"walls r={c['walls_r']:g}: E(N) ~ exp(-cN)",
+                            "decay constant c", 0.0, "paper: exp(-cN), c > 0", cdec, cerr,
+                            k * cerr, cdec > k * cerr,
+                            f"walls MD, N = {c['walls_n'][0]}..{c['walls_n'][-1]}, "
+                            f"{c['walls_seeds']} seeds each; E falls "
+                            f"{E[0] / E[-1]:.3g}x"))
+            n_max = c["walls_n"][-1]
+            other = self._walls_energy(res, walls[d1][n_max])
+            if other is not None:
+                diff = other[0] / E[-1] - 1
+                err = math.hypot(other[1] / other[0], dE[-1] / E[-1]) * (1 + diff)
+                rows.append(row(self.name, f"walls: E independent of delta (N={n_max})",
+                                f"E(delta={d1:g}) / E(delta={d0:g}) - 1", 0.0,
+                                "regularisation must not matter", diff, err, k * err,
+                                abs(diff) <= k * err, "walls MD, same seeds"))
         figs = []
         if data:
             fig, axes = plt.subplots(1, 2, figsize=(8, 3.5))
             for label, (n, E, dE, W) in data.items():
                 axes[0].errorbar(n, E, yerr=dE, fmt="o-", label=label)
                 axes[1].plot(n, W, "o-", label=label)
-            axes[0].set_yscale("log")
-            axes[1].set_yscale("log")
-            axes[0].set_xlabel("N")
-            axes[1].set_xlabel("N")
-            axes[0].set_ylabel("<E>")
-            axes[1].set_ylabel("<W>")
+            for ax, lab in zip(axes, ("<E>", "<W>"), strict=True):
+                ax.set_yscale("log")
+                ax.set_xlabel("N")
+                ax.set_ylabel(lab)
             axes[0].legend(frameon=False)
             figs.append(_save(fig, figdir, "thermo_limit.png"))
         return rows, figs

@@ -50,7 +50,8 @@ def ring(spec: dict) -> dict:
 
 
 def walls(spec: dict) -> dict:
-    p = WallsParameters(n=spec["n"], length=spec["length"], r=spec["r"], T=1.0)
+    p = WallsParameters(n=spec["n"], length=spec["length"], r=spec["r"], T=1.0,
+                        delta=spec.get("delta", 1e-3))
     sim = WallsMD(p, seed=spec.get("seed", 0)).run(spec["t_end"], 1.0, progress=False)
     return {"summary": summarize(sim, spec["t_equil"])}
 
