@@ -102,17 +102,21 @@ class PaperD2(Group):
             err = (d2.std(ddof=1) / math.sqrt(len(d2)) if len(d2) > 1
                    else outs[0]["summary"]["d2_err"])
             tol = c["tolerance"] + 4 * err
+            C = outs[0]["C"]
+            # how much the answer could depend on the fit range: the local slope's span
+            R = np.array(C["R"])
+            CC = np.mean([o["C"]["C"] for o in outs], axis=0)      # pooled over seeds
+            ok = CC > 0
+            local = np.diff(np.log(CC[ok])) / np.diff(np.log(R[ok]))
+            span = (f"; local slope {local.min():.2f}-{local.max():.2f} over "
+                    f"{R[ok][0]:.0e}-{R[ok][-1]:.0f} spacings" if local.size else "")
             rows.append(row(self.name, f"d2 tau={c['tau']:g} r={r}", "d2 from C(R), fit on "
                             f"{c['fit_range'][0]}-{c['fit_range'][1]} mean spacings", ref,
                             "paper", d2.mean(), err, tol, abs(d2.mean() - ref) <= tol,
-                            "ring MD vs the paper"))
-            C = outs[0]["C"]
+                            "ring MD vs the paper" + span))
             ax.loglog(C["R"], C["C"], label=f"r = {r}: d2 = {d2.mean():.2f}")
             # local slope d log C / d log R: how d2 depends on the fit range
-            R, CC = np.array(C["R"]), np.array(C["C"])
-            ok = CC > 0
-            slope = np.diff(np.log(CC[ok])) / np.diff(np.log(R[ok]))
-            ax_slope.semilogx(np.sqrt(R[ok][1:] * R[ok][:-1]), slope, label=f"r = {r}")
+            ax_slope.semilogx(np.sqrt(R[ok][1:] * R[ok][:-1]), local, label=f"r = {r}")
             ax_slope.axhline(ref, ls=":", lw=0.8)
         ax.set_xlabel("R")
         ax.set_ylabel("C(R)")
