@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .runner import spec_key  # noqa: E402
+from .tasks import TAIL_SIGMAS  # noqa: E402
 
 
 def row(group: str, name: str, quantity: str, reference, source: str, measured,
@@ -446,20 +447,27 @@ class KineticDSMC(Group):
         return pts
 
     def dist_specs(self):
+        """Per P(v) case: the kinetic solution (with tails) and DSMC at dt and dt/2."""
         c = self.case["distribution"]
         q = self.size(c)
-        base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"], "length": float(q["n"]),
-                "r": c["r"], "tau": c["tau"], "kernel": c["kernel"], "t_end": q["t_end"],
-                "t_equil": q["t_equil"], "histogram": True, "seed": 12, "dt": 0.025,
-                "cost": q["n"] * q["t_end"] / 0.025 / 1e7}
-        return {"kind": "kinetic_steady", "r": c["r"], "tau": c["tau"],
-                "kernel": c["kernel"]}, base
+        out = []
+        for k, case in enumerate(c["cases"]):
+            base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"],
+                    "length": float(q["n"]), "r": case["r"], "tau": case["tau"],
+                    "kernel": case["kernel"], "t_end": q["t_end"], "t_equil": q["t_equil"],
+                    "histogram": True, "tails": True}
+            cost = q["n"] * q["t_end"] / c["dt"] / 1e7
+            out.append({"kin": {"kind": "kinetic_steady", "r": case["r"], "tau": case["tau"],
+                                "kernel": case["kernel"], "tails": True},
+                        "d1": dict(base, dt=c["dt"], seed=101 + 2 * k, cost=cost),
+                        "d2": dict(base, dt=c["dt"] / 2, seed=102 + 2 * k, cost=2 * cost)})
+        return out
 
     def specs(self):
         out = []
         for p in self.points():
             out += [p["kin"], p["d1"], p["d2"]]
-        return out + list(self.dist_specs())
+        return out + [p[x] for p in self.dist_specs() for x in ("kin", "d1", "d2")]
 
     def rows(self, res, figdir):
         k = self.case["homogeneous"]["sigmas"]
@@ -492,24 +500,46 @@ class KineticDSMC(Group):
             ax.set_xticklabels([d[0] for d in devs], rotation=60, ha="right", fontsize=7)
             ax.set_ylabel("T_DSMC / T_kinetic - 1 (4 sigma bars)")
             figs.append(_save(fig, figdir, "kinetic_dsmc_T.png"))
-        kin_spec, d_spec = self.dist_specs()
-        kin, d = self.get(res, kin_spec), self.get(res, d_spec)
-        if kin is not None and d is not None:
-            fig, ax = plt.subplots(figsize=(5.5, 4))
-            h = d["hist"]
-            dens, err = np.array(h["density"]), np.array(h["error"])
+        cases = self.dist_specs()
+        fig, axes = plt.subplots(1, len(cases), figsize=(5 * len(cases), 4), squeeze=False)
+        drew = False
+        for ax, p in zip(axes[0], cases, strict=True):
+            kin, a, b = (self.get(res, p[x]) for x in ("kin", "d1", "d2"))
+            name = f"{p['kin']['kernel']} r={p['kin']['r']} tau={p['kin']['tau']:g}"
+            if kin is None or a is None or b is None:
+                bad = next(p[x] for x in ("kin", "d1", "d2") if self.get(res, p[x]) is None)
+                rows.append(self.failed_row(f"P(v) tails {name}", "tail mass", bad, res))
+                continue
+            for s in TAIL_SIGMAS:
+                extrap = 2 * b[f"tail{s}"] - a[f"tail{s}"]
+                err = math.sqrt(4 * b[f"tail{s}_err"] ** 2 + a[f"tail{s}_err"] ** 2)
+                tol = k * err + kin[f"tail{s}_disc"]
+                rows.append(row(self.name, f"P(v) tail beyond {s} sigma {name}",
+                                f"mass beyond {s} sigma (DSMC extrapolated to dt = 0)",
+                                kin[f"tail{s}"], "kinetic steady state", extrap, err, tol,
+                                abs(extrap - kin[f"tail{s}"]) <= tol,
+                                "kinetic vs DSMC (homogeneous)"))
+            h = b["hist"]
+            dens, herr = np.array(h["density"]), np.array(h["error"])
             ok = dens > 0
-            ax.errorbar(np.array(h["centres"])[ok], dens[ok], yerr=err[ok], fmt="o", ms=3,
-                        label="DSMC (dt = 0.025)")
-            P = np.array(kin["P"])
-            ax.semilogy(kin["v"], P / P.sum() / (kin["v"][1] - kin["v"][0]), "-",
-                        label="kinetic")
-            ax.set_ylim(P.max() / P.sum() / (kin["v"][1] - kin["v"][0]) * 1e-6, None)
+            ax.errorbar(np.array(h["centres"])[ok], dens[ok], yerr=herr[ok], fmt="o", ms=3,
+                        label=f"DSMC (dt = {p['d2']['dt']:g}, N = {p['d2']['n']})")
+            v = np.array(kin["v"])
+            P = np.array(kin["P"]) / (np.sum(kin["P"]) * (v[1] - v[0]))
+            ax.semilogy(v, P, "-", label="kinetic")
+            T = kin["T"]
+            ax.semilogy(v, np.exp(-v ** 2 / (2 * T)) / math.sqrt(2 * math.pi * T), ":",
+                        lw=0.8, label="Gaussian at T")
+            ax.set_ylim(P.max() * 1e-6, P.max() * 2)
             ax.set_xlabel("v")
             ax.set_ylabel("P(v) / n")
-            ax.legend(frameon=False)
-            ax.set_title(f"r = {kin_spec['r']}, tau = {kin_spec['tau']:g}")
+            ax.legend(frameon=False, fontsize=7)
+            ax.set_title(name)
+            drew = True
+        if drew:
             figs.append(_save(fig, figdir, "kinetic_dsmc_pv.png"))
+        else:
+            plt.close(fig)
         return rows, figs
 
 

@@ -104,7 +104,31 @@ def dsmc(spec: dict) -> dict:
     out = {"T": T, "T_err": dT, "K": K, "K_err": dK, "summary": summarize(sim, spec["t_equil"])}
     if spec.get("histogram"):
         out["hist"] = _hist([np.asarray(v)[:, 0] for v in vs], False, bins=81)
+    if spec.get("tails"):
+        for a in TAIL_SIGMAS:
+            series = []
+            for v in vs:
+                c = np.asarray(v)[:, 0] - np.mean(v)
+                series.append(np.mean(np.abs(c) > a * c.std()))
+            out[f"tail{a}"], out[f"tail{a}_err"] = obs.blocking_error(np.array(series))
     return out
+
+
+TAIL_SIGMAS = (3, 4)
+
+
+def _tail_mass(v: np.ndarray, P: np.ndarray, a: float) -> float:
+    """Mass of P (cell values on a uniform grid) beyond a sqrt(T) from the mean, with the
+    cumulative interpolated linearly inside the cell that holds the threshold."""
+    dv = v[1] - v[0]
+    w = P * dv / (P.sum() * dv)
+    mean = float((w * v).sum())
+    sigma = math.sqrt(float((w * (v - mean) ** 2).sum()))
+    edges = np.concatenate([v - dv / 2, [v[-1] + dv / 2]])
+    cum = np.concatenate([[0.0], np.cumsum(w)])
+    lo = np.interp(mean - a * sigma, edges, cum)
+    hi = np.interp(mean + a * sigma, edges, cum)
+    return float(lo + 1.0 - hi)
 
 
 def kinetic_steady(spec: dict) -> dict:
@@ -114,10 +138,17 @@ def kinetic_steady(spec: dict) -> dict:
                            density=spec.get("density", 1.0))
     g = kinetic.VelocityGrid.for_parameters(p)
     st = kinetic.steady_state(p, g)
-    fine = kinetic.steady_state(p, kinetic.VelocityGrid(2 * g.nv, g.vmax))
-    return {"T": st.temperature, "K": st.kurtosis, "T_disc": abs(st.temperature - fine.temperature),
-            "K_disc": abs(st.kurtosis - fine.kurtosis), "converged": st.converged,
-            "v": g.v.tolist(), "P": st.P.tolist(), "residual": st.residual}
+    g2 = kinetic.VelocityGrid(2 * g.nv, g.vmax)
+    fine = kinetic.steady_state(p, g2)
+    out = {"T": st.temperature, "K": st.kurtosis, "T_disc": abs(st.temperature - fine.temperature),
+           "K_disc": abs(st.kurtosis - fine.kurtosis), "converged": st.converged,
+           "v": g.v.tolist(), "P": st.P.tolist(), "residual": st.residual}
+    if spec.get("tails"):
+        for a in TAIL_SIGMAS:
+            coarse = _tail_mass(g.v, st.P, a)
+            out[f"tail{a}"] = coarse
+            out[f"tail{a}_disc"] = abs(coarse - _tail_mass(g2.v, fine.P, a))
+    return out
 
 
 def kinetic_wave(spec: dict) -> dict:
