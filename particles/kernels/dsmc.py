@@ -233,13 +233,48 @@ def ring_windows(x, L, l, back, front):
 
 
 @njit(cache=True)
+def max_per_side_at_most(x, L, l, K):
+    """True if no particle has more than K others within distance < l on either side (sorted
+    ring): every gap over K + 1 neighbours, x[k + K + 1] - x[k] (wrapped), is >= l."""
+    n = x.shape[0]
+    if K + 1 >= n:
+        return False
+    shortest = np.inf
+    for k in range(n - K - 1):
+        shortest = min(shortest, x[k + K + 1] - x[k])
+    for k in range(n - K - 1, n):
+        shortest = min(shortest, x[k + K + 1 - n] + L - x[k])
+    return shortest >= l
+
+
+@njit(cache=True)
+def _collide_in_ring(v2, x, k, j, L, r, hard_rods, g_max, n_boxes, coll_box, state, stats):
+    before = stats[0]
+    loss = _collide_pair(v2, k, j, r, hard_rods, g_max, state, stats)
+    if stats[0] > before:
+        _count_box(x[k], L, n_boxes, coll_box)
+    return loss
+
+
+@njit(cache=True)
 def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, seed,
-                    n_boxes, coll_box, stats):
+                    n_boxes, coll_box, stats, direct=True):
     """1D DSMC on the ring with positions (contiguous ``x``, ``v`` of shape (N,), permuted in
     place into position order). The candidates of particle k are the particles at distance
     < l (minimum image): indices back..k-1 and k+1..front of the sorted ring.
 
-    stats as :func:`dsmc_homogeneous_chunk`; coll_box counts collisions per box."""
+    The process asks that k attempts with p_k = N_l(k) q, q = Lambda dt g_max / (2A), with a
+    partner uniform among its N_l(k) candidates: each candidate j is chosen with probability q,
+    exclusively. Two exact samplers of that law:
+    - windows: count N_l(k) with two pointers (:func:`ring_windows`), then draw as stated;
+    - direct (when every particle has at most K candidates per side, with 2 K q <= 1, checked
+      each step by :func:`max_per_side_at_most`): one uniform u gives m = floor(u / q); for
+      m < 2 K, m names the particle at offset m // 2 + 1 ahead (m even) or behind (m odd), and
+      k attempts with it if it is within l. Every candidate then has probability q, and no
+      window needs counting. ``direct=False`` forces the window sampler (tests).
+
+    stats as :func:`dsmc_homogeneous_chunk` ([4]: in the direct sampler the bound 2 K q);
+    coll_box counts collisions per box."""
     state = seed_state(seed)
     n = x.shape[0]
     x2 = x.reshape((n, 1))
@@ -249,12 +284,49 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
     back = np.empty(n, dtype=np.int64)
     front = np.empty(n, dtype=np.int64)
     area = 2.0 * l
+    per_side_guess = 4
     for _step in range(n_steps):
         energy = _bath_pass(x2, v2, dt, tau, T_F, True, state, spread)
         _insertion_sort(x, v)
         _wrap_sorted(x, v, L)
         g_max = _g_max(spread) if hard_rods else 1.0
         rate = Lambda * dt * g_max / (2.0 * area)
+        # the direct sampler needs K >= every per-side count and 2 K q <= 1 (and 2 K + 2 < N
+        # so that ahead and behind never name the same particle); K grows when needed
+        k_limit = min(int(0.5 / rate) if rate > 0.0 else n, (n - 3) // 2)
+        per_side = min(per_side_guess, k_limit)
+        ok = direct and per_side >= 1 and max_per_side_at_most(x, L, l, per_side)
+        while direct and not ok and per_side < k_limit:
+            per_side = min(2 * per_side, k_limit)
+            ok = max_per_side_at_most(x, L, l, per_side)
+        if ok:
+            per_side_guess = per_side
+            _track_probability(2 * per_side * rate, stats)
+            inv_rate = 1.0 / rate
+            for k in range(n):
+                m = int(uniform(state) * inv_rate)
+                if m >= 2 * per_side:
+                    continue
+                offset = (m >> 1) + 1
+                if m & 1 == 0:
+                    j = k + offset
+                    if j < n:
+                        near = x[j] - x[k] < l
+                    else:
+                        j -= n
+                        near = x[j] + L - x[k] < l
+                else:
+                    j = k - offset
+                    if j >= 0:
+                        near = x[k] - x[j] < l
+                    else:
+                        j += n
+                        near = x[k] - (x[j] - L) < l
+                if near:
+                    energy -= _collide_in_ring(v2, x, k, j, L, r, hard_rods, g_max, n_boxes,
+                                               coll_box, state, stats)
+            stats[2] += energy * dt
+            continue
         ring_windows(x, L, l, back, front)
         for k in range(n):
             ahead = front[k] - k
@@ -279,10 +351,8 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
                 j -= n
             elif j < 0:
                 j += n
-            before = stats[0]
-            energy -= _collide_pair(v2, k, j, r, hard_rods, g_max, state, stats)
-            if stats[0] > before:
-                _count_box(x[k], L, n_boxes, coll_box)
+            energy -= _collide_in_ring(v2, x, k, j, L, r, hard_rods, g_max, n_boxes,
+                                       coll_box, state, stats)
         stats[2] += energy * dt
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from particles.kernels.dsmc import ring_windows, sort_ring
+from particles.kernels.dsmc import dsmc_ring_chunk, ring_windows, sort_ring
 from particles.kernels.rng import ZIGGURAT_R, fill_standard_normal, fill_uniform, seed_state
 from particles.kernels.tournament import tree_build, tree_leaves, tree_set, tree_set_neighbours
 
@@ -110,3 +110,34 @@ def test_ring_windows_equal_brute_force_minimum_image(n, length, l):
         if front[k] - back[k] >= n - 1:              # window covers the ring
             got = set(range(n)) - {k}
         assert got == expected, k
+
+
+@pytest.mark.parametrize("direct", [True, False])
+def test_ring_dsmc_samplers_give_the_exact_attempt_law(direct):
+    """One step from a fixed state (no bath, Maxwell, so every attempt collides): the number
+    of collisions is a sum of Bernoulli(p_k), p_k = N_l(k) q, with N_l from the windows after
+    the move. Both samplers (direct and window-counting) must reproduce its mean."""
+    n, length, l, dt = 200, 100.0, 0.5, 0.1
+    rng = np.random.default_rng(5)
+    x0 = rng.uniform(0, length, n)
+    x0[:30] = rng.uniform(length - 1.0, length + 1.0, 30) % length    # a cluster on the seam
+    v0 = rng.normal(size=n)
+    q = dt / (2 * 2 * l)
+    xm, vm = (x0 + v0 * dt) % length, v0.copy()
+    sort_ring(xm, vm, length)
+    back = np.empty(n, dtype=np.int64)
+    front = np.empty(n, dtype=np.int64)
+    ring_windows(xm, length, l, back, front)
+    p = np.minimum(front - back, n - 1) * q
+    assert p.max() < 1
+    counts = []
+    for seed in range(3000):
+        x, v = x0.copy(), v0.copy()
+        stats = np.zeros(5)
+        dsmc_ring_chunk(x, v, length, 1.0, 1.0, False, l, math.inf, 1.0, dt, 1, seed, 10,
+                        np.zeros(10, dtype=np.int64), stats, direct)
+        counts.append(stats[0])
+    if direct:   # the direct sampler ran: it books the bound 2 K q, K an integer
+        assert stats[4] >= p.max() and float(stats[4] / (2 * q)).is_integer()
+    mean, sd = np.mean(counts), math.sqrt((p * (1 - p)).sum() / len(counts))
+    assert abs(mean - p.sum()) < 4 * sd, (mean, p.sum(), sd)
