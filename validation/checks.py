@@ -565,9 +565,17 @@ class DensityWave(Group):
                "cost": q["n"] * q["t_end"] / 0.05 / 4e6} for s in range(q["seeds"])]
         return kin, ds
 
+    def _small_n_specs(self, ds):
+        """The same ensemble with N/10 particles (Lambda N fixed): DSMC's N dependence."""
+        c = self.case["wave"]
+        n = ds[0]["n"] // 10
+        Lambda = c["Lambda_n"] / (n / c["length"])
+        return [dict(s, n=n, Lambda=Lambda, seed=s["seed"] + 1000, cost=s["cost"] / 10)
+                for s in ds]
+
     def specs(self):
         kin, ds = self._specs()
-        return [kin] + ds
+        return [kin] + ds + self._small_n_specs(ds)
 
     def rows(self, res, figdir):
         c = self.case["wave"]
@@ -596,7 +604,24 @@ class DensityWave(Group):
                             f"kinetic vs ensemble of {len(A)} DSMC runs; worst |diff|/tol = "
                             f"{worst:.2f}"))
             ax.plot(kin["t"], kin[key], "-", label="kinetic")
-            ax.errorbar(t, mean, yerr=4 * sem, fmt="o", ms=3, label=f"DSMC, {len(A)} seeds")
+            ax.errorbar(t, mean, yerr=4 * sem, fmt="o", ms=3,
+                        label=f"DSMC, N = {ds_specs[0]['n']}, {len(A)} seeds")
+            small = [self.get(res, s) for s in self._small_n_specs(ds_specs)]
+            if all(o is not None for o in small):
+                B = np.array([o[key] for o in small])
+                mean_b = B.mean(axis=0)
+                sem_b = B.std(axis=0, ddof=1) / math.sqrt(len(B))
+                z = np.abs(mean - mean_b) / np.hypot(sem, sem_b)
+                jb = int(np.argmax(z))
+                rows.append(row(self.name, f"{label} wave: DSMC N dependence",
+                                f"mode-1 {label} amplitude at N/10 (worst time t = "
+                                f"{t[jb]:g})", float(mean[jb]), f"DSMC at N = "
+                                f"{ds_specs[0]['n']}", float(mean_b[jb]),
+                                float(np.hypot(sem[jb], sem_b[jb])), None, "info",
+                                f"{len(B)} DSMC runs at N/10 (Lambda N fixed); worst "
+                                f"|diff| = {z[jb]:.1f} sigma"))
+                ax.errorbar(t, mean_b, yerr=4 * sem_b, fmt="s", ms=2, alpha=0.6,
+                            label=f"DSMC, N/10, {len(B)} seeds")
             ax.set_xlabel("t")
             ax.set_ylabel(f"mode-1 {label} amplitude")
             ax.legend(frameon=False)
@@ -616,8 +641,17 @@ class MDvsKinetic(Group):
                  {"kind": "kinetic_steady", "r": c["r"], "tau": tau, "kernel": "hard-rods"})
                 for tau in c["tau"]]
 
+    def _dsmc_specs(self):
+        """1D DSMC of the same ring (N = 200, L = 200): molecular chaos with positions."""
+        c = self.case["md"]
+        q = self.size(c)
+        return [{"kind": "dsmc", "mode": "1d", "n": 200, "length": 200.0, "r": c["r"],
+                 "tau": tau, "t_end": q["t_end"], "t_equil": q["t_equil"], "seed": 19,
+                 "snapshot": min(5.0, tau),
+                 "cost": q["t_end"] / 1e3 * max(1.0, 1.0 / tau)} for tau in c["tau"]]
+
     def specs(self):
-        return [s for pair in self._specs() for s in pair]
+        return [s for pair in self._specs() for s in pair] + self._dsmc_specs()
 
     def rows(self, res, figdir):
         k = self.case["md"]["sigmas"]
@@ -652,11 +686,34 @@ class MDvsKinetic(Group):
                                 if d2 is not None else "quantified departure"))
             fig, ax = plt.subplots(figsize=(5, 3.5))
             p = np.array([(a, b, c) for a, b, c, *_ in pts])
-            ax.errorbar(p[:, 0], p[:, 1], yerr=4 * p[:, 2], fmt="o-")
+            ax.errorbar(p[:, 0], p[:, 1], yerr=4 * p[:, 2], fmt="o-", label="MD")
+            dpts = []
+            for (md_spec, kin_spec), ds_spec in zip(self._specs(), self._dsmc_specs(),
+                                                    strict=True):
+                md, kin, ds = (self.get(res, s) for s in (md_spec, kin_spec, ds_spec))
+                if md is None or kin is None or ds is None:
+                    continue
+                s, d = md["summary"], ds["summary"]
+                dev = s["temperature"] / d["temperature"] - 1
+                err = (1 + dev) * math.hypot(s["temperature_err"] / s["temperature"],
+                                             d["temperature_err"] / d["temperature"])
+                dpts.append((ds_spec["tau"], d["temperature"] / kin["T"] - 1,
+                             d["temperature_err"] / kin["T"]))
+                rows.append(row(self.name, f"MD vs 1D DSMC tau = {ds_spec['tau']:g}",
+                                "T_MD / T_DSMC - 1 (same N, L)", 0.0, "1D DSMC (molecular "
+                                "chaos, with positions)", dev, err, None, "info",
+                                f"kurtosis MD {s['kurtosis']:.2f} / DSMC {d['kurtosis']:.2f}; "
+                                f"d2 MD {s.get('d2', float('nan')):.3f} / DSMC "
+                                f"{d.get('d2', float('nan')):.3f}"))
+            if dpts:
+                q = np.array(dpts)
+                ax.errorbar(q[:, 0] * 1.1, q[:, 1], yerr=4 * q[:, 2], fmt="s--",
+                            label="1D DSMC (N = 200, L = 200)")
+                ax.legend(frameon=False)
             ax.set_xscale("log")
             ax.axhline(0, color="k", lw=0.8)
             ax.set_xlabel("tau")
-            ax.set_ylabel("T_MD / T_kinetic - 1")
+            ax.set_ylabel("T / T_kinetic - 1")
             return rows, [_save(fig, figdir, "md_vs_kinetic.png")]
         return rows, []
 

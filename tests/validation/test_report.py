@@ -12,7 +12,7 @@ from validation.runner import run_all
 EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 4, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
-    "kinetic_vs_spatial_dsmc": 2, "md_vs_kinetic": 6, "performance": 6,
+    "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 10, "performance": 6,
 }
 
 
