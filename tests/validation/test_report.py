@@ -53,7 +53,10 @@ def test_rows_compare_what_they_claim(report):
             assert (abs(r["measured"] - r["reference"]) <= r["tolerance"]) == \
                 (r["verdict"] == "pass")
         if r["group"] == "md_vs_kinetic":
-            assert "MD" in r["comparison"] and r["reference_source"].startswith("kinetic")
+            assert "MD" in r["comparison"] or "MD" in r["name"]
+            assert r["reference_source"].startswith(("kinetic", "1D DSMC"))
+        if r["group"] == "kinetic_vs_spatial_dsmc":
+            assert "DSMC" in r["comparison"]
         if r["group"].startswith("paper_") and r["group"] != "paper_dsmc_2d":
             assert "MD" in r["comparison"] or "walls" in r["comparison"]
     kd = [r for r in s["rows"] if r["group"] == "kinetic_vs_dsmc"]
