@@ -189,6 +189,34 @@ def _wrap_sorted(x, v, L):
 
 
 @njit(cache=True)
+def _bucket_sort(x, v, L, scratch_x, scratch_v, counts):
+    """Wrap x into [0, L) and sort (x, v) by position in O(N) whatever the disorder: a counting
+    sort into N equal buckets, then an insertion sort for the order inside each bucket."""
+    n = x.shape[0]
+    for b in range(n + 1):
+        counts[b] = 0
+    scale = n / L
+    for k in range(n):
+        xk = x[k]
+        if xk < 0.0 or xk >= L:
+            xk = xk % L
+            x[k] = xk
+        b = min(int(xk * scale), n - 1)
+        counts[b + 1] += 1
+    for b in range(n):
+        counts[b + 1] += counts[b]
+    for k in range(n):
+        b = min(int(x[k] * scale), n - 1)
+        slot = counts[b]
+        counts[b] = slot + 1
+        scratch_x[slot] = x[k]
+        scratch_v[slot] = v[k]
+    x[:] = scratch_x
+    v[:] = scratch_v
+    _insertion_sort(x, v)
+
+
+@njit(cache=True)
 def sort_ring(x, v, L):
     """Wrap x into [0, L) and sort (x, v) by position (once per chunk; O(N) if sorted)."""
     for k in range(x.shape[0]):
@@ -285,10 +313,18 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
     front = np.empty(n, dtype=np.int64)
     area = 2.0 * l
     per_side_guess = 4
+    scratch_x = np.empty(n)
+    scratch_v = np.empty(n)
+    counts = np.empty(n + 1, dtype=np.int64)
     for _step in range(n_steps):
         energy = _bath_pass(x2, v2, dt, tau, T_F, True, state, spread)
-        _insertion_sort(x, v)
-        _wrap_sorted(x, v, L)
+        if spread[0] * dt * n > 4.0 * L:
+            # particles cross many neighbours per step (a dense gas with a small Lambda):
+            # the insertion sort would cost O(N x crossings); bucket sort instead
+            _bucket_sort(x, v, L, scratch_x, scratch_v, counts)
+        else:
+            _insertion_sort(x, v)
+            _wrap_sorted(x, v, L)
         g_max = _g_max(spread) if hard_rods else 1.0
         rate = Lambda * dt * g_max / (2.0 * area)
         # the direct sampler needs K >= every per-side count and 2 K q <= 1 (and 2 K + 2 < N

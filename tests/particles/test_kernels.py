@@ -141,3 +141,18 @@ def test_ring_dsmc_samplers_give_the_exact_attempt_law(direct):
         assert stats[4] >= p.max() and float(stats[4] / (2 * q)).is_integer()
     mean, sd = np.mean(counts), math.sqrt((p * (1 - p)).sum() / len(counts))
     assert abs(mean - p.sum()) < 4 * sd, (mean, p.sum(), sd)
+
+
+def test_bucket_sort_wraps_and_sorts_like_numpy():
+    from particles.kernels.dsmc import _bucket_sort
+
+    rng = np.random.default_rng(11)
+    n, length = 5000, 7.0
+    x = rng.uniform(-3.0, length + 3.0, n)          # far outside [0, L): wrapped first
+    x[:100] = 1.5                                   # ties and a crowded bucket
+    v = x * 10.0 + rng.normal(size=n)               # label each particle by its velocity
+    pairs = sorted(zip(np.mod(x, length), v, strict=True), key=lambda p: (p[0], 0))
+    _bucket_sort(x, v, length, np.empty(n), np.empty(n), np.empty(n + 1, dtype=np.int64))
+    assert np.all(np.diff(x) >= 0) and x[0] >= 0 and x[-1] < length
+    assert np.allclose(x, [p[0] for p in pairs], rtol=0, atol=0)
+    assert sorted(v) == sorted(p[1] for p in pairs)
