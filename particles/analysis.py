@@ -11,9 +11,20 @@ from .models import Simulation
 
 
 def d2_radii(length: float, n: int, dim: int = 1) -> tuple[np.ndarray, tuple[float, float]]:
-    """Radii for C(R) and the stated fit range: 0.01 to 1 mean spacing."""
+    """Radii for C(R) and the stated fit range of MD: 0.01 to 1 mean spacing."""
     spacing = (length ** dim / n) ** (1.0 / dim)
     return np.geomspace(1e-3 * spacing, 10 * spacing, 41), (1e-2 * spacing, spacing)
+
+
+def coarse_d2_range(length: float, n: int, dim: int = 1,
+                    window: float | None = None) -> tuple[float, float]:
+    """Fit range above a DSMC collision window l: [l, 10 l] (l = 2 mean spacings by default,
+    the 1D DSMC default), capped at L/4. DSMC picks partners uniformly within l, so it has
+    no structure below l (C(R) ~ R^dim there whatever the clustering); MD is compared with
+    DSMC on this range too."""
+    spacing = (length ** dim / n) ** (1.0 / dim)
+    lo = 2.0 * spacing if window is None else window
+    return lo, min(10.0 * lo, 0.25 * length)
 
 
 def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
@@ -39,7 +50,8 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
     if sel.any():
         tau = getattr(p, "tau", math.inf)
         T_F = p.T_F
-        eb = obs.energy_balance(rec["energy"][sel], rec["dissipation"][sel], T_F, tau)
+        dim = 2 if sim.model == "dsmc" and p.mode == "2d" else 1
+        eb = obs.energy_balance(rec["energy"][sel], rec["dissipation"][sel], T_F, tau, dim)
         out.update(energy=eb["energy"], energy_err=eb["energy_err"],
                    dissipation=eb["dissipation"], dissipation_err=eb["dissipation_err"])
         if sim.model == "walls":
@@ -72,7 +84,14 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
         dim = 2 if sim.model == "dsmc" and p.mode == "2d" else 1
         if xs:
             radii, fit = d2_radii(p.length, p.n, dim)
+            window = p.l if sim.model == "dsmc" else None
+            coarse = coarse_d2_range(p.length, p.n, dim, window)
+            radii = np.union1d(radii, np.geomspace(coarse[0], coarse[1], 21))
             C = obs.correlation_integral(xs, p.length, radii)
+            out["d2_coarse"], out["d2_coarse_err"] = obs.correlation_dimension(radii, C, coarse)
+            out["d2_coarse_fit_range"] = list(coarse)
+            if sim.model == "dsmc":      # no structure below the collision window
+                fit = coarse
             out["d2"], out["d2_err"] = obs.correlation_dimension(radii, C, fit)
             out["d2_fit_range"] = list(fit)
     return out

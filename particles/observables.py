@@ -208,12 +208,13 @@ def collisions_vs_density(occupancy: np.ndarray, coll_box: np.ndarray, interval:
     return {"rho": rho, "rate": rate, "exponent": k, "exponent_err": dk}
 
 
-def energy_balance(energy: np.ndarray, dissipation: np.ndarray, T_F: float, tau: float) -> dict:
+def energy_balance(energy: np.ndarray, dissipation: np.ndarray, T_F: float, tau: float,
+                   dim: int = 1) -> dict:
     """Time averages of E and W with blocking errors and the relative residual of
-    W = (T_F - 2E)/tau (paper eq. 3), with its error."""
+    W = (d T_F - 2E)/tau (paper eq. 3 for d = 1; E = sum |v|^2 / 2N), with its error."""
     E, dE = blocking_error(energy)
     W, dW = blocking_error(dissipation)
-    pred = (T_F - 2 * E) / tau if math.isfinite(tau) else 0.0
+    pred = (dim * T_F - 2 * E) / tau if math.isfinite(tau) else 0.0
     dpred = 2 * dE / tau if math.isfinite(tau) else 0.0
     res = (W - pred) / W if W > 0 else float("nan")
     # errors of E and W are correlated; the uncorrelated sum is a conservative bound

@@ -410,7 +410,9 @@ class DSMC2D(Group):
             return [self.failed_row("d2 < 2", "d2", self.spec(), res)], []
         s = out["summary"]
         K, dK = out["K"], out["K_err"]
-        return [row(self.name, "d2 < 2", "d2 (2D, fit 0.01-1 spacings)", 2.0,
+        lo, hi = s["d2_fit_range"]
+        return [row(self.name, "d2 < 2", f"d2 (2D, fit {lo:.3g}-{hi:.3g}: above the "
+                    "collision window l)", 2.0,
                     "paper: below 2", s["d2"], s["d2_err"], 4 * s["d2_err"],
                     s["d2"] + 4 * s["d2_err"] < 2.0, "2D DSMC vs the paper"),
                 row(self.name, "non-Gaussian tails", "kurtosis per component", 3.0,
@@ -703,8 +705,9 @@ class MDvsKinetic(Group):
                                 "T_MD / T_DSMC - 1 (same N, L)", 0.0, "1D DSMC (molecular "
                                 "chaos, with positions)", dev, err, None, "info",
                                 f"kurtosis MD {s['kurtosis']:.2f} / DSMC {d['kurtosis']:.2f}; "
-                                f"d2 MD {s.get('d2', float('nan')):.3f} / DSMC "
-                                f"{d.get('d2', float('nan')):.3f}"))
+                                f"d2 on 2-20 spacings (above DSMC's window l = 2) MD "
+                                f"{s.get('d2_coarse', float('nan')):.3f} / DSMC "
+                                f"{d.get('d2_coarse', float('nan')):.3f}"))
             if dpts:
                 q = np.array(dpts)
                 ax.errorbar(q[:, 0] * 1.1, q[:, 1], yerr=4 * q[:, 2], fmt="s--",

@@ -94,3 +94,14 @@ def test_reproducible_by_seed():
 def test_bad_parameters(kw):
     with pytest.raises(ParticleParameterError):
         DSMCParameters(**kw)
+
+
+def test_2d_energy_balance_counts_both_components():
+    """In 2D the bath injects d T_F per particle: W = (2 T_F - 2E) / tau."""
+    from particles.analysis import summarize
+
+    p = DSMCParameters(n=1000, length=31.6, r=0.5, tau=5.0, mode="2d", dt=0.02)
+    sim = DSMC(p, seed=2).run(300.0, 1.0, snapshot_interval=5.0, progress=False)
+    s = summarize(sim, 50.0)
+    assert abs(s["energy_balance_residual"]) < 4 * s["energy_balance_residual_err"] + 0.01
+    assert s["d2_fit_range"][0] == pytest.approx(p.l)
