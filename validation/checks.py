@@ -426,6 +426,8 @@ class KineticDSMC(Group):
     title = "Kinetic solver against homogeneous DSMC (Boltzmann exact)"
 
     def points(self):
+        import kinetic
+
         c = self.case["homogeneous"]
         q = self.size(c)
         pts = []
@@ -435,10 +437,16 @@ class KineticDSMC(Group):
                     dt = min(tau / 20, 0.05)
                     # below tau = 0.1 the bath decorrelates the state fast: a tenth as long
                     short = 0.1 if tau < 0.1 else 1.0
+                    t_end, t_equil = q["t_end"] * short, q["t_equil"] * short
+                    if q.get("relaxation_times"):
+                        T = kinetic.Parameters(r=r, tau=tau).expected_temperature()
+                        relax = 1.0 / (2.0 / tau + 0.5 * (1 - r * r) * math.sqrt(T))
+                        t_end = max(t_end, q["relaxation_times"] * relax)
+                        t_equil = max(t_equil, 0.1 * q["relaxation_times"] * relax)
                     base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"],
                             "length": float(q["n"]), "r": r, "tau": tau, "kernel": kernel,
-                            "t_end": q["t_end"] * short, "t_equil": q["t_equil"] * short}
-                    cost = q["n"] * q["t_end"] * short / dt / 1e7
+                            "t_end": round(t_end, 1), "t_equil": round(t_equil, 1)}
+                    cost = q["n"] * t_end / dt / 1e7
                     # a seed of its own for every run: with one shared seed the rows' errors
                     # were correlated (the same random streams at neighbouring parameters)
                     seed = 11 + 2 * len(pts)
