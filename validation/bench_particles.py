@@ -9,7 +9,8 @@ Ring MD: collisions per second for N = 200, 2000, 20000
   with the same collision rate per particle at every N, so the per-collision cost of the
   tournament tree (O(log N)) is compared like with like.
 DSMC: particle steps per second, 1D ring and mean field, at the default dt of the paper's
-parameters. Medians over 3 repeats of about 0.3-1 s each (a quarter with --quick).
+parameters. Medians over 3 repeats of about 0.3-1 s each (ring: half, DSMC: a quarter with
+--quick).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ def bench_ring(quick: bool) -> list[dict]:
                                                           length=n / 10.0, dt_bath=0.05),
                  1000.0 * 200 / n)):
             p = RingParameters(n=n, **kw)
-            dur = dur / (4 if quick else 1)
+            dur = dur / (2 if quick else 1)
             rate, wall = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3, "collisions")
             rows.append({"N": n, "case": label, "collisions_per_s": rate,
                          "ns_per_collision": 1e9 / rate, "wall_s": wall})
