@@ -148,19 +148,26 @@ def _insertion_sort(x, v):
 
 
 @njit(cache=True)
-def _wrap_sorted(x, v, L):
+def _sort_by_position(x, v, L):
+    """Wrap x into [0, L) and sort (x, v) by position (a stable argsort)."""
+    for k in range(x.shape[0]):
+        if x[k] < 0.0 or x[k] >= L:
+            x[k] = x[k] % L
+    order = np.argsort(x, kind="mergesort")
+    xs = x[order]
+    vs = v[order]
+    x[:] = xs
+    v[:] = vs
+
+
+@njit(cache=True)
+def _wrap_sorted(x, v, L, scratch_x, scratch_v):
     """Bring sorted, slightly unwrapped positions back to [0, L) and keep them sorted."""
     n = x.shape[0]
     if x[0] >= 0.0 and x[n - 1] < L:
         return
     if x[0] < -L or x[n - 1] >= 2.0 * L:         # a particle crossed the ring in one step
-        for k in range(n):
-            x[k] = x[k] % L
-        order = np.argsort(x, kind="mergesort")
-        xs = x[order]
-        vs = v[order]
-        x[:] = xs
-        v[:] = vs
+        _sort_by_position(x, v, L)
         return
     head = 0                                      # leading x < 0: they move to the end
     while head < n and x[head] < 0.0:
@@ -168,23 +175,21 @@ def _wrap_sorted(x, v, L):
     tail = 0                                      # trailing x >= L: they move to the front
     while tail < n - head and x[n - 1 - tail] >= L:
         tail += 1
-    xs = np.empty(n)
-    vs = np.empty(n)
     m = 0
     for k in range(n - tail, n):
-        xs[m] = x[k] - L
-        vs[m] = v[k]
+        scratch_x[m] = x[k] - L
+        scratch_v[m] = v[k]
         m += 1
     for k in range(head, n - tail):
-        xs[m] = x[k]
-        vs[m] = v[k]
+        scratch_x[m] = x[k]
+        scratch_v[m] = v[k]
         m += 1
     for k in range(head):
-        xs[m] = x[k] + L
-        vs[m] = v[k]
+        scratch_x[m] = x[k] + L
+        scratch_v[m] = v[k]
         m += 1
-    x[:] = xs
-    v[:] = vs
+    x[:] = scratch_x
+    v[:] = scratch_v
     _insertion_sort(x, v)                         # the wrapped ones may interleave
 
 
@@ -220,15 +225,8 @@ def _bucket_sort(x, v, L, scratch_x, scratch_v, counts):
 def sort_ring(x, v, L):
     """Wrap x into [0, L) and sort (x, v) by position (once per chunk; O(N) if sorted)."""
     for k in range(x.shape[0]):
-        if x[k] < 0.0 or x[k] >= L:
-            x[k] = x[k] % L
-    for k in range(1, x.shape[0]):
-        if x[k] < x[k - 1]:
-            order = np.argsort(x, kind="mergesort")
-            xs = x[order]
-            vs = v[order]
-            x[:] = xs
-            v[:] = vs
+        if x[k] < 0.0 or x[k] >= L or (k > 0 and x[k] < x[k - 1]):
+            _sort_by_position(x, v, L)
             return
 
 
@@ -324,7 +322,7 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
             _bucket_sort(x, v, L, scratch_x, scratch_v, counts)
         else:
             _insertion_sort(x, v)
-            _wrap_sorted(x, v, L)
+            _wrap_sorted(x, v, L, scratch_x, scratch_v)
         g_max = _g_max(spread) if hard_rods else 1.0
         rate = Lambda * dt * g_max / (2.0 * area)
         # the direct sampler needs K >= every per-side count and 2 K q <= 1 (and 2 K + 2 < N

@@ -58,38 +58,3 @@ def heap_update(keys, heap, pos, item, new_key):
         sift_up(keys, heap, pos, pos[item])
     else:
         sift_down(keys, heap, pos, pos[item], keys.shape[0])
-
-
-# ------------------------------------------------- a heap of a subset of the items (size n)
-@njit(cache=True)
-def subset_build(keys, heap, pos, items, n):
-    """Heap of ``items[:n]``; pos[item] = -1 for items outside."""
-    for k in range(pos.shape[0]):
-        pos[k] = -1
-    for k in range(n):
-        heap[k] = items[k]
-        pos[items[k]] = k
-    for k in range(n // 2 - 1, -1, -1):
-        sift_down(keys, heap, pos, k, n)
-
-
-@njit(cache=True)
-def subset_set(keys, heap, pos, n, item, new_key, limit):
-    """Give ``item`` the key new_key. An item outside the heap enters it only if
-    new_key < limit; an item inside stays (a key >= limit sinks, and the caller stops at a
-    root key >= limit). Returns the new heap size."""
-    i = pos[item]
-    old = keys[item]
-    keys[item] = new_key
-    if i < 0:
-        if new_key >= limit:
-            return n
-        heap[n] = item
-        pos[item] = n
-        sift_up(keys, heap, pos, n)
-        return n + 1
-    if new_key < old:
-        sift_up(keys, heap, pos, i)
-    else:
-        sift_down(keys, heap, pos, i, n)
-    return n

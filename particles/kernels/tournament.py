@@ -5,7 +5,8 @@ Layout: M = the smallest power of two >= N leaves; node q has children 2q and 2q
 is node 1 and leaf p is node M + p (padding leaves hold +inf). Each node stores the key and
 the item of the smaller of its children (ties go left), so an update walks from its leaf
 towards the root recomputing one node per level, without branches on the keys (a climb
-of fixed length log2 M is cheaper than an early exit mispredicted at a random level).
+of fixed length log2 M is cheaper than an early exit mispredicted at a random level); the
+three keys a ring collision changes share one climb.
 Compared with an indexed binary heap this needs no position map and touches one contiguous
 pair of nodes per level.
 """
@@ -36,21 +37,6 @@ def tree_build(keys, n, node_key, node_item):
             a += 1
         node_key[q] = node_key[a]
         node_item[q] = node_item[a]
-
-
-@njit(cache=True)
-def tree_set(node_key, node_item, p, key):
-    """Give item p the key ``key`` and restore the tree (branch-free climb to the root)."""
-    m = node_key.shape[0] // 2
-    q = m + p
-    node_key[q] = key
-    q >>= 1
-    while q >= 1:
-        a = 2 * q
-        a += np.int64(node_key[a + 1] < node_key[a])
-        node_key[q] = node_key[a]
-        node_item[q] = node_item[a]
-        q >>= 1
 
 
 @njit(cache=True)
@@ -101,3 +87,10 @@ def tree_set_neighbours(node_key, node_item, p, n, key_left, key_mid, key_right)
     else:
         tree_set_range(node_key, node_item, pm, p)
         tree_set_range(node_key, node_item, pp, pp)
+
+
+@njit(cache=True)
+def tree_set(node_key, node_item, p, key):
+    """Give item p the key ``key`` and restore the tree."""
+    node_key[node_key.shape[0] // 2 + p] = key
+    tree_set_range(node_key, node_item, p, p)
