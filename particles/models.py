@@ -391,8 +391,8 @@ class DSMC(Simulation):
         cb = np.zeros(p.n_boxes, dtype=np.int64)
         hard = p.kernel == "hard-rods"
         if p.mode == "homogeneous":
-            dsmc_homogeneous_chunk(self.v, p.length, p.r, p.Lambda, hard, p.tau, p.T_F, p.dt,
-                                   n_steps, seed, stats)
+            dsmc_homogeneous_chunk(self.v.reshape(-1), p.length, p.r, p.Lambda, hard, p.tau,
+                                   p.T_F, p.dt, n_steps, seed, stats)
         elif p.mode == "1d":
             # contiguous 1D views; the kernel permutes them into position order
             dsmc_ring_chunk(self.x.reshape(-1), self.v.reshape(-1), p.length, p.r, p.Lambda,

@@ -13,7 +13,7 @@ from particles.analysis import d2_radii, summarize
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters, WallsMD, WallsParameters
 
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
-TASK_VERSION = 4
+TASK_VERSION = 5
 
 
 def _hist(vs, scale: bool, bins: int = 61, vrange=None) -> dict:

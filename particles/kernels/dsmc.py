@@ -30,17 +30,20 @@ import numpy as np
 from numba import njit
 
 from .bath import ou_coefficients
-from .rng import seed_state, standard_normal, uniform
+from .rng import fill_standard_normal, fill_uniform, seed_state, uniform
 
 
 @njit(cache=True)
-def _bath_pass(x, v, dt, tau, T_F, move, state, spread):
-    """x += v dt (unwrapped; the caller wraps), then the exact OU update of v. Returns the
-    kinetic energy sum v^2 / 2 after the update; spread[d] = max - min of v[:, d]."""
+def _bath_pass(x, v, dt, tau, T_F, move, state, spread, noise):
+    """x += v dt (unwrapped; the caller wraps), then the exact OU update of v, with the normals
+    drawn in bulk into ``noise`` (length N), component by component. Returns the kinetic
+    energy sum v^2 / 2 after the update; spread[d] = max - min of v[:, d]."""
     n, dim = v.shape
     decay, kick = ou_coefficients(dt, tau, T_F)
     energy = 0.0
     for d in range(dim):
+        if kick > 0.0:
+            fill_standard_normal(state, noise)
         lo = np.inf
         hi = -np.inf
         for k in range(n):
@@ -48,7 +51,7 @@ def _bath_pass(x, v, dt, tau, T_F, move, state, spread):
                 x[k, d] += v[k, d] * dt
             vk = v[k, d]
             if kick > 0.0:
-                vk = vk * decay + kick * standard_normal(state)
+                vk = vk * decay + kick * noise[k]
                 v[k, d] = vk
             energy += 0.5 * vk * vk
             lo = min(lo, vk)
@@ -57,7 +60,7 @@ def _bath_pass(x, v, dt, tau, T_F, move, state, spread):
     return energy
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _g_max(spread):
     """Upper bound of |v_i - v_j| from the spread per component."""
     s = 0.0
@@ -66,38 +69,45 @@ def _g_max(spread):
     return math.sqrt(s)
 
 
-@njit(cache=True)
-def _collide_pair(v, i, j, r, hard_rods, g_max, state, stats):
-    """Accept (probability |g| / g_max for hard rods, 1 for Maxwell) and collide i, j.
-    Returns the energy dissipated (0 if rejected)."""
-    dim = v.shape[1]
-    g2 = 0.0
-    for d in range(dim):
-        g2 += (v[i, d] - v[j, d]) ** 2
+@njit(inline="always")
+def _collide_rods(v, i, j, attempt, r, hard_rods, g_max, u):
+    """1D: if ``attempt`` and the pair is accepted (u g_max < |g| for hard rods, always for
+    Maxwell; u uniform in [0, 1)), v_i' - v_j' = -r (v_i - v_j). Without a branch: a rejected
+    pair gets a zero kick and keeps its velocities exactly. Returns (energy dissipated,
+    1.0 if it collided else 0.0)."""
+    g = v[i] - v[j]
+    collided = 1.0 if attempt and (not hard_rods or u * g_max < abs(g)) else 0.0
+    kick = 0.5 * (1.0 + r) * g * collided
+    v[i] -= kick
+    v[j] += kick
+    return 0.25 * (1.0 - r * r) * g * g * collided, collided
+
+
+@njit(inline="always")
+def _collide_disks(v, i, j, r, hard_rods, g_max, state, stats):
+    """2D: accept (probability |g| / g_max for hard disks, 1 for Maxwell), then
+    v_i' - v_j' = r |g| e with e a random unit vector. Returns the energy dissipated (0 if
+    rejected)."""
+    g2 = (v[i, 0] - v[j, 0]) ** 2 + (v[i, 1] - v[j, 1]) ** 2
     g = math.sqrt(g2)
     if hard_rods and uniform(state) * g_max >= g:
         return 0.0
-    if dim == 1:
-        h = 0.5 * (1.0 + r) * (v[i, 0] - v[j, 0])
-        v[i, 0] -= h
-        v[j, 0] += h
-    else:
-        phi = 2.0 * math.pi * uniform(state)
-        ex = math.cos(phi)
-        ey = math.sin(phi)
-        cx = 0.5 * (v[i, 0] + v[j, 0])
-        cy = 0.5 * (v[i, 1] + v[j, 1])
-        v[i, 0] = cx + 0.5 * r * g * ex
-        v[i, 1] = cy + 0.5 * r * g * ey
-        v[j, 0] = cx - 0.5 * r * g * ex
-        v[j, 1] = cy - 0.5 * r * g * ey
+    phi = 2.0 * math.pi * uniform(state)
+    ex = math.cos(phi)
+    ey = math.sin(phi)
+    cx = 0.5 * (v[i, 0] + v[j, 0])
+    cy = 0.5 * (v[i, 1] + v[j, 1])
+    v[i, 0] = cx + 0.5 * r * g * ex
+    v[i, 1] = cy + 0.5 * r * g * ey
+    v[j, 0] = cx - 0.5 * r * g * ex
+    v[j, 1] = cy - 0.5 * r * g * ey
     loss = 0.25 * (1.0 - r * r) * g2
     stats[0] += 1.0
     stats[1] += loss
     return loss
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _track_probability(p, stats):
     if p > stats[4]:
         stats[4] = p
@@ -107,27 +117,47 @@ def _track_probability(p, stats):
 
 @njit(cache=True)
 def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, seed, stats):
-    """Mean-field DSMC (no positions): every particle attempts with p = (N-1) Lambda dt g_max
-    / (2 L) against a uniformly chosen other particle. stats: [0] collisions, [1] energy
-    dissipated, [2] time integral of E (sampled after each step), [3] clipped attempts,
-    [4] max p."""
+    """Mean-field DSMC (no positions; ``v`` of shape (N,)): every particle attempts with
+    p = (N-1) Lambda dt g_max / (2 L) against a uniformly chosen other particle, in the order
+    of the labels. stats: [0] collisions, [1] energy dissipated, [2] time integral of E
+    (sampled after each step), [3] clipped attempts, [4] max p."""
     state = seed_state(seed)
     n = v.shape[0]
     dummy = np.zeros((1, 1))
-    spread = np.zeros(v.shape[1])
+    v2 = v.reshape((n, 1))
+    spread = np.zeros(1)
+    noise = np.empty(n)
+    draws = np.empty(n)
+    attempt_i = np.empty(n, dtype=np.int64)
+    partner_draws = np.empty(n)
+    accept_draws = np.zeros(n)
     for _step in range(n_steps):
-        energy = _bath_pass(dummy, v, dt, tau, T_F, False, state, spread)
+        energy = _bath_pass(dummy, v2, dt, tau, T_F, False, state, spread, noise)
         g_max = _g_max(spread) if hard_rods else 1.0
         p = (n - 1) * Lambda * dt * g_max / (2.0 * L)
         _track_probability(p, stats)
-        for i in range(n):
-            if uniform(state) >= p:
-                continue
-            j = int(uniform(state) * (n - 1))
+        fill_uniform(state, draws)            # one per particle: does it attempt?
+        n_attempts = 0
+        for i in range(n):                    # gathered without a branch per particle
+            attempt_i[n_attempts] = i
+            n_attempts += draws[i] < p
+        fill_uniform(state, partner_draws[:n_attempts])
+        if hard_rods:
+            fill_uniform(state, accept_draws[:n_attempts])
+        collisions = 0.0
+        dissipated = 0.0
+        for a in range(n_attempts):
+            i = attempt_i[a]
+            j = int(partner_draws[a] * (n - 1))
             if j >= i:
                 j += 1
-            energy -= _collide_pair(v, i, j, r, hard_rods, g_max, state, stats)
-        stats[2] += energy * dt
+            loss, collided = _collide_rods(v, i, j, True, r, hard_rods, g_max,
+                                           accept_draws[a])
+            dissipated += loss
+            collisions += collided
+        stats[0] += collisions
+        stats[1] += dissipated
+        stats[2] += (energy - dissipated) * dt
 
 
 @njit(cache=True)
@@ -259,27 +289,33 @@ def ring_windows(x, L, l, back, front):
 
 
 @njit(cache=True)
-def max_per_side_at_most(x, L, l, K):
-    """True if no particle has more than K others within distance < l on either side (sorted
-    ring): every gap over K + 1 neighbours, x[k + K + 1] - x[k] (wrapped), is >= l."""
+def ring_cell_ranges(x, L, n_cells, reach, cell_of, counts, first):
+    """Cells of width w = L / n_cells on the sorted ring (x in [0, L)): cell_of[k] is the cell
+    of x[k], and first[e] the index of the first particle of cell e - reach, for
+    e = 0..n_cells + 2 reach, in extended indexing: cells before 0 and after n_cells - 1 are
+    the ring's cells again with their indices shifted by -N and +N. If w >= l / reach and
+    n_cells >= 2 reach + 1, every particle within l of x[k] (minimum image) has exactly one
+    extended index in [first[c], first[c + 2 reach + 1]), c = cell_of[k], and so does k."""
     n = x.shape[0]
-    if K + 1 >= n:
-        return False
-    shortest = np.inf
-    for k in range(n - K - 1):
-        shortest = min(shortest, x[k + K + 1] - x[k])
-    for k in range(n - K - 1, n):
-        shortest = min(shortest, x[k + K + 1 - n] + L - x[k])
-    return shortest >= l
+    inv_width = n_cells / L
+    for c in range(n_cells):
+        counts[c] = 0
+    for k in range(n):
+        c = min(int(x[k] * inv_width), n_cells - 1)
+        cell_of[k] = c
+        counts[c] += 1
+    start = 0
+    for c in range(n_cells):
+        first[reach + c] = start
+        start += counts[c]
+    first[reach + n_cells] = n
+    for e in range(reach):
+        first[e] = first[e + n_cells] - n
+    for c in range(n_cells + 1, n_cells + reach + 1):
+        first[reach + c] = first[reach + c - n_cells] + n
 
 
-@njit(cache=True)
-def _collide_in_ring(v2, x, k, j, L, r, hard_rods, g_max, n_boxes, coll_box, state, stats):
-    before = stats[0]
-    loss = _collide_pair(v2, k, j, r, hard_rods, g_max, state, stats)
-    if stats[0] > before:
-        _count_box(x[k], L, n_boxes, coll_box)
-    return loss
+CELL_REACH = 2      # cells per collision range l in the 1D cell sampler
 
 
 @njit(cache=True)
@@ -293,13 +329,15 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
     partner uniform among its N_l(k) candidates: each candidate j is chosen with probability q,
     exclusively. Two exact samplers of that law:
     - windows: count N_l(k) with two pointers (:func:`ring_windows`), then draw as stated;
-    - direct (when every particle has at most K candidates per side, with 2 K q <= 1, checked
-      each step by :func:`max_per_side_at_most`): one uniform u gives m = floor(u / q); for
-      m < 2 K, m names the particle at offset m // 2 + 1 ahead (m even) or behind (m odd), and
-      k attempts with it if it is within l. Every candidate then has probability q, and no
-      window needs counting. ``direct=False`` forces the window sampler (tests).
+    - cells (the default; ``direct=False`` forces windows, for tests): cells of width
+      >= l / CELL_REACH (:func:`ring_cell_ranges`) give each k an index range of M_k >= N_l(k)
+      others that holds all its candidates. One uniform u gives m = floor(u / q); for m < M_k,
+      k attempts with the m-th particle of the range if it is within l. Every candidate then
+      has probability q, exclusively, and no window needs counting. This needs M_k q <= 1 for
+      every k, checked each step (else that step uses windows); the attempts are gathered
+      without a branch per particle, so only the M_k q N draws that name someone cost more.
 
-    stats as :func:`dsmc_homogeneous_chunk` ([4]: in the direct sampler the bound 2 K q);
+    stats as :func:`dsmc_homogeneous_chunk` ([4]: in the cell sampler the bound max M_k q);
     coll_box counts collisions per box."""
     state = seed_state(seed)
     n = x.shape[0]
@@ -310,12 +348,23 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
     back = np.empty(n, dtype=np.int64)
     front = np.empty(n, dtype=np.int64)
     area = 2.0 * l
-    per_side_guess = 4
     scratch_x = np.empty(n)
     scratch_v = np.empty(n)
     counts = np.empty(n + 1, dtype=np.int64)
+    noise = np.empty(n)
+    draws = np.empty(n)
+    # cells of width >= l / CELL_REACH, at most N of them; too few for the cell sampler
+    # (n_cells < 2 CELL_REACH + 1: the range would wrap onto itself) means windows
+    n_cells = min(int(CELL_REACH * L / l), n)
+    cells = direct and n_cells >= 2 * CELL_REACH + 1
+    cell_of = np.empty(n, dtype=np.int64)
+    first = np.empty(n_cells + 2 * CELL_REACH + 1, dtype=np.int64)
+    attempt_k = np.empty(n, dtype=np.int64)
+    attempt_j = np.empty(n, dtype=np.int64)
+    accept_draws = np.zeros(n)
+    box_scale = n_boxes / L
     for _step in range(n_steps):
-        energy = _bath_pass(x2, v2, dt, tau, T_F, True, state, spread)
+        energy = _bath_pass(x2, v2, dt, tau, T_F, True, state, spread, noise)
         if spread[0] * dt * n > 4.0 * L:
             # particles cross many neighbours per step (a dense gas with a small Lambda):
             # the insertion sort would cost O(N x crossings); bucket sort instead
@@ -325,43 +374,57 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
             _wrap_sorted(x, v, L, scratch_x, scratch_v)
         g_max = _g_max(spread) if hard_rods else 1.0
         rate = Lambda * dt * g_max / (2.0 * area)
-        # the direct sampler needs K >= every per-side count and 2 K q <= 1 (and 2 K + 2 < N
-        # so that ahead and behind never name the same particle); K grows when needed
-        k_limit = min(int(0.5 / rate) if rate > 0.0 else n, (n - 3) // 2)
-        per_side = min(per_side_guess, k_limit)
-        ok = direct and per_side >= 1 and max_per_side_at_most(x, L, l, per_side)
-        while direct and not ok and per_side < k_limit:
-            per_side = min(2 * per_side, k_limit)
-            ok = max_per_side_at_most(x, L, l, per_side)
-        if ok:
-            per_side_guess = per_side
-            _track_probability(2 * per_side * rate, stats)
-            inv_rate = 1.0 / rate
-            for k in range(n):
-                m = int(uniform(state) * inv_rate)
-                if m >= 2 * per_side:
-                    continue
-                offset = (m >> 1) + 1
-                if m & 1 == 0:
-                    j = k + offset
-                    if j < n:
-                        near = x[j] - x[k] < l
-                    else:
-                        j -= n
-                        near = x[j] + L - x[k] < l
-                else:
-                    j = k - offset
-                    if j >= 0:
-                        near = x[k] - x[j] < l
-                    else:
-                        j += n
-                        near = x[k] - (x[j] - L) < l
-                if near:
-                    energy -= _collide_in_ring(v2, x, k, j, L, r, hard_rods, g_max, n_boxes,
-                                               coll_box, state, stats)
+        if rate <= 0.0:                       # all velocities equal: no collision changes them
             stats[2] += energy * dt
             continue
+        fill_uniform(state, draws)            # one per particle: its attempt
+        if cells:
+            ring_cell_ranges(x, L, n_cells, CELL_REACH, cell_of, counts, first)
+            # particle k names index first[c] + floor(u / q) of its range (skipping itself)
+            # if that is inside the range; gathered without a branch per particle
+            inv_rate = 1.0 / rate
+            widest = 0
+            n_attempts = 0
+            for k in range(n):
+                c = cell_of[k]
+                low = first[c]
+                others = first[c + 2 * CELL_REACH + 1] - low - 1
+                widest = max(widest, others)
+                scaled = min(draws[k] * inv_rate, others)
+                attempt_k[n_attempts] = k
+                attempt_j[n_attempts] = low + int(scaled)
+                n_attempts += scaled < others
+            if widest * rate <= 1.0:
+                _track_probability(widest * rate, stats)
+                if hard_rods:
+                    fill_uniform(state, accept_draws[:n_attempts])
+                collisions = 0.0
+                dissipated = 0.0
+                for a in range(n_attempts):
+                    k = attempt_k[a]
+                    j = attempt_j[a]
+                    if j >= k:
+                        j += 1
+                    shift = 0.0
+                    if j >= n:
+                        j -= n
+                        shift = L
+                    elif j < 0:
+                        j += n
+                        shift = -L
+                    near = abs(x[j] + shift - x[k]) < l
+                    loss, collided = _collide_rods(v, k, j, near, r, hard_rods, g_max,
+                                                   accept_draws[a])
+                    dissipated += loss
+                    collisions += collided
+                    coll_box[_box_of(x[k], box_scale, n_boxes)] += int(collided)
+                stats[0] += collisions
+                stats[1] += dissipated
+                stats[2] += (energy - dissipated) * dt
+                continue
         ring_windows(x, L, l, back, front)
+        collisions = 0.0
+        dissipated = 0.0
         for k in range(n):
             ahead = front[k] - k
             behind = k - back[k]
@@ -372,7 +435,7 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
                 ncand = n - 1
             p = ncand * rate
             _track_probability(p, stats)
-            if uniform(state) >= p:
+            if draws[k] >= p:
                 continue
             m = int(uniform(state) * ncand)
             if ncand == n - 1:
@@ -385,17 +448,20 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
                 j -= n
             elif j < 0:
                 j += n
-            energy -= _collide_in_ring(v2, x, k, j, L, r, hard_rods, g_max, n_boxes,
-                                       coll_box, state, stats)
-        stats[2] += energy * dt
+            u = uniform(state) if hard_rods else 0.0
+            loss, collided = _collide_rods(v, k, j, True, r, hard_rods, g_max, u)
+            dissipated += loss
+            collisions += collided
+            coll_box[_box_of(x[k], box_scale, n_boxes)] += int(collided)
+        stats[0] += collisions
+        stats[1] += dissipated
+        stats[2] += (energy - dissipated) * dt
 
 
-@njit(cache=True)
-def _count_box(xk, L, n_boxes, coll_box):
-    b = int(xk / L * n_boxes)
-    if b >= n_boxes:
-        b = n_boxes - 1
-    coll_box[b] += 1
+@njit(inline="always")
+def _box_of(xk, box_scale, n_boxes):
+    """The box (of n_boxes = box_scale L along x) that holds xk in [0, L)."""
+    return min(int(xk * box_scale), n_boxes - 1)
 
 
 @njit(cache=True)
@@ -423,7 +489,7 @@ def _cell_sort(x, L, n_cells, cell_start, order):
     return cell_of
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _min_image2(x, i, j, L):
     """Squared minimum-image distance (positions are kept in [0, L))."""
     s = 0.0
@@ -455,10 +521,12 @@ def dsmc_plane_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, se
     spread = np.zeros(2)
     area = math.pi * l * l
     l2 = l * l
+    box_scale = n_boxes / L
     lo = -1 if n_cells > 1 else 0
     hi = 2 if n_cells > 1 else 1
+    noise = np.empty(n)
     for _step in range(n_steps):
-        energy = _bath_pass(x, v, dt, tau, T_F, True, state, spread)
+        energy = _bath_pass(x, v, dt, tau, T_F, True, state, spread, noise)
         for k in range(n):
             for d in range(2):
                 xk = x[k, d]
@@ -492,7 +560,7 @@ def dsmc_plane_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, se
                 continue
             j = cand[int(uniform(state) * ncand)]
             before = stats[0]
-            energy -= _collide_pair(v, i, j, r, hard_rods, g_max, state, stats)
+            energy -= _collide_disks(v, i, j, r, hard_rods, g_max, state, stats)
             if stats[0] > before:
-                _count_box(x[i, 0], L, n_boxes, coll_box)
+                coll_box[_box_of(x[i, 0], box_scale, n_boxes)] += 1
         stats[2] += energy * dt

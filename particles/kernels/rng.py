@@ -12,7 +12,8 @@ Deviates:
   draws need one u64 and no transcendental function, the rest are exact rejections (wedges)
   or Marsaglia's exact tail beyond R = 3.6541528853610088.
 
-The state is a uint64 array of length 4 owned by the caller and updated in place. Exactness of
+The state is a uint64 array of length 4 owned by the caller and updated in place; bulk draws
+(``fill_*``) keep it in local variables for the loop. Exactness of
 the normal law is tested against scipy (tests/particles/test_rng.py).
 """
 
@@ -74,12 +75,11 @@ def _rotl(x, k):
 
 
 @njit(inline="always")
-def next_u64(state):
-    """The next 64 random bits (xoshiro256++)."""
-    s0 = state[0]
-    s1 = state[1]
-    s2 = state[2]
-    s3 = state[3]
+def xoshiro_step(s0, s1, s2, s3):
+    """One xoshiro256++ step on a state held in four local variables (registers): returns
+    (64 random bits, s0, s1, s2, s3). Loops that draw many numbers keep the state local and
+    store it once at the end, because a store and reload through the state array on every
+    draw would chain each draw to the last through memory."""
     result = _rotl(s0 + s3, 23) + s0
     t = s1 << uint64(17)
     s2 ^= s0
@@ -88,56 +88,82 @@ def next_u64(state):
     s0 ^= s3
     s2 ^= t
     s3 = _rotl(s3, 45)
-    state[0] = s0
-    state[1] = s1
-    state[2] = s2
-    state[3] = s3
+    return result, s0, s1, s2, s3
+
+
+@njit(inline="always")
+def _to_unit(bits):
+    return (bits >> uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(inline="always")
+def ziggurat_step(s0, s1, s2, s3):
+    """A N(0, 1) deviate by the 256-layer ziggurat (exact: wedges and tail by rejection) on a
+    local state: returns (x, s0, s1, s2, s3). The sign is applied without a branch (a random
+    branch would be mispredicted half the time)."""
+    x = 0.0
+    while True:
+        bits, s0, s1, s2, s3 = xoshiro_step(s0, s1, s2, s3)
+        layer = np.int64(bits & uint64(0xFF))
+        j = np.int64((bits >> uint64(9)) & uint64(_MASK52))
+        sign = 1.0 - 2.0 * np.float64((bits >> uint64(8)) & uint64(1))
+        x = sign * (j * ZIG_W[layer])
+        if j < ZIG_K[layer]:
+            break
+        if layer == 0:
+            # Marsaglia's tail: x = R + e1 / R accepted when 2 e2 > (e1 / R)^2
+            b1, s0, s1, s2, s3 = xoshiro_step(s0, s1, s2, s3)
+            b2, s0, s1, s2, s3 = xoshiro_step(s0, s1, s2, s3)
+            xx = -math.log1p(-_to_unit(b1)) / ZIGGURAT_R
+            yy = -math.log1p(-_to_unit(b2))
+            if yy + yy > xx * xx:
+                x = sign * (ZIGGURAT_R + xx)
+                break
+        else:
+            b1, s0, s1, s2, s3 = xoshiro_step(s0, s1, s2, s3)
+            if ((ZIG_F[layer - 1] - ZIG_F[layer]) * _to_unit(b1) + ZIG_F[layer]
+                    < math.exp(-0.5 * x * x)):
+                break
+    return x, s0, s1, s2, s3
+
+
+@njit(inline="always")
+def next_u64(state):
+    """The next 64 random bits (xoshiro256++), the state in its array."""
+    result, state[0], state[1], state[2], state[3] = xoshiro_step(
+        state[0], state[1], state[2], state[3])
     return result
 
 
 @njit(inline="always")
 def uniform(state):
     """A double uniform in [0, 1) with 53 random bits."""
-    return (next_u64(state) >> uint64(11)) * (1.0 / 9007199254740992.0)
+    return _to_unit(next_u64(state))
 
 
 @njit(inline="always")
 def standard_normal(state):
-    """A N(0, 1) deviate by the 256-layer ziggurat (exact: wedges and tail by rejection)."""
-    out = 0.0
-    while True:
-        bits = next_u64(state)
-        layer = np.int64(bits & uint64(0xFF))
-        j = np.int64((bits >> uint64(9)) & uint64(_MASK52))
-        x = j * ZIG_W[layer]
-        if (bits >> uint64(8)) & uint64(1):
-            x = -x
-        if j < ZIG_K[layer]:
-            out = x
-            break
-        if layer == 0:
-            # Marsaglia's tail: x = R + e1 / R accepted when 2 e2 > (e1 / R)^2
-            xx = -math.log1p(-uniform(state)) / ZIGGURAT_R
-            yy = -math.log1p(-uniform(state))
-            if yy + yy > xx * xx:
-                out = -(ZIGGURAT_R + xx) if x < 0.0 else ZIGGURAT_R + xx
-                break
-        elif ((ZIG_F[layer - 1] - ZIG_F[layer]) * uniform(state) + ZIG_F[layer]
-              < math.exp(-0.5 * x * x)):
-            out = x
-            break
-    return out
+    """A N(0, 1) deviate (:func:`ziggurat_step`), the state in its array."""
+    x, state[0], state[1], state[2], state[3] = ziggurat_step(
+        state[0], state[1], state[2], state[3])
+    return x
 
 
 @njit(cache=True)
 def fill_uniform(state, out):
-    """out[:] = uniform deviates (for tests and benchmarks)."""
+    """out[:] = uniform deviates, in the order :func:`uniform` would draw them."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
     for k in range(out.shape[0]):
-        out[k] = uniform(state)
+        bits, s0, s1, s2, s3 = xoshiro_step(s0, s1, s2, s3)
+        out[k] = _to_unit(bits)
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3
 
 
 @njit(cache=True)
 def fill_standard_normal(state, out):
-    """out[:] = standard normal deviates (for tests and benchmarks)."""
+    """out[:] = standard normal deviates, in the order :func:`standard_normal` would draw
+    them (3-4 ns each here, against 11 ns one at a time through the state array)."""
+    s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
     for k in range(out.shape[0]):
-        out[k] = standard_normal(state)
+        out[k], s0, s1, s2, s3 = ziggurat_step(s0, s1, s2, s3)
+    state[0], state[1], state[2], state[3] = s0, s1, s2, s3

@@ -7,7 +7,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from particles.kernels.dsmc import dsmc_ring_chunk, ring_windows, sort_ring
+from particles.kernels.dsmc import (
+    CELL_REACH,
+    dsmc_ring_chunk,
+    ring_cell_ranges,
+    ring_windows,
+    sort_ring,
+)
 from particles.kernels.rng import ZIGGURAT_R, fill_standard_normal, fill_uniform, seed_state
 from particles.kernels.tournament import tree_build, tree_leaves, tree_set, tree_set_neighbours
 
@@ -112,12 +118,45 @@ def test_ring_windows_equal_brute_force_minimum_image(n, length, l):
         assert got == expected, k
 
 
-@pytest.mark.parametrize("direct", [True, False])
-def test_ring_dsmc_samplers_give_the_exact_attempt_law(direct):
+def _cell_ranges(x, length, l):
+    n = len(x)
+    n_cells = min(int(CELL_REACH * length / l), n)
+    cell_of = np.empty(n, dtype=np.int64)
+    first = np.empty(n_cells + 2 * CELL_REACH + 1, dtype=np.int64)
+    ring_cell_ranges(x, length, n_cells, CELL_REACH, cell_of, np.empty(n + 1, dtype=np.int64),
+                     first)
+    return [(first[c], first[c + 2 * CELL_REACH + 1]) for c in cell_of]
+
+
+@pytest.mark.parametrize("n, length, l", [(50, 10.0, 0.3), (500, 100.0, 2.0),
+                                          (40, 10.0, 2.0), (400, 10.0, 0.05)])
+def test_ring_cell_ranges_hold_every_candidate_once(n, length, l):
+    """The extended index range of each particle holds k and all its candidates (minimum
+    image distance < l), each exactly once, and the position at the extended index (x shifted
+    by -L or +L across the seam) is the minimum image."""
+    rng = np.random.default_rng(n)
+    x = rng.uniform(0, length, n)
+    x[: n // 4] = rng.uniform(length - 0.2, length + 0.2, n // 4) % length    # seam cluster
+    v = np.zeros(n)
+    sort_ring(x, v, length)
+    for k, (low, high) in enumerate(_cell_ranges(x, length, l)):
+        ext = np.arange(low, high)
+        assert len(ext) <= n and k in ext
+        pos = x[ext % n] + length * np.floor_divide(ext, n)
+        inside = {int(e % n) for e, p in zip(ext, pos, strict=True) if abs(p - x[k]) < l}
+        d = np.abs(x - x[k])
+        d = np.minimum(d, length - d)
+        assert inside == set(np.flatnonzero(d < l)), k
+
+
+@pytest.mark.parametrize("direct, dt, sampler", [(True, 0.04, "cells"), (False, 0.04, "windows"),
+                                                 (True, 0.1, "windows")])
+def test_ring_dsmc_samplers_give_the_exact_attempt_law(direct, dt, sampler):
     """One step from a fixed state (no bath, Maxwell, so every attempt collides): the number
     of collisions is a sum of Bernoulli(p_k), p_k = N_l(k) q, with N_l from the windows after
-    the move. Both samplers (direct and window-counting) must reproduce its mean."""
-    n, length, l, dt = 200, 100.0, 0.5, 0.1
+    the move. Both samplers (cells and window-counting) must reproduce its mean. At dt = 0.1
+    the cluster's cell range M exceeds 1 / q, so the step falls back to windows."""
+    n, length, l = 200, 100.0, 0.5
     rng = np.random.default_rng(5)
     x0 = rng.uniform(0, length, n)
     x0[:30] = rng.uniform(length - 1.0, length + 1.0, 30) % length    # a cluster on the seam
@@ -137,8 +176,10 @@ def test_ring_dsmc_samplers_give_the_exact_attempt_law(direct):
         dsmc_ring_chunk(x, v, length, 1.0, 1.0, False, l, math.inf, 1.0, dt, 1, seed, 10,
                         np.zeros(10, dtype=np.int64), stats, direct)
         counts.append(stats[0])
-    if direct:   # the direct sampler ran: it books the bound 2 K q, K an integer
-        assert stats[4] >= p.max() and float(stats[4] / (2 * q)).is_integer()
+    # which sampler ran: the cell sampler books its bound max_k M_k q, windows max_k p_k
+    widest = max(high - low - 1 for low, high in _cell_ranges(xm, length, l))
+    booked = widest * q if sampler == "cells" else p.max()
+    assert stats[4] == pytest.approx(booked, rel=1e-12)
     mean, sd = np.mean(counts), math.sqrt((p * (1 - p)).sum() / len(counts))
     assert abs(mean - p.sum()) < 4 * sd, (mean, p.sum(), sd)
 
