@@ -23,43 +23,40 @@ import numpy as np
 from numba import njit
 
 from .bath import ou_coefficients
-from .rng import seed_state, standard_normal
+from .rng import fill_standard_normal, seed_state
 from .tournament import tree_build, tree_leaves, tree_set_neighbours
 
 INF = np.inf
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _pair_time(p, now, x, v, tl, L):
+    """Collision time of pair p (particles p, p+1) after time ``now``, or inf if it recedes.
+    Written without branches on the data: whether a pair approaches is a coin toss that a
+    branch would mispredict half the time."""
     n = x.shape[0]
     i = p
     j = p + 1 if p + 1 < n else 0
     closing = v[i] - v[j]
-    if closing <= 0.0:
-        return INF
     xi = x[i] + v[i] * (now - tl[i])
     xj = x[j] + v[j] * (now - tl[j])
-    if j == 0:
-        xj += L
-    gap = xj - xi
-    if gap < 0.0:
-        gap = 0.0
-    return now + gap / closing
+    seam = L if j == 0 else 0.0
+    gap = max(xj + seam - xi, 0.0)
+    t = now + gap / closing
+    return t if closing > 0.0 else INF
 
 
-@njit(cache=True)
+@njit(inline="always")
 def _step_pair_time(gap, closing, now, horizon):
     """Collision time of a pair at the start of a bath step (all positions current), or inf
     if it does not collide within ``horizon``: only keys below the step's end are ever used,
-    and every key is recomputed at the next step."""
-    if closing <= 0.0 or gap >= closing * horizon:
-        return INF
-    if gap < 0.0:
-        gap = 0.0
-    return now + gap / closing
+    and every key is recomputed at the next step. Without branches, as :func:`_pair_time`."""
+    gap = max(gap, 0.0)
+    t = now + gap / closing
+    return t if closing > 0.0 and gap < closing * horizon else INF
 
 
-@njit(cache=True)
+@njit(inline="always")
 def collide(vi, vj, r, delta):
     """Post-collision velocities, the energy lost, and whether the collision was regularised
     (made elastic because g = vi - vj < delta)."""
@@ -70,7 +67,7 @@ def collide(vi, vj, r, delta):
     return vi - h, vj + h, 0.25 * (1.0 - r * r) * g * g, False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")     # x / 0 -> inf: the pair times divide freely
 def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
                max_collisions, coll_box, stats):
     """Advance ``n_steps`` bath steps from time t0, the OU kicks drawn from a generator
@@ -89,6 +86,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
     node_key = np.empty(2 * leaves)
     node_item = np.empty(2 * leaves, dtype=np.int64)
     state = seed_state(seed)
+    noise = np.empty(n)
     decay, kick = ou_coefficients(dt, tau, T_F)
     inv_length = 1.0 / L
     energy = 0.0
@@ -106,9 +104,10 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
         t_end = t0 + (step + 1) * seg_dt
         horizon = t_end - t
         if kick > 0.0:
+            fill_standard_normal(state, noise)
             energy = 0.0
             for k in range(n):
-                v[k] = v[k] * decay + kick * standard_normal(state)
+                v[k] = v[k] * decay + kick * noise[k]
                 energy += 0.5 * v[k] * v[k]
                 if k > 0:
                     keys[k - 1] = _step_pair_time(x[k] - x[k - 1], v[k - 1] - v[k], t, horizon)

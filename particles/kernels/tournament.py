@@ -39,7 +39,7 @@ def tree_build(keys, n, node_key, node_item):
         node_item[q] = node_item[a]
 
 
-@njit(cache=True)
+@njit(inline="always")
 def tree_set_range(node_key, node_item, lo, hi):
     """Restore the tree after the leaves of items lo..hi (consecutive) were written: one climb
     for the range (at most two nodes per level), instead of one climb per item. Once the
@@ -70,7 +70,9 @@ def tree_set_range(node_key, node_item, lo, hi):
         item = node_item[s] if take else item
         key = ks if take else key
         q >>= 1
-@njit(cache=True)
+
+
+@njit(inline="always")
 def tree_set_neighbours(node_key, node_item, p, n, key_left, key_mid, key_right):
     """Give items p-1, p, p+1 (cyclic over n items) their new keys and restore the tree."""
     m = node_key.shape[0] // 2
