@@ -28,10 +28,12 @@ def _median_rate(make, duration: float, repeats: int, counter: str) -> tuple[flo
     rates, walls = [], []
     for k in range(repeats):
         sim = make(k)
-        sim.run(0.1 * duration, 0.1 * duration, progress=False)      # warm up / compile
+        # records every duration / 40: without a bath a record interval is one ballistic
+        # segment, whose collisions the collapse guard bounds
+        sim.run(0.1 * duration, duration / 40, progress=False)      # warm up / compile
         c0 = sim.counters[counter]
         t0 = time.perf_counter()
-        sim.run(1.1 * duration, 0.1 * duration, progress=False)
+        sim.run(1.1 * duration, duration / 40, progress=False)
         wall = time.perf_counter() - t0
         rates.append((sim.counters[counter] - c0) / wall)
         walls.append(wall)
@@ -46,7 +48,7 @@ def bench_ring(quick: bool) -> list[dict]:
                  4000.0 * 200 / n),
                 ("event engine (no bath, r=1, n=10)", dict(r=1.0, tau=math.inf,
                                                           length=n / 10.0, dt_bath=0.05),
-                 1000.0 * 200 / n)):
+                 5000.0 * 200 / n)):
             p = RingParameters(n=n, **kw)
             dur = dur / (2 if quick else 1)
             rate, wall = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3, "collisions")
@@ -60,7 +62,7 @@ def bench_dsmc(quick: bool) -> list[dict]:
     for mode in ("1d", "homogeneous"):
         for n in (2000, 20000):
             p = DSMCParameters(n=n, length=float(n), mode=mode)
-            dur = (400.0 if n == 2000 else 40.0) / (4 if quick else 1)
+            dur = (1200.0 if n == 2000 else 120.0) / (4 if quick else 1)
             rate, wall = _median_rate(lambda s, p=p: DSMC(p, seed=s), dur, 3, "particle_steps")
             rows.append({"mode": mode, "N": n, "particle_steps_per_s": rate, "wall_s": wall})
     return rows

@@ -16,9 +16,16 @@ driver refuses such steps.
 
 The 1D ring keeps its particles sorted by position (an insertion sort after each move: O(N)
 for the few neighbours that pass each other in a step), so the candidates of every particle are
-a contiguous run of the sorted array, found by two pointers in O(1) amortised: a step costs
-O(N) with no cell lists, and the particles attempt in the order of their positions. Particle
-labels are therefore not kept in 1D (the arrays are permuted in place). 2D uses cell lists.
+a contiguous run of the sorted array: a step costs O(N), and the particles attempt in the order
+of their positions. Cells of width l / 2 bound that run by an index range, from which one
+uniform names the partner (see :func:`dsmc_ring_chunk`); two pointers count the exact windows
+where the bound is too loose. Particle labels are therefore not kept in 1D (the arrays are
+permuted in place). 2D uses cell lists.
+
+Speed: the random numbers of a step are drawn in bulk (:func:`.rng.fill_standard_normal`,
+:func:`.rng.fill_uniform`, the generator state in registers), the attempts of a step are
+gathered without a branch per particle, and a rejected 1D pair gets a zero kick instead of a
+branch. The attempt order and the law are those of the process as stated.
 
 Collision rules: 1D v_i' - v_j' = -r (v_i - v_j); 2D v_i' - v_j' = r |v_i - v_j| e with e a random
 unit vector; the centre of mass velocity is kept, so energy loss is (1-r^2)/4 g^2 in both.
@@ -433,29 +440,56 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
                 continue
             if ncand > n - 1:                     # the window covers the whole ring
                 ncand = n - 1
+            covers = ncand == n - 1
             p = ncand * rate
-            _track_probability(p, stats)
-            if draws[k] >= p:
-                continue
-            m = int(uniform(state) * ncand)
-            if ncand == n - 1:
-                j = k + 1 + m
-            elif m < behind:
-                j = back[k] + m
+            if hard_rods and p > 1.0:
+                # g_max bounds |g| too loosely for this particle (a dense cluster with small
+                # relative velocities): draw its partner with weights |g_kj| directly, which
+                # is the same law, probability q |g_kj| / g_max for each candidate; only a
+                # true total p > 1 is clipped
+                per_speed = rate / g_max
+                total = 0.0
+                for m in range(ncand):
+                    j = _window_member(k, m, back[k], behind, covers, n)
+                    total += abs(v[k] - v[j])
+                p = total * per_speed
+                _track_probability(p, stats)
+                if draws[k] >= p:
+                    continue
+                target = draws[k] / per_speed     # uniform in [0, total)
+                j = k
+                for m in range(ncand):
+                    j = _window_member(k, m, back[k], behind, covers, n)
+                    target -= abs(v[k] - v[j])
+                    if target < 0.0:
+                        break
+                loss, collided = _collide_rods(v, k, j, True, r, False, g_max, 0.0)
             else:
-                j = k + 1 + (m - behind)
-            if j >= n:
-                j -= n
-            elif j < 0:
-                j += n
-            u = uniform(state) if hard_rods else 0.0
-            loss, collided = _collide_rods(v, k, j, True, r, hard_rods, g_max, u)
+                _track_probability(p, stats)
+                if draws[k] >= p:
+                    continue
+                j = _window_member(k, int(uniform(state) * ncand), back[k], behind, covers, n)
+                u = uniform(state) if hard_rods else 0.0
+                loss, collided = _collide_rods(v, k, j, True, r, hard_rods, g_max, u)
             dissipated += loss
             collisions += collided
             coll_box[_box_of(x[k], box_scale, n_boxes)] += int(collided)
         stats[0] += collisions
         stats[1] += dissipated
         stats[2] += (energy - dissipated) * dt
+
+
+@njit(inline="always")
+def _window_member(k, m, back_k, behind, covers, n):
+    """The m-th candidate (0 <= m < N_l) of particle k in the window of :func:`ring_windows`:
+    back_k..k-1, then k+1..front_k, modulo N; all of k+1..k+N-1 when the window covers the
+    ring."""
+    j = k + 1 + m if covers else back_k + m + (1 if m >= behind else 0)
+    if j >= n:
+        j -= n
+    elif j < 0:
+        j += n
+    return j
 
 
 @njit(inline="always")

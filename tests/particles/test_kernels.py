@@ -197,3 +197,57 @@ def test_bucket_sort_wraps_and_sorts_like_numpy():
     assert np.all(np.diff(x) >= 0) and x[0] >= 0 and x[-1] < length
     assert np.allclose(x, [p[0] for p in pairs], rtol=0, atol=0)
     assert sorted(v) == sorted(p[1] for p in pairs)
+
+
+def _reference_ring_step(x, v, length, l, dt, r, rng):
+    """One step of the 1D process without a bath, written plainly: move, sort by position,
+    then each particle in position order collides with candidate j (distance < l) with
+    probability dt |g_kj| / (2 * 2 l), exclusively (Lambda = 1, hard rods). Returns the
+    number of collisions."""
+    x = (x + v * dt) % length
+    order = np.argsort(x, kind="stable")
+    x, v = x[order], v[order].copy()
+    collisions = 0
+    for k in range(len(x)):
+        d = np.abs(x - x[k])
+        d = np.minimum(d, length - d)
+        cand = np.flatnonzero(d < l)
+        cand = cand[cand != k]
+        w = dt * np.abs(v[k] - v[cand]) / (2 * 2 * l)
+        u = rng.uniform()
+        if u < w.sum():
+            j = cand[np.searchsorted(np.cumsum(w), u, side="right")]
+            h = 0.5 * (1 + r) * (v[k] - v[j])
+            v[k] -= h
+            v[j] += h
+            collisions += 1
+    return collisions
+
+
+def test_ring_dsmc_dense_cluster_uses_the_exact_weights():
+    """A cluster of slow particles with one fast particle elsewhere: the global bound g_max
+    makes N_l q > 1 in the cluster, while the process's own probability, dt sum_j |g_kj| /
+    (2A), is small. The step must then not clip, and its mean collision count must equal
+    that of the plain reference implementation of the process."""
+    n, length, l, dt, r = 100, 50.0, 0.5, 0.1, 0.7
+    rng = np.random.default_rng(8)
+    x0 = rng.uniform(0, length, n)
+    x0[:30] = rng.uniform(length - 0.5, length + 0.5, 30) % length     # on the seam
+    v0 = rng.normal(0.0, 1.0, n)
+    v0[:30] = rng.normal(0.0, 0.05, 30)
+    v0[30] = 6.0
+    kernel, reference = [], []
+    for seed in range(2000):
+        x, v = x0.copy(), v0.copy()
+        stats = np.zeros(5)
+        dsmc_ring_chunk(x, v, length, r, 1.0, True, l, math.inf, 1.0, dt, 1, seed, 10,
+                        np.zeros(10, dtype=np.int64), stats)
+        assert stats[3] == 0                       # nothing clipped
+        kernel.append(stats[0])
+        reference.append(_reference_ring_step(x0, v0, length, l, dt, r, rng))
+    spread = v0.max() - v0.min()
+    n_l_max = 30 - 1
+    assert n_l_max * dt * spread / (4 * l) > 1      # the bound alone would have clipped
+    sd = math.sqrt((np.var(kernel) + np.var(reference)) / len(kernel))
+    assert abs(np.mean(kernel) - np.mean(reference)) < 4 * sd, (
+        np.mean(kernel), np.mean(reference), sd)
