@@ -735,7 +735,9 @@ class Performance(Group):
 
     def spec(self):
         quick = self.mode == "quick"
-        return {"kind": "benchmarks", "quick": quick, "cost": 30.0 if quick else 120.0}
+        # exclusive: timed alone, after the other runs, so no other run shares the machine
+        return {"kind": "benchmarks", "quick": quick, "cost": 30.0 if quick else 120.0,
+                "exclusive": True}
 
     def specs(self):
         return [self.spec()]

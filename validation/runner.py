@@ -65,24 +65,31 @@ def run_all(specs: list[dict], out: Path, scheduler: str | None = None,
                                processes=True, dashboard_address=":0")
         client = Client(cluster)
     t0 = time.perf_counter()
+    # longest first keeps both workers busy to the end; runs marked "exclusive" (the timed
+    # benchmarks) go after all others, one at a time, so nothing else shares the machine
+    todo.sort(key=lambda s: -s.get("cost", 1.0))
+    shared = [s for s in todo if not s.get("exclusive")]
+    batches = [shared] + [[s] for s in todo if s.get("exclusive")]
+    done = 0
     try:
-        # longest first keeps both workers busy to the end
-        todo.sort(key=lambda s: -s.get("cost", 1.0))
-        futures = [client.submit(run_task, s, pure=False, key=f"run-{spec_key(s)}")
-                   for s in todo]
-        for k, fut in enumerate(as_completed(futures), 1):
-            try:
-                rec = fut.result()
-            except Exception as exc:  # noqa: BLE001 - a worker died: report, go on
-                rec = {"spec": None, "ok": False, "error": f"{type(exc).__name__}: {exc}"}
-            if rec.get("spec") is None:
-                continue
-            key = spec_key(rec["spec"])
-            _write_json(runs / f"{key}.json", rec)
-            results[key] = rec
-            status = "ok" if rec["ok"] else f"FAILED ({rec['error']})"
-            log(f"  [{k}/{len(todo)}] {rec['spec']['kind']} {status} "
-                f"({time.perf_counter() - t0:.0f} s)")
+        for batch in batches:
+            futures = [client.submit(run_task, s, pure=False, key=f"run-{spec_key(s)}")
+                       for s in batch]
+            for fut in as_completed(futures):
+                done += 1
+                try:
+                    rec = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a worker died: report, go on
+                    rec = {"spec": None, "ok": False,
+                           "error": f"{type(exc).__name__}: {exc}"}
+                if rec.get("spec") is None:
+                    continue
+                key = spec_key(rec["spec"])
+                _write_json(runs / f"{key}.json", rec)
+                results[key] = rec
+                status = "ok" if rec["ok"] else f"FAILED ({rec['error']})"
+                log(f"  [{done}/{len(todo)}] {rec['spec']['kind']} {status} "
+                    f"({time.perf_counter() - t0:.0f} s)")
     finally:
         client.close()
         if cluster is not None:
