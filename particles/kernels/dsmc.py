@@ -91,6 +91,12 @@ def _collide_rods(v, i, j, attempt, r, hard_rods, g_max, u):
 
 
 @njit(inline="always")
+def _relative_speed(v, i, j):
+    """|v_i - v_j| of 2D velocities."""
+    return math.sqrt((v[i, 0] - v[j, 0]) ** 2 + (v[i, 1] - v[j, 1]) ** 2)
+
+
+@njit(inline="always")
 def _collide_disks(v, i, j, r, hard_rods, g_max, state, stats):
     """2D: accept (probability |g| / g_max for hard disks, 1 for Maxwell), then
     v_i' - v_j' = r |g| e with e a random unit vector. Returns the energy dissipated (0 if
@@ -588,13 +594,35 @@ def dsmc_plane_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, se
                             ncand += 1
             if ncand == 0:
                 continue
-            p = ncand * Lambda * dt * g_max / (2.0 * area)
-            _track_probability(p, stats)
-            if uniform(state) >= p:
-                continue
-            j = cand[int(uniform(state) * ncand)]
+            rate = Lambda * dt * g_max / (2.0 * area)
+            p = ncand * rate
             before = stats[0]
-            energy -= _collide_disks(v, i, j, r, hard_rods, g_max, state, stats)
+            if hard_rods and p > 1.0:
+                # as in 1D: g_max bounds |g| too loosely here, so draw the partner with
+                # weights |g_ij| directly (the same law); only a true p > 1 is clipped
+                per_speed = rate / g_max
+                total = 0.0
+                for m in range(ncand):
+                    total += _relative_speed(v, i, cand[m])
+                p = total * per_speed
+                _track_probability(p, stats)
+                u = uniform(state)
+                if u >= p:
+                    continue
+                target = u / per_speed
+                j = cand[ncand - 1]
+                for m in range(ncand):
+                    target -= _relative_speed(v, i, cand[m])
+                    if target < 0.0:
+                        j = cand[m]
+                        break
+                energy -= _collide_disks(v, i, j, r, False, g_max, state, stats)
+            else:
+                _track_probability(p, stats)
+                if uniform(state) >= p:
+                    continue
+                j = cand[int(uniform(state) * ncand)]
+                energy -= _collide_disks(v, i, j, r, hard_rods, g_max, state, stats)
             if stats[0] > before:
                 coll_box[_box_of(x[i, 0], box_scale, n_boxes)] += 1
         stats[2] += energy * dt

@@ -251,3 +251,56 @@ def test_ring_dsmc_dense_cluster_uses_the_exact_weights():
     sd = math.sqrt((np.var(kernel) + np.var(reference)) / len(kernel))
     assert abs(np.mean(kernel) - np.mean(reference)) < 4 * sd, (
         np.mean(kernel), np.mean(reference), sd)
+
+
+def _reference_plane_step(x, v, length, l, dt, r, rng):
+    """One 2D step without a bath, written plainly: move, then each particle in label order
+    collides with candidate j (minimum image distance < l) with probability
+    dt |g_ij| / (2 pi l^2), exclusively (Lambda = 1, hard disks). Returns the collisions."""
+    x = (x + v * dt) % length
+    v = v.copy()
+    collisions = 0
+    for i in range(len(x)):
+        d = np.abs(x - x[i])
+        d = np.minimum(d, length - d)
+        cand = np.flatnonzero((d ** 2).sum(axis=1) < l * l)
+        cand = cand[cand != i]
+        w = dt * np.linalg.norm(v[i] - v[cand], axis=1) / (2 * math.pi * l * l)
+        u = rng.uniform()
+        if u < w.sum():
+            j = cand[np.searchsorted(np.cumsum(w), u, side="right")]
+            phi = rng.uniform(0, 2 * math.pi)
+            g = np.linalg.norm(v[i] - v[j])
+            c = 0.5 * (v[i] + v[j])
+            e = np.array([math.cos(phi), math.sin(phi)])
+            v[i], v[j] = c + 0.5 * r * g * e, c - 0.5 * r * g * e
+            collisions += 1
+    return collisions
+
+
+def test_plane_dsmc_dense_cluster_uses_the_exact_weights():
+    """2D version of the dense-cluster test: N_l q > 1 from the global g_max, a small true
+    collision probability; no clipping, and the reference's mean collision count."""
+    from particles.kernels.dsmc import dsmc_plane_chunk
+
+    n, length, l, dt, r = 60, 10.0, 0.6, 0.05, 0.7
+    rng = np.random.default_rng(9)
+    x0 = rng.uniform(0, length, (n, 2))
+    x0[:25] = rng.uniform(-0.4, 0.4, (25, 2)) % length              # a cluster on the corner
+    v0 = rng.normal(0.0, 1.0, (n, 2))
+    v0[:25] = rng.normal(0.0, 0.05, (25, 2))
+    v0[30] = (8.0, 0.0)
+    kernel, reference = [], []
+    for seed in range(2000):
+        x, v = x0.copy(), v0.copy()
+        stats = np.zeros(5)
+        dsmc_plane_chunk(x, v, length, r, 1.0, True, l, math.inf, 1.0, dt, 1, seed, 10,
+                         np.zeros(10, dtype=np.int64), stats)
+        assert stats[3] == 0
+        kernel.append(stats[0])
+        reference.append(_reference_plane_step(x0, v0, length, l, dt, r, rng))
+    spread = np.hypot(*(v0.max(axis=0) - v0.min(axis=0)))
+    assert 10 * dt * spread / (2 * math.pi * l * l) > 1      # the bound alone would clip
+    sd = math.sqrt((np.var(kernel) + np.var(reference)) / len(kernel))
+    assert abs(np.mean(kernel) - np.mean(reference)) < 4 * sd, (
+        np.mean(kernel), np.mean(reference), sd)
