@@ -64,11 +64,14 @@ def tree_set_range(node_key, node_item, lo, hi):
         node_key[q] = key
         node_item[q] = item
         s = q ^ 1
-        ks = node_key[s]
-        # ties go left: a left sibling (q odd) wins ties, a right one (q even) does not
-        take = (ks < key) | ((ks == key) & (q & 1 == 1))
-        item = node_item[s] if take else item
-        key = ks if take else key
+        sibling_key = node_key[s]
+        sibling_item = node_item[s]
+        # ties go left: a left sibling (q odd) wins ties, a right one (q even) does not.
+        # Selected with arithmetic, not `x if c else y`: LLVM turns that into a jump (the
+        # load of the sibling's item is conditional), mispredicted at about half the levels
+        take = np.int64(sibling_key < key) | (np.int64(sibling_key == key) & (q & 1))
+        item ^= (item ^ sibling_item) & -take
+        key = min(key, sibling_key)        # equal keys: either is the key
         q >>= 1
 
 
