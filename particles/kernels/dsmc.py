@@ -83,7 +83,8 @@ def _collide_rods(v, i, j, attempt, r, hard_rods, g_max, u):
     pair gets a zero kick and keeps its velocities exactly. Returns (energy dissipated,
     1.0 if it collided else 0.0)."""
     g = v[i] - v[j]
-    collided = 1.0 if attempt and (not hard_rods or u * g_max < abs(g)) else 0.0
+    # & and | on booleans, not `and`/`or`: the short circuit would be a branch on the data
+    collided = np.float64(attempt & ((not hard_rods) | (u * g_max < abs(g))))
     kick = 0.5 * (1.0 + r) * g * collided
     v[i] -= kick
     v[j] += kick
@@ -416,15 +417,10 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
                 for a in range(n_attempts):
                     k = attempt_k[a]
                     j = attempt_j[a]
-                    if j >= k:
-                        j += 1
-                    shift = 0.0
-                    if j >= n:
-                        j -= n
-                        shift = L
-                    elif j < 0:
-                        j += n
-                        shift = -L
+                    j += np.int64(j >= k)         # skip k itself (arithmetic: a coin toss)
+                    turns = np.int64(j >= n) - np.int64(j < 0)   # extended index -> ring
+                    j -= turns * n
+                    shift = turns * L
                     near = abs(x[j] + shift - x[k]) < l
                     loss, collided = _collide_rods(v, k, j, near, r, hard_rods, g_max,
                                                    accept_draws[a])
