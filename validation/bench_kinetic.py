@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import time
 
 import numpy as np
 
 from kinetic import CollisionOperator, HomogeneousSolver, Parameters, VelocityGrid, steady_state
+from validation.machine import machine_info
 
 
 def median_time(fn, repeats: int, inner: int) -> float:
@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
-    result = {"machine": {"cpus": os.cpu_count()}, "collision": bench_collision(args.quick),
+    print(f"CPU: {machine_info()['cpu']}")
+    result = {"machine": machine_info(), "collision": bench_collision(args.quick),
               "rows": bench_rows(args.quick), "steady": bench_steady(args.quick)}
     print("| nv | Q evals/s | ordered pair updates/s |")
     print("|---:|---:|---:|")

@@ -22,6 +22,7 @@ import statistics
 import time
 
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters
+from validation.machine import machine_info
 
 
 def _median_rate(make, duration: float, repeats: int, counter: str) -> tuple[float, float]:
@@ -73,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
-    res = {"ring": bench_ring(a.quick), "dsmc": bench_dsmc(a.quick)}
+    res = {"machine": machine_info(), "ring": bench_ring(a.quick), "dsmc": bench_dsmc(a.quick)}
+    print(f"CPU: {res['machine']['cpu']}")
     print("| N | ring case | collisions/s | ns/collision |")
     print("|---:|---|---:|---:|")
     for r in res["ring"]:

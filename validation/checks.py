@@ -747,10 +747,11 @@ class Performance(Group):
         if out is None:
             return [self.failed_row("benchmarks", "", self.spec(), res)], []
         rows = []
+        cpu = out.get("machine", {}).get("cpu", "unknown CPU")
         c256 = next(r for r in out["kinetic_collision"] if r["nv"] == 256)
         rows.append(row(self.name, "collision kernel nv=256", "ordered pair updates/s", 3e8,
                         "target", c256["pair_updates_per_s"], None, None,
-                        c256["pair_updates_per_s"] >= 3e8, "kinetic, one core"))
+                        c256["pair_updates_per_s"] >= 3e8, f"kinetic, one core of {cpu}"))
         st = out["kinetic_steady"]
         rows.append(row(self.name, "steady state nv=256", "Newton wall time [s]", 1.0,
                         "target: well under 1 s", st["newton_wall_s"], None, None,
@@ -759,7 +760,7 @@ class Performance(Group):
         ring200 = next(r for r in out["ring"] if r["N"] == 200 and "engine" in r["case"])
         rows.append(row(self.name, "ring MD N=200 (event engine)", "collisions/s", 1e7,
                         "target", ring200["collisions_per_s"], None, None,
-                        ring200["collisions_per_s"] >= 1e7, "particles, one core"))
+                        ring200["collisions_per_s"] >= 1e7, f"particles, one core of {cpu}"))
         engine = {r["N"]: r["ns_per_collision"] for r in out["ring"] if "engine" in r["case"]}
         growth = engine[20000] / engine[200]
         log_growth = math.log(20000) / math.log(200)
@@ -770,7 +771,7 @@ class Performance(Group):
             d = next(r for r in out["dsmc"] if r["mode"] == mode and r["N"] == 2000)
             rows.append(row(self.name, label, "particle steps/s", 5e7, "target",
                             d["particle_steps_per_s"], None, None,
-                            d["particle_steps_per_s"] >= 5e7, "particles, one core"))
+                            d["particle_steps_per_s"] >= 5e7, f"particles, one core of {cpu}"))
         return rows, []
 
 

@@ -182,9 +182,10 @@ def kinetic_wave(spec: dict) -> dict:
 
 def benchmarks(spec: dict) -> dict:
     from validation import bench_kinetic, bench_particles
+    from validation.machine import machine_info
 
     quick = spec.get("quick", True)
-    return {"kinetic_collision": bench_kinetic.bench_collision(quick),
+    return {"machine": machine_info(), "kinetic_collision": bench_kinetic.bench_collision(quick),
             "kinetic_steady": bench_kinetic.bench_steady(quick),
             "ring": bench_particles.bench_ring(quick),
             "dsmc": bench_particles.bench_dsmc(quick)}

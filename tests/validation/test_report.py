@@ -79,3 +79,39 @@ def test_a_failing_run_is_reported_not_fatal(tmp_path):
     assert oks == [False, True]
     bad = next(rec for rec in res.values() if not rec["ok"])
     assert "ParameterError" in bad["error"]
+
+
+def test_performance_verdicts_follow_the_targets(tmp_path):
+    """The performance rows judge the measured rates against the stated targets (1e7
+    collisions/s at N = 200, growth no faster than log N, 5e7 DSMC steps/s, 3e8 pair
+    updates/s) and name the CPU they ran on."""
+    from validation.checks import Performance
+    from validation.runner import spec_key
+
+    def result(ring200_ns, ring20000_ns, dsmc_1d):
+        return {
+            "machine": {"cpu": "Test CPU (model 1)"},
+            "kinetic_collision": [{"nv": 256, "pair_updates_per_s": 4e8}],
+            "kinetic_steady": {"newton_wall_s": 0.01, "timestep_wall_s": 0.4},
+            "ring": [{"N": n, "case": "event engine", "ns_per_collision": ns,
+                      "collisions_per_s": 1e9 / ns}
+                     for n, ns in ((200, ring200_ns), (2000, 80.0), (20000, ring20000_ns))],
+            "dsmc": [{"mode": "1d", "N": 2000, "particle_steps_per_s": dsmc_1d},
+                     {"mode": "homogeneous", "N": 2000, "particle_steps_per_s": 1e8}]}
+
+    group = Performance({}, "quick")
+    key = spec_key(group.spec())
+    verdicts = {}
+    for label, res in (("fast", result(62.0, 106.0, 7.5e7)),
+                       ("slow", result(135.0, 300.0, 4.3e7))):
+        rows, _ = group.rows({key: {"ok": True, "result": res}}, tmp_path)
+        verdicts[label] = {r["name"]: r["verdict"] for r in rows}
+        assert all("Test CPU (model 1)" in r["comparison"] for r in rows
+                   if "one core" in r["comparison"])
+    assert set(verdicts["fast"].values()) == {"pass"}
+    slow = verdicts["slow"]
+    # 135 ns: 7.4e6/s; 300/135 = 2.2 > 1.1 x log(20000)/log(200) = 2.06; 4.3e7 < 5e7
+    assert slow["ring MD N=200 (event engine)"] == "fail"
+    assert slow["ring MD per-collision cost N=20000 / N=200"] == "fail"
+    assert slow["DSMC 1D N=2000"] == "fail"
+    assert slow["DSMC mean field N=2000"] == "pass"
