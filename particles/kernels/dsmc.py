@@ -163,8 +163,7 @@ def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, se
         for a in range(n_attempts):
             i = attempt_i[a]
             j = int(partner_draws[a] * (n - 1))
-            if j >= i:
-                j += 1
+            j += np.int64(j >= i)             # skip i itself (arithmetic: a coin toss)
             loss, collided = _collide_rods(v, i, j, True, r, hard_rods, g_max,
                                            accept_draws[a])
             dissipated += loss
