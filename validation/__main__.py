@@ -21,7 +21,8 @@ import tomllib
 from pathlib import Path
 
 from .checks import GROUPS
-from .runner import run_all, stderr_log
+from .machine import machine_info
+from .runner import code_fingerprint, run_all, stderr_log
 
 CASES = Path(__file__).parent / "cases"
 CASE_OF = {"paper_d2": "paper", "paper_pv": "paper", "paper_boxes": "paper",
@@ -54,7 +55,8 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
         rows += r
         sections.append((g, r, figs))
     failed_runs = [rec.get("error") for rec in results.values() if not rec.get("ok")]
-    summary = {"mode": mode, "groups": [g.name for g in groups],
+    summary = {"mode": mode, "machine": machine_info(), "code": code_fingerprint(),
+               "groups": [g.name for g in groups],
                "runtime_s": time.perf_counter() - t0, "runs": len(results),
                "failed_runs": failed_runs, "rows": rows,
                "counts": {v: sum(r["verdict"] == v for r in rows)
@@ -80,7 +82,8 @@ def _html(summary: dict, sections) -> str:
              ".error{background:#fd9}.info{background:#eef}</style>",
              f"<h1>granular-fpb validation ({summary['mode']})</h1>",
              f"<p>{summary['counts']} &mdash; {summary['runs']} runs, "
-             f"{summary['runtime_s']:.0f} s</p>"]
+             f"{summary['runtime_s']:.0f} s</p>",
+             f"<p>{html.escape(json.dumps(summary['machine']))}; code {summary['code']}</p>"]
     head = ("<tr><th>check</th><th>quantity</th><th>reference</th><th>source</th>"
             "<th>measured</th><th>uncertainty</th><th>tolerance</th><th>verdict</th>"
             "<th>comparison</th></tr>")

@@ -1,12 +1,14 @@
 """The sweep: specs from the cases, run on Dask, results stored one file per run.
 
-A run's key is the hash of its spec; a finished run is read back from ``DIR/runs/KEY.json``
-instead of being run again, so a killed sweep resumes where it stopped. A failing run is stored
-as a failure for the report (and retried next time); it does not sink the others.
+A run's key is the hash of its spec and of the code that runs it; a finished run is read back
+from ``DIR/runs/KEY.json`` instead of being run again, so a killed sweep resumes where it
+stopped. A failing run is stored as a failure for the report (and retried next time); it does
+not sink the others.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -18,13 +20,37 @@ from pathlib import Path
 from .tasks import TASK_VERSION, run_task
 
 
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """Hash of the source of ``kinetic``, ``particles`` and the task code: a version number
+    does not change with every edit of a kernel, this does."""
+    import kinetic
+    import particles
+
+    files = [Path(__file__).with_name("tasks.py")]
+    for package in (kinetic, particles):
+        root = Path(package.__file__).parent
+        files += sorted(root.rglob("*.py"))
+    return source_fingerprint(files)
+
+
+def source_fingerprint(files: list[Path]) -> str:
+    """Hash of the names and bytes of ``files``, in the order given."""
+    digest = hashlib.sha1()
+    for path in files:
+        digest.update(path.name.encode() + b"\0")
+        digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
 def spec_key(spec: dict) -> str:
-    """Hash of the spec, the task version and the package versions (a stored run is reused only
-    for the same code)."""
+    """Hash of the spec, the task version, the package versions and the code fingerprint (a
+    stored run is reused only for the same code)."""
     from kinetic import __version__ as kv
     from particles import __version__ as pv
 
-    data = {"spec": spec, "task_version": TASK_VERSION, "kinetic": kv, "particles": pv}
+    data = {"spec": spec, "task_version": TASK_VERSION, "kinetic": kv, "particles": pv,
+            "code": code_fingerprint()}
     return hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 

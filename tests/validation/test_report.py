@@ -5,9 +5,10 @@ import json
 
 import pytest
 
+from particles import __version__ as particles_version
 from validation.__main__ import build
 from validation.checks import GROUPS
-from validation.runner import run_all
+from validation.runner import code_fingerprint, run_all, source_fingerprint
 
 EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
@@ -38,6 +39,7 @@ def test_every_row_is_there_and_well_formed(report):
             # the verdict is the stated comparison of the numbers
             assert r["tolerance"] is not None and r["measured"] is not None
     assert groups == EXPECTED
+    assert s["code"] == code_fingerprint() and s["machine"]["particles"] == particles_version
     assert {g.name for g in GROUPS} == set(EXPECTED)
     assert s["failed_runs"] == []
     for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png"):
@@ -115,3 +117,18 @@ def test_performance_verdicts_follow_the_targets(tmp_path):
     assert slow["ring MD per-collision cost N=20000 / N=200"] == "fail"
     assert slow["DSMC 1D N=2000"] == "fail"
     assert slow["DSMC mean field N=2000"] == "pass"
+
+
+def test_stored_runs_are_keyed_by_the_code(tmp_path):
+    """Editing a kernel changes the fingerprint, so a stored run of old code is not reused."""
+    a, b = tmp_path / "kernel.py", tmp_path / "other.py"
+    a.write_text("x = 1\n")
+    b.write_text("y = 2\n")
+    before = source_fingerprint([a, b])
+    assert source_fingerprint([a, b]) == before
+    a.write_text("x = 2\n")
+    assert source_fingerprint([a, b]) != before
+    # moving bytes between files is a different code too
+    a.write_text("x = 1\ny")
+    b.write_text(" = 2\n")
+    assert source_fingerprint([a, b]) != before
