@@ -40,8 +40,7 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
     if vs:
         temps = [float(np.mean(np.var(np.asarray(v).reshape(len(v), -1), axis=0))) for v in vs]
         out["temperature"], out["temperature_err"] = obs.blocking_error(np.array(temps))
-        out["kurtosis"] = obs.kurtosis(np.concatenate([np.asarray(v).reshape(len(v), -1)
-                                                       - np.mean(v, axis=0) for v in vs]))
+        out["kurtosis"] = obs.pooled_kurtosis(vs)
         # error of the pooled kurtosis: blocking over the per-snapshot values
         out["kurtosis_err"] = obs.blocking_error(np.array([obs.kurtosis(v) for v in vs]))[1]
         out["snapshots_used"] = len(vs)

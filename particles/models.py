@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -205,10 +205,10 @@ class Records:
     snap_v: list = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        out = {}
-        for k, vals in asdict(self).items():
-            out[k] = np.asarray(vals, dtype=np.float64)
-        return out
+        """The per-interval series (and snap_t) as arrays; the snapshots stay lists in
+        ``snap_x``, ``snap_v``: stacking them would copy every one (GBs for long runs)."""
+        return {f.name: np.asarray(getattr(self, f.name), dtype=np.float64)
+                for f in fields(self) if f.name not in ("snap_x", "snap_v")}
 
 
 class Simulation:

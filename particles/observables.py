@@ -66,6 +66,31 @@ def kurtosis(v: np.ndarray) -> float:
     return float(np.mean((c ** 4).mean(axis=0) / (c ** 2).mean(axis=0) ** 2))
 
 
+def pooled_kurtosis(snapshots: Sequence[np.ndarray]) -> float:
+    """Kurtosis <c^4> / <c^2>^2 of the snapshots pooled, each centred on its own mean
+    (c = v - <v>_snapshot, per component, averaged over components as :func:`kurtosis`).
+
+    Accumulated snapshot by snapshot from the power sums of c, so memory stays O(N) whatever
+    the number of snapshots; the moments are taken about the pooled mean of c (zero up to
+    round-off, as every snapshot is centred)."""
+    count = 0
+    sums = None
+    for v in snapshots:
+        a = np.asarray(v, dtype=np.float64).reshape(len(v), -1)
+        c = a - a.mean(axis=0)
+        c2 = c * c
+        part = np.stack([c.sum(axis=0), c2.sum(axis=0), (c2 * c).sum(axis=0),
+                         (c2 * c2).sum(axis=0)])
+        sums = part if sums is None else sums + part
+        count += a.shape[0]
+    if sums is None:
+        raise ValueError("pooled_kurtosis needs at least one snapshot")
+    m1, m2, m3, m4 = sums / count
+    mu2 = m2 - m1 * m1
+    mu4 = m4 - 4.0 * m1 * m3 + 6.0 * m1 * m1 * m2 - 3.0 * m1 ** 4
+    return float(np.mean(mu4 / mu2 ** 2))
+
+
 def velocity_histogram(snapshots: Sequence[np.ndarray], bins: int | np.ndarray = 60,
                        scale: bool = False, vrange: tuple[float, float] | None = None):
     """P(v) (or P(v / sigma) with ``scale``) pooled over snapshots, with error bars.
@@ -74,20 +99,23 @@ def velocity_histogram(snapshots: Sequence[np.ndarray], bins: int | np.ndarray =
     each bin is the standard error over snapshots, blocked (snapshots are correlated in time).
     Returns (centres, density, error).
     """
-    samples = []
-    for v in snapshots:
+    def centred(v):
         c = np.asarray(v, dtype=np.float64).ravel()
         c = c - c.mean()
-        if scale:
-            c = c / c.std()
-        samples.append(c)
-    allv = np.concatenate(samples)
+        return c / c.std() if scale else c
+
+    # two passes over the snapshots (the range, then the counts) rather than a copy of all
     if vrange is None:
-        m = np.max(np.abs(allv))
+        m = max(float(np.max(np.abs(centred(v)))) for v in snapshots)
         vrange = (-m, m)
-    edges = np.histogram_bin_edges(allv, bins=bins, range=vrange)
+    edges = np.histogram_bin_edges(np.asarray(vrange, dtype=np.float64), bins=bins,
+                                   range=vrange)
     width = np.diff(edges)
-    per = np.array([np.histogram(s, bins=edges)[0] / (s.size * width) for s in samples])
+    per = []
+    for v in snapshots:
+        c = centred(v)
+        per.append(np.histogram(c, bins=edges)[0] / (c.size * width))
+    per = np.array(per)
     dens = per.mean(axis=0)
     err = np.array([blocking_error(per[:, k])[1] for k in range(per.shape[1])])
     return 0.5 * (edges[1:] + edges[:-1]), dens, err

@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from particles import observables as obs
 
@@ -106,3 +107,24 @@ def test_energy_balance_residual():
     W = np.full(100, (1.0 - 0.8) / 10.0)
     eb = obs.energy_balance(E, W, 1.0, 10.0)
     assert abs(eb["residual"]) < 1e-12
+
+
+def test_pooled_kurtosis_equals_the_kurtosis_of_the_pooled_sample():
+    """Streaming power sums give the kurtosis of all snapshots pooled, each centred on its own
+    mean (the direct definition, computed here from the concatenated array)."""
+    rng = np.random.default_rng(11)
+    for shape in ((300,), (300, 1), (200, 2)):
+        snaps = [rng.standard_t(5, size=shape) + rng.normal(size=shape[1:]) for _ in range(40)]
+        pooled = np.concatenate([np.asarray(s).reshape(len(s), -1)
+                                 - np.asarray(s).reshape(len(s), -1).mean(axis=0)
+                                 for s in snaps])
+        c = pooled - pooled.mean(axis=0)
+        direct = np.mean((c ** 4).mean(axis=0) / (c ** 2).mean(axis=0) ** 2)
+        assert obs.pooled_kurtosis(snaps) == pytest.approx(direct, rel=1e-12)
+    # snapshots with different means: centring each one matters (pooling raw values would
+    # see a bimodal sample, kurtosis far below 3)
+    gauss = [rng.normal(loc, 1.0, 20000) for loc in (-5.0, 5.0) * 10]
+    # 2e5 Gaussian values: the standard error of the kurtosis is sqrt(24 / n) = 0.011
+    assert obs.pooled_kurtosis(gauss) == pytest.approx(3.0, abs=3.5 * 0.011)
+    with pytest.raises(ValueError):
+        obs.pooled_kurtosis([])
