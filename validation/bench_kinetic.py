@@ -95,8 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
-    print(f"CPU: {machine_info()['cpu']}")
-    result = {"machine": machine_info(), "collision": bench_collision(args.quick),
+    machine = machine_info()
+    print(f"CPU: {machine['cpu']}")
+    result = {"machine": machine, "collision": bench_collision(args.quick),
               "rows": bench_rows(args.quick), "steady": bench_steady(args.quick)}
     print("| nv | Q evals/s | ordered pair updates/s |")
     print("|---:|---:|---:|")

@@ -1,5 +1,5 @@
-"""The machine a benchmark ran on: timings mean little without it (the same code has run
-1.5x apart on two CPU models of this workplace, and on one host from hour to hour)."""
+"""The machine a benchmark ran on: timings mean little without it (the same code has run up
+to 2x apart on two CPU models of this workplace, and on one host from hour to hour)."""
 
 from __future__ import annotations
 
