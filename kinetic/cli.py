@@ -1,6 +1,8 @@
 """Command line: ``kinetic steady`` and ``kinetic run`` (a thin layer over the public API).
 
-Bad input exits with status 2 and a one-line message on stderr; nothing is written then.
+Bad input exits with status 2 and a one-line message on stderr; nothing is written then. A run
+that fails numerically (a step that cannot keep P non-negative) exits with status 3 and one
+line; its output file keeps the last checkpoint.
 """
 
 from __future__ import annotations
@@ -34,23 +36,38 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="kinetic", description="Homogeneous Fokker-Planck-Boltzmann solver "
                      "for the driven inelastic gas of Puglisi et al., PRL 81, 3848 (1998).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    st = sub.add_parser("steady", help="direct steady-state solve (Newton)")
+    st = sub.add_parser("steady", help="direct steady-state solve (Newton); with --tau inf "
+                        "the homogeneous cooling state")
     st.add_argument("--r", type=_float, default=0.7, help="restitution coefficient (0, 1]")
-    st.add_argument("--tau", type=_float, default=100.0, help="bath relaxation time > 0")
+    st.add_argument("--tau", type=_float, default=100.0,
+                    help="bath relaxation time > 0, or inf (the cooling state)")
     st.add_argument("--tf", type=_float, default=1.0, help="bath temperature T_F > 0")
     st.add_argument("--density", type=_float, default=1.0, help="number density n > 0")
     st.add_argument("--lambda", dest="Lambda", type=_float, default=1.0,
                     help="collision-rate prefactor Lambda > 0 (1 for point particles)")
     st.add_argument("--kernel", default="hard-rods", help=f"one of {', '.join(KERNELS)}")
-    st.add_argument("--nv", type=int, default=None,
-                    help="velocity cells (default 256; 512 for maxwell)")
+    st.add_argument("--nv", type=_int, default=None,
+                    help="velocity cells (default 256; 512 for maxwell; --tau inf: 2 vmax/0.05)")
     st.add_argument("--vmax", type=_float, default=None,
-                    help="velocity range (default from the expected granular temperature)")
-    st.add_argument("--tol", type=_float, default=1e-10, help="relative residual target")
+                    help="velocity range (default from the expected granular temperature and "
+                    "tails; --tau inf: in thermal speeds)")
+    st.add_argument("--tol", type=_float, default=None,
+                    help="target relative error of T and the kurtosis: the grid is refined "
+                    "until the error estimate meets it (or the run says it cannot)")
+    st.add_argument("--residual-tol", type=_float, default=1e-10,
+                    help="Newton's relative residual target")
+    st.add_argument("--nv-max", type=_int, default=4096, help="cost bound for refinement")
     st.add_argument("--out", default="kinetic-steady.h5",
                     help="HDF5 output (a PNG of P(v) is written beside it)")
     st.add_argument("--no-plot", action="store_true", help="skip the PNG")
@@ -72,70 +89,115 @@ def _clean(d: dict) -> dict:
             v = v.item()
         if isinstance(v, float) and not math.isfinite(v):
             v = None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        if isinstance(v, dict):
+            v = _clean(v)
         out[k] = v
     return out
 
 
+def _report_warnings(messages: list) -> None:
+    for m in messages:
+        print(f"kinetic: warning: {m}", file=sys.stderr)
+
+
 def _cmd_steady(args: argparse.Namespace) -> int:
-    from .io import check_writable, save_steady
+    from .io import check_writable, save_cooling_state, save_steady
     from .plotting import plot_distribution
-    from .steady import steady_state
+    from .steady import check_memory, steady_state
 
     params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
                         Lambda=args.Lambda, kernel=args.kernel)
+    if not (args.residual_tol > 0):
+        raise ParameterError(f"residual-tol = {args.residual_tol!r} is invalid; valid range "
+                             "(0, inf)")
+    if args.tol is not None and not (0 < args.tol < 1):
+        raise ParameterError(f"tol = {args.tol!r} is invalid; valid range (0, 1)")
     if params.free_cooling:
-        raise ParameterError("tau = inf has no steady state; use `kinetic run` (free cooling)")
-    grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
-    if not (args.tol > 0):
-        raise ParameterError(f"tol = {args.tol!r} is invalid; valid range (0, inf)")
+        from .cooling import scaled_grid
+
+        grid = scaled_grid(params, args.nv, args.vmax)
+    else:
+        grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
+    check_memory(grid.nv)
+    if not params.free_cooling:
+        params_grid_check(params, grid)
     out = check_writable(args.out)
     png = out.with_suffix(".png")
     if not args.no_plot:
         check_writable(png)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = steady_state(params, grid, tol=args.tol)
-    for w in caught:
-        print(f"kinetic: warning: {w.message}", file=sys.stderr)
-    if result.leakage > 1e-10:
-        print(f"kinetic: warning: {result.leakage:.3g} of the mass is in the outermost cells; "
-              "increase --vmax", file=sys.stderr)
-    save_steady(result, out)
+        if params.free_cooling:
+            from .cooling import cooling_state
+
+            result = cooling_state(params, grid, tol=args.residual_tol)
+            x, values = result.grid.v, result.f
+        else:
+            result = steady_state(params, None if args.nv is None and args.vmax is None
+                                  else grid, tol=args.residual_tol, target=args.tol,
+                                  nv_max=args.nv_max)
+            x, values = result.grid.v, result.P
+    _report_warnings([w.message for w in caught] + list(result.warnings))
+    if params.free_cooling:
+        save_cooling_state(result, out)
+        title = (f"cooling state r={params.r:g} ({params.kernel}): kurtosis "
+                 f"{result.kurtosis:.5g}, cooling rate {result.cooling_rate:.5g}")
+    else:
+        save_steady(result, out)
+        title = (f"steady state r={params.r:g} tau={params.tau:g}: T={result.temperature:.5g}, "
+                 f"kurtosis={result.kurtosis:.5f}")
     if not args.no_plot:
-        plot_distribution(result.P, grid.v, png, title=(
-            f"steady state r={params.r:g} tau={params.tau:g}: T={result.temperature:.5g}, "
-            f"kurtosis={result.kurtosis:.5f}"))
+        plot_distribution(values, x, png, title=title)
     summary = _clean(result.summary())
     summary["output"] = str(out)
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"steady state ({result.method}, {result.iterations} iterations, "
-              f"residual {result.residual:.2e}, {result.wall_s * 1e3:.1f} ms)")
-        for k in ("temperature", "kurtosis", "dissipation", "energy_balance_residual",
-                  "leakage"):
-            print(f"  {k:24s} {summary[k]:.10g}")
+        if params.free_cooling:
+            print(f"cooling state ({result.iterations} Newton iterations, residual "
+                  f"{result.residual:.2e}, {result.wall_s * 1e3:.1f} ms)")
+            keys = ("kurtosis", "kurtosis_error", "cooling_rate", "cooling_rate_error",
+                    "tail_mass_3", "tail_mass_4", "missing_dissipation")
+        else:
+            print(f"steady state ({result.method}, {result.iterations} iterations, "
+                  f"residual {result.residual:.2e}, {result.wall_s * 1e3:.1f} ms)")
+            keys = ("temperature", "temperature_error", "kurtosis", "kurtosis_error",
+                    "dissipation", "energy_balance_residual", "leakage")
+        for k in keys:
+            val = summary[k]
+            print(f"  {k:24s} {val:.10g}" if isinstance(val, (int, float)) else
+                  f"  {k:24s} {val}")
         print(f"  wrote {out}" + ("" if args.no_plot else f" and {png}"))
     return 0 if result.converged else 1
+
+
+def params_grid_check(params: Parameters, grid: VelocityGrid) -> None:
+    """Fail early, with the parameter named, if the bath cannot be built on ``grid``."""
+    from .operators import BathOperator
+
+    BathOperator(params, grid)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .homogeneous import HomogeneousSolver
     from .io import check_writable, load, save_run
     from .plotting import plot_distribution, plot_series
+    from .steady import check_memory
 
     cfg = parse_config(args.config)
     out = check_writable(args.out or cfg.output)
+    check_memory(cfg.grid.nv)
     if cfg.phase_space:
         return _cmd_phase_space(args, cfg, out)
+    if not cfg.params.free_cooling:
+        params_grid_check(cfg.params, cfg.grid)
     png_p = out.with_name(out.stem + "-P.png")
     png_t = out.with_name(out.stem + "-series.png")
     for p in (png_p, png_t):
         check_writable(p)
-    solver = HomogeneousSolver(cfg.params, cfg.grid, dt=cfg.dt, cfl=cfg.cfl)
-    kwargs: dict = {}
-    P0 = None
-    t0 = 0.0
+    solver = HomogeneousSolver(cfg.params, cfg.grid, dt=cfg.dt, rtol=cfg.rtol,
+                               tail_tol=cfg.tail_tol, nv_max=cfg.nv_max)
+    prev = None
     if args.resume and out.exists():
         try:
             prev = load(out)
@@ -143,40 +205,40 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ConfigError(f"cannot resume from {out}: {exc}") from None
         if not hasattr(prev, "series"):
             raise ConfigError(f"cannot resume from {out}: it holds a steady state, not a run")
-        if prev.params != cfg.params or prev.grid.nv != cfg.grid.nv:
+        if prev.params != cfg.params:
             raise ConfigError(f"cannot resume from {out}: it was made with other parameters "
-                              f"({prev.params.to_dict()}, nv = {prev.grid.nv})")
+                              f"({prev.params.to_dict()})")
         if prev.t >= cfg.t_end:
             print(f"kinetic: {out} already reached t = {prev.t:g} >= t_end", file=sys.stderr)
             return 0
-        solver = HomogeneousSolver(cfg.params, prev.grid, dt=cfg.dt, cfl=cfg.cfl)
-        P0, t0 = prev.P, prev.t
-        kwargs = dict(initial_series={k: list(v) for k, v in prev.series.items()},
-                      initial_snapshots=(list(prev.snapshots), list(prev.snapshot_vmax)),
-                      dt_start=prev.dt, initial_counts=(prev.steps, prev.rejected_steps,
-                                                        prev.rescalings))
-        if cfg.params.free_cooling:
-            kwargs["grid_temperature"] = prev.extra["grid_temperature"]
     elif args.resume:
         print(f"kinetic: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
-    if P0 is None:
-        P0 = solver.initial_state(cfg.initial_temperature)
 
     def checkpoint(partial) -> None:
         save_run(partial, out, cfg.text)
 
-    result = solver.run(cfg.t_end, P0, t0=t0, interval=cfg.interval,
-                        progress=not args.no_progress and sys.stderr.isatty(),
-                        on_output=checkpoint, **kwargs)
-    save_run(result, out, cfg.text)
-    plot_distribution(result.P, result.grid.v, png_p, title=f"t = {result.t:g}")
+    progress = not args.no_progress and sys.stderr.isatty()
+    if cfg.params.free_cooling:
+        state = prev.checkpoint if prev is not None else \
+            solver.cooling.initial_state(cfg.initial_temperature)
+        result = solver.run(cfg.t_end, state, interval=cfg.interval, progress=progress,
+                            on_output=checkpoint, resume=prev)
+        c, f = result.scaled_snapshot(len(result.snapshots) - 1)
+        save_run(result, out, cfg.text)
+        plot_distribution(f, c, png_p, title=f"t = {result.t:g}: f(c), c = (v - u)/sqrt(T)")
+    else:
+        P0 = None if prev is not None else solver.initial_state(cfg.initial_temperature)
+        result = solver.run(cfg.t_end, P0, interval=cfg.interval, progress=progress,
+                            on_output=checkpoint, resume=prev)
+        save_run(result, out, cfg.text)
+        plot_distribution(result.P, result.grid.v, png_p, title=f"t = {result.t:g}")
     plot_series(result.series, png_t, title=f"r={cfg.params.r:g}, tau={cfg.params.tau:g}")
     summary = _clean(result.summary())
-    summary.update(output=str(out), nv=result.grid.nv, vmax=result.grid.vmax)
+    summary.update(output=str(out))
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"run to t = {result.t:g}: {result.steps} steps ({result.rejected_steps} "
+        print(f"run to t = {result.t:g}: {summary['steps']} steps ({summary['rejected_steps']} "
               f"rejected), T = {summary['temperature']:.8g}, kurtosis = "
               f"{summary['kurtosis']:.6g}; wrote {out}, {png_p.name}, {png_t.name}")
     return 0
@@ -211,6 +273,12 @@ def main(argv: list[str] | None = None) -> int:
     except (ParameterError, ConfigError, OSError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"kinetic: error: {msg}", file=sys.stderr)
+    except MemoryError:
+        print("kinetic: error: out of memory; use a smaller grid (nv)", file=sys.stderr)
+    except (FloatingPointError, RuntimeError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"kinetic: error: {msg}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("kinetic: interrupted; the output file holds the last checkpoint",
               file=sys.stderr)

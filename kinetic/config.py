@@ -1,13 +1,20 @@
 """Run configuration (TOML) for ``kinetic run``: parsed, checked against a fixed schema.
 
     [physics]  r, tau ("inf" or inf for free cooling), T_F, density, lambda, kernel
-    [grid]     nv, vmax                       (optional; defaults follow the physics)
+    [grid]     nv, vmax                       (optional; defaults follow the physics; for free
+                                               cooling, tau = inf, vmax is the range of the
+                                               scaled velocity c = (v - u)/sqrt(T))
                nx, length                     (both: a phase-space run P(x, v) on a ring)
     [initial]  temperature                    (homogeneous runs: Gaussian initial state, default
                                                the expected granular temperature)
                perturbation = {mode = 1, amplitude = 0.01} or {random = 0.01, seed = 1}
                restart = "run.h5"             (phase space: the state of a stored run)
-    [run]      t_end (required), dt, cfl      (dt: largest step; cfl: h * nu_max bound)
+    [run]      t_end (required), dt, rtol,    (dt: largest step; rtol: local error per step;
+               tail_tol, nv_max, cfl           tail_tol: share of the mass, energy or fourth
+                                               moment allowed in the outer tenth of the range
+                                               before it is extended, up to nv_max cells;
+                                               cfl: phase space only, the splitting step's
+                                               collisional bound dt nu_max <= 4 cfl)
     [output]   file, interval                 (HDF5 path; time between records/checkpoints)
 
 Unknown sections or keys are rejected with the list of valid ones.
@@ -28,7 +35,8 @@ SCHEMA: dict[str, dict[str, type | tuple]] = {
                 "density": (int, float), "lambda": (int, float), "kernel": str},
     "grid": {"nv": int, "vmax": (int, float), "nx": int, "length": (int, float)},
     "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
-    "run": {"t_end": (int, float), "dt": (int, float), "cfl": (int, float)},
+    "run": {"t_end": (int, float), "dt": (int, float), "rtol": (int, float),
+            "tail_tol": (int, float), "nv_max": int, "cfl": (int, float)},
     "output": {"file": str, "interval": (int, float)},
 }
 
@@ -51,6 +59,9 @@ class RunConfig:
     nx: int | None = None
     length: float | None = None
     initial: dict | None = None
+    rtol: float = 1e-4
+    tail_tol: float = 1e-6
+    nv_max: int = 4096
 
     @property
     def phase_space(self) -> bool:
@@ -97,11 +108,16 @@ def parse_config(path: str | Path) -> RunConfig:
             raise ParameterError(f"[initial] temperature = {T0!r} is invalid; valid range "
                                  "(0, inf)")
         vmax = grid_cfg.get("vmax")
-        if vmax is None:
-            vmax = params.expected_vmax()
-            if T0 is not None:   # the grid must also hold the initial Gaussian
-                vmax = max(vmax, math.sqrt(2 * T0 * 14 * math.log(10)))
-        grid = VelocityGrid.for_parameters(params, grid_cfg.get("nv"), vmax)
+        if params.free_cooling:
+            from .cooling import scaled_grid
+
+            grid = scaled_grid(params, grid_cfg.get("nv"), vmax)
+        else:
+            if vmax is None:
+                vmax = params.expected_vmax()
+                if T0 is not None:   # the grid must also hold the initial Gaussian
+                    vmax = max(vmax, math.sqrt(2 * T0 * 14 * math.log(10)))
+            grid = VelocityGrid.for_parameters(params, grid_cfg.get("nv"), vmax)
     except ParameterError as exc:
         raise ConfigError(f"{p}: {exc}") from None
     run = data.get("run", {})
@@ -116,6 +132,18 @@ def parse_config(path: str | Path) -> RunConfig:
     cfl = float(run.get("cfl", 0.5))
     if not (0 < cfl <= 1):
         raise ConfigError(f"{p}: [run] cfl = {cfl!r} is invalid; valid range (0, 1]")
+    if "cfl" in run and "nx" not in data.get("grid", {}):
+        raise ConfigError(f"{p}: [run] cfl bounds the phase-space splitting step only; "
+                          "homogeneous runs set their steps by rtol")
+    rtol = float(run.get("rtol", 1e-4))
+    if not (0 < rtol < 1):
+        raise ConfigError(f"{p}: [run] rtol = {rtol!r} is invalid; valid range (0, 1)")
+    tail_tol = float(run.get("tail_tol", 1e-6))
+    if not (0 < tail_tol < 1):
+        raise ConfigError(f"{p}: [run] tail_tol = {tail_tol!r} is invalid; valid range (0, 1)")
+    nv_max = int(run.get("nv_max", max(4096, grid.nv)))
+    if nv_max < grid.nv:
+        raise ConfigError(f"{p}: [run] nv_max = {nv_max} is below the grid's nv = {grid.nv}")
     out = data.get("output", {})
     interval = float(out.get("interval", t_end / 100))
     if not (interval > 0 and math.isfinite(interval)):
@@ -143,4 +171,5 @@ def parse_config(path: str | Path) -> RunConfig:
         raise ConfigError(f"{p}: [initial] perturbation/restart need [grid] nx and length")
     return RunConfig(params, grid, t_end, None if dt is None else float(dt), cfl, T0,
                      str(out.get("file", p.with_suffix(".h5").name)), interval, text,
-                     gc.get("nx"), None if "length" not in gc else float(gc["length"]), init)
+                     gc.get("nx"), None if "length" not in gc else float(gc["length"]), init,
+                     rtol, tail_tol, nv_max)

@@ -5,20 +5,27 @@
 
 Time integration: second-order exponential Runge-Kutta (ETD-RK2, Cox & Matthews 2002),
 
-    A       = e^{hL} P_n + h phi1(hL) N(P_n)
+    A       = e^{hL} P_n + h phi1(hL) N(P_n)          (exponential Euler, first order)
     P_{n+1} = A + h phi2(hL) [N(A) - N(P_n)],
 
-with e^{hL}, phi1, phi2 of the discrete bath matrix computed exactly (one augmented matrix
-exponential per step size). The linear part is integrated exactly, so tau down to 1e-4 imposes
-no step limit; every steady state of the discrete equations is a fixed point of the step, so the
-long-time limit is the discrete steady state itself (not an O(h^2) neighbour, as with operator
-splitting). The step size follows the collision frequency (h nu_max <= cfl); a step that would
-make P negative anywhere is rejected and retried with h/2, so P stays non-negative.
+with e^{hL}, phi1, phi2 of the discrete bath matrix computed exactly. The linear part is
+integrated exactly, so tau down to 1e-4 imposes no step limit; every steady state of the
+discrete equations is a fixed point of the step (there A = P_n and the correction vanishes), so
+the long-time limit is the discrete steady state itself.
 
-Free cooling (tau = inf): L = 0 and the scheme is Heun's method (SSP-RK2) with h = cfl/nu_max
-re-evaluated every step. As T -> 0 the grid is rescaled: whenever T has dropped by 4 the velocity
-range is halved, the state is remapped with a mass-, momentum- and energy-exact two-point rule
-(:func:`remap_to_grid`), so the number of cells per thermal speed stays within a factor of 2.
+Error control: P_{n+1} - A = h phi2 [N(A) - N(P_n)] is the local error of the embedded
+first-order solution, an estimate (upper, as the second-order solution is propagated) of the
+step's error. Its norm (:func:`error_norm`) weights each cell by 1 + ((v - u)^2 / T)^2, so it
+bounds the relative error of the mass, the temperature and the fourth moment. A step is accepted
+when the norm is below ``rtol``; the next step follows the usual h (rtol/err)^(1/2) rule. Step
+sizes are dyadic fractions of the output interval, h = interval / 2^k, so that the exponentials
+of the few sizes in use are computed once (larger ones from smaller by the doubling relations of
+e^z, phi1 and phi2, :class:`PhiLadder`) and every output time is hit exactly. A step that would
+make P negative anywhere is rejected and halved; the run stops with a clear error when the step
+underflows.
+
+Free cooling (tau = inf) runs in self-similar variables (:mod:`kinetic.cooling`); this module's
+solver hands it over.
 """
 
 from __future__ import annotations
@@ -38,7 +45,8 @@ from .operators import BathOperator, CollisionOperator
 from .params import ParameterError, Parameters
 
 SERIES_KEYS = ("t", "density", "velocity", "temperature", "kurtosis", "dissipation",
-               "energy_rate", "energy_balance_residual", "leakage")
+               "energy_rate", "energy_balance_residual", "missing_dissipation", "tail_mass_3",
+               "tail_mass_4", "tail_fraction", "leakage", "nv", "vmax")
 
 
 class HomogeneousFPB:
@@ -73,6 +81,8 @@ class HomogeneousFPB:
         return {"density": m.density, "velocity": m.velocity, "temperature": m.temperature,
                 "kurtosis": m.kurtosis, "dissipation": W, "energy_rate": dEdt,
                 "energy_balance_residual": dEdt - (bath - W),
+                "missing_dissipation": self.collision.missing_dissipation(P) / m.density / W
+                if W > 0 else 0.0,
                 "leakage": self.grid.leakage(P)}
 
     def residual(self, P: np.ndarray, F: np.ndarray | None = None) -> float:
@@ -101,276 +111,543 @@ def phi_matrices(L: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.nd
     return mats[0], mats[1], mats[2]
 
 
-def remap_to_grid(P: np.ndarray, grid: VelocityGrid, new_grid: VelocityGrid) -> np.ndarray:
-    """Remap cell masses from ``grid`` to ``new_grid`` conserving mass, momentum and energy.
+#: a share of the mass this small beyond the new range is round-off; it is moved onto the
+#: edge centres (the moments are checked afterwards)
+ROUNDOFF_MASS = 1e-14
 
-    Each cell mass is put on the two new cells around its (slightly contracted) velocity
-    ``u + lam (v_k - u)`` with linear weights; lam <= 1 is found by bisection so that the
-    second moment is exact (linear weights alone add the sub-cell variance). Mass beyond the
-    new grid goes to its edge cells (it is the reported leakage).
+
+class RemapError(ParameterError):
+    """A remap that cannot keep mass, momentum and energy exact (mass beyond the new range, or
+    a state narrower than a cell of the new grid)."""
+
+
+def remap_masses(x: np.ndarray, masses: np.ndarray, new_grid: VelocityGrid) -> np.ndarray:
+    """Cell values on ``new_grid`` of point masses ``masses`` at velocities ``x``, with mass,
+    momentum and energy exact (to round-off) or a :class:`RemapError`.
+
+    Each mass is put on the two new cells around its position contracted towards the mean,
+    ``u + lam (x - u)``, with linear weights. Linear weights keep the mass and the mean of every
+    point, hence the momentum, and add the sub-cell variance s (1 - s) dv^2; lam in (0, 1] is
+    found by bisection so that the second moment is exact. Nothing is ever clipped: mass
+    beyond the new grid's outermost cell centres is refused, as is a state whose variance is
+    below the sub-cell variance of its mean (narrower than a cell).
     """
-    m = P * grid.dv
+    x = np.asarray(x, dtype=np.float64)
+    m = np.asarray(masses, dtype=np.float64)
+    if np.any(m < 0) or not np.all(np.isfinite(m)):
+        raise RemapError("a remap needs finite, non-negative masses")
+    keep = m > 0
+    x, m = x[keep], m[keep]
     n = m.sum()
-    u = (m * grid.v).sum() / n
-    target = (m * grid.v ** 2).sum()
-    v0 = new_grid.v[0]
-    dv = new_grid.dv
-    nv = new_grid.nv
-
-    def place(lam: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        x = (u + lam * (grid.v - u) - v0) / dv
-        x = np.clip(x, 0.0, nv - 1.0)
-        k = np.minimum(np.floor(x).astype(np.int64), nv - 2)
-        s = x - k
-        return k, s, x
-
-    def second_moment(lam: float) -> float:
-        k, s, _ = place(lam)
-        vk = new_grid.v[k]
-        return float((m * ((1 - s) * vk ** 2 + s * (vk + dv) ** 2)).sum())
-
-    lo, hi = 0.5, 1.0
-    if second_moment(hi) > target:
-        for _ in range(200):
-            mid = 0.5 * (lo + hi)
-            if second_moment(mid) > target:
-                hi = mid
-            else:
-                lo = mid
-            if hi - lo < 1e-16:
-                break
-    lam = 0.5 * (lo + hi)
-    k, s, _ = place(lam)
+    v, dv, nv = new_grid.v, new_grid.dv, new_grid.nv
     out = np.zeros(nv)
+    if n == 0:
+        return out
+    lo, hi = v[0], v[-1]
+    u = float((m * x).sum() / n)
+    target = float((m * (x - u) ** 2).sum())
+    beyond = (x < lo - 1e-9 * dv) | (x > hi + 1e-9 * dv)
+    if np.any(beyond):
+        share = m[beyond].sum() / n
+        if share > ROUNDOFF_MASS:
+            raise RemapError(f"{share:.3g} of the mass lies beyond the new range "
+                             f"[{lo:.6g}, {hi:.6g}] (cell centres); a remap would lose it")
+        x = np.clip(x, lo, hi)          # round-off-level mass onto the edge centres
+
+    def place(lam: float) -> tuple[np.ndarray, np.ndarray]:
+        pos = np.clip((u + lam * (x - u) - lo) / dv, 0.0, nv - 1.0)
+        k = np.minimum(np.floor(pos).astype(np.int64), nv - 2)
+        return k, pos - k
+
+    def excess(lam: float) -> float:
+        k, s = place(lam)
+        vk = v[k] - u
+        return float((m * ((1 - s) * vk ** 2 + s * (vk + dv) ** 2)).sum()) - target
+
+    a, b = 0.0, 1.0
+    if excess(b) > 0:
+        if excess(a) >= 0:
+            raise RemapError(f"the state (variance {target / n:.3g}) is narrower than a cell "
+                             f"of the new grid (dv = {dv:.3g}); refine the grid")
+        for _ in range(200):
+            mid = 0.5 * (a + b)
+            if excess(mid) > 0:
+                b = mid
+            else:
+                a = mid
+            if b - a < 1e-16:
+                break
+    lam = b if excess(b) <= 0 else a
+    k, s = place(lam)
     np.add.at(out, k, (1 - s) * m)
     np.add.at(out, k + 1, s * m)
+    # the three moments of the result against those of the input
+    scale = math.sqrt(target / n) + abs(u)
+    d_mom = abs((out * v).sum() - n * u) / (n * scale)
+    d_en = abs((out * (v - u) ** 2).sum() - target) / max(target, 1e-300)
+    if d_mom > 1e-12 or d_en > 1e-12:
+        raise RemapError(f"the remap cannot hold momentum and energy exactly (relative errors "
+                         f"{d_mom:.2g}, {d_en:.2g})")
     return out / dv
+
+
+def remap_to_grid(P: np.ndarray, grid: VelocityGrid, new_grid: VelocityGrid) -> np.ndarray:
+    """Remap cell values from ``grid`` to ``new_grid``, mass, momentum and energy exact (see
+    :func:`remap_masses`; a :class:`RemapError` if that is impossible)."""
+    return remap_masses(grid.v, np.asarray(P, dtype=np.float64) * grid.dv, new_grid)
 
 
 @dataclass
 class TimeSeriesResult:
-    """Outcome of a time-dependent run: final state, moment time series, snapshots."""
+    """Outcome of a driven time-dependent run: final state, moment series, snapshots.
+
+    ``snapshots[i]`` is P at record i on ``snapshot_grids[i]`` (the range may have been
+    extended during the run; :meth:`snapshot` returns (v, P)). ``step_error_estimate`` is the
+    sum of the accepted steps' local error norms: an upper estimate of the relative error of
+    the moments up to the fourth that the time stepping has made.
+    """
 
     params: Parameters
     grid: VelocityGrid
     t: float
     P: np.ndarray
     series: dict[str, np.ndarray]
-    snapshots: np.ndarray
-    snapshot_vmax: np.ndarray
+    snapshots: list
+    snapshot_grids: list
     steps: int = 0
     rejected_steps: int = 0
-    rescalings: int = 0
+    range_extensions: int = 0
     dt: float = float("nan")
+    level: int = 0
     wall_s: float = 0.0
+    step_error_estimate: float = 0.0
+    rtol: float = 0.0
+    warnings: list = field(default_factory=list)
     extra: dict = field(default_factory=dict)
 
     @property
     def v(self) -> np.ndarray:
         return self.grid.v
 
-    def summary(self) -> dict[str, float]:
+    def snapshot(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(v, P) of record i."""
+        return self.snapshot_grids[i].v, self.snapshots[i]
+
+    def summary(self) -> dict:
         last = {k: float(vals[-1]) for k, vals in self.series.items()}
         last.update(steps=self.steps, rejected_steps=self.rejected_steps,
-                    rescalings=self.rescalings, wall_s=self.wall_s)
+                    range_extensions=self.range_extensions, wall_s=self.wall_s,
+                    step_error_estimate=self.step_error_estimate, rtol=self.rtol,
+                    warnings=list(self.warnings))
         return last
 
 
+DEFAULT_RTOL = 1e-4
+#: fraction of the mass, second or fourth moment allowed in the outer tenth of the range
+DEFAULT_TAIL_TOL = 1e-6
+DEFAULT_NV_MAX = 4096
+
+
+def error_norm(error: np.ndarray, P: np.ndarray, v: np.ndarray) -> float:
+    """Weighted relative L1 norm of a local error, max over rows:
+
+        sum_k |e_k| (1 + ((v_k - u)^2 / T)^2)  /  sum_k P_k (1 + ((v_k - u)^2 / T)^2),
+
+    u and T those of each row of P: a bound on the relative error of the mass and of the
+    second and fourth central moments."""
+    P2 = np.atleast_2d(P)
+    E2 = np.atleast_2d(error)
+    n = P2.sum(axis=1, keepdims=True)
+    u = (P2 * v).sum(axis=1, keepdims=True) / n
+    T = (P2 * (v - u) ** 2).sum(axis=1, keepdims=True) / n
+    w = 1.0 + ((v - u) ** 2 / T) ** 2
+    return float(np.max((np.abs(E2) * w).sum(axis=1) / (np.abs(P2) * w).sum(axis=1)))
+
+
+def tail_fraction(P: np.ndarray, grid: VelocityGrid, band: float = 0.9) -> np.ndarray:
+    """Fractions of the mass, second and fourth central moments in the outer band
+    |v| > band * vmax (max over rows)."""
+    P2 = np.atleast_2d(P)
+    v = grid.v
+    n = P2.sum(axis=1, keepdims=True)
+    u = (P2 * v).sum(axis=1, keepdims=True) / n
+    outer = np.abs(v) > band * grid.vmax
+    out = np.zeros(3)
+    for i, m in enumerate((0, 2, 4)):
+        w = np.abs(v - u) ** m * P2
+        out[i] = float(np.max(w[:, outer].sum(axis=1) / w.sum(axis=1)))
+    return out
+
+
+class PhiLadder:
+    """e^{hL}, phi1(hL), phi2(hL) for the dyadic steps h = segment / 2^k of one or more
+    segment lengths. Levels that are multiples of ``BASE`` get one augmented exponential each
+    (:func:`phi_matrices`); the levels between come from the next base level by the doubling
+    relations
+
+        e^{2z} = (e^z)^2,  phi1(2z) = (e^z + 1) phi1(z) / 2,
+        phi2(2z) = ((e^z + 1) phi2(z) + phi1(z)) / 4,
+
+    with the exact column sums (1, 1, 1/2: mass conservation) restored after each doubling.
+    The recipe for a level never depends on which levels were used before, so a resumed run
+    computes bit for bit the matrices of the uninterrupted one."""
+
+    BASE = 4
+
+    def __init__(self, L: np.ndarray, max_entries: int = 24):
+        self.L = L
+        self.max_entries = max_entries
+        self.cache: dict[tuple[float, int], tuple[np.ndarray, ...]] = {}
+        self.exponentials = 0
+
+    def get(self, segment: float, level: int) -> tuple[np.ndarray, ...]:
+        key = (float(segment), int(level))
+        if key in self.cache:
+            self.cache[key] = self.cache.pop(key)       # most recently used last
+            return self.cache[key]
+        if not np.any(self.L):                          # no bath: e^0 = I, phi1 = I, phi2 = I/2
+            eye = np.eye(self.L.shape[0])
+            mats = (eye, eye, 0.5 * eye)
+        elif level % self.BASE == 0:
+            mats = phi_matrices(self.L, math.ldexp(segment, -level))
+            self.exponentials += 1
+        else:
+            mats = _double(*self.get(segment, level + 1))
+        self.cache[key] = mats
+        while len(self.cache) > self.max_entries:
+            self.cache.pop(next(iter(self.cache)))
+        return mats
+
+
+def _double(E: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, ...]:
+    I = np.eye(E.shape[0])
+    Ep = E + I
+    mats = [E @ E, 0.5 * (Ep @ p1), 0.25 * (Ep @ p2 + p1)]
+    n = E.shape[0]
+    for M_k, target in zip(mats, (1.0, 1.0, 0.5), strict=True):
+        M_k[np.diag_indices(n)] += target - M_k.sum(axis=0)
+    return mats[0], mats[1], mats[2]
+
+
+#: negative values above -ROUNDOFF max(P) are round-off (of the exponentials, or of the implicit
+#: solve of free cooling) in cells that hold next to nothing
+ROUNDOFF = 1e-14
+
+
+def clip_roundoff(P: np.ndarray) -> bool:
+    """True if P is finite and non-negative up to round-off (per row); then clips that
+    round-off in place. Negative values below -ROUNDOFF max(P) make it False (the step is
+    rejected)."""
+    if not np.all(np.isfinite(P)):
+        return False
+    low = float(P.min())
+    if low >= 0.0:
+        return True
+    P2 = np.atleast_2d(P)
+    if np.any(P2.min(axis=1) < -ROUNDOFF * P2.max(axis=1)):
+        return False
+    np.maximum(P, 0.0, out=P)
+    return True
+
+
+def etd_step(E: np.ndarray, phi1: np.ndarray, phi2: np.ndarray, Q: Callable, P: np.ndarray,
+             h: float) -> tuple[np.ndarray, np.ndarray]:
+    """One ETD-RK2 step for one row P[k] or a batch P[row, k]; returns (P_new, error) with
+    error = P_new - A, A the exponential-Euler (first-order) solution."""
+    N0 = Q(P)
+    if P.ndim == 1:
+        A = E @ P + h * (phi1 @ N0)
+        corr = h * (phi2 @ (Q(A) - N0))
+    else:
+        A = P @ E.T + h * (N0 @ phi1.T)
+        corr = h * ((Q(A) - N0) @ phi2.T)
+    return A + corr, corr
+
+
 class HomogeneousSolver:
-    """Time-dependent solver of the homogeneous equation (ETD-RK2, see the module docstring).
+    """Time-dependent solver of the homogeneous equation (ETD-RK2 with error control, see the
+    module docstring); ``tau = inf`` is handed to :class:`kinetic.cooling.FreeCoolingSolver`
+    (then ``grid`` is the scaled grid in thermal speeds).
 
     Parameters
     ----------
-    params : physical parameters; ``tau = inf`` runs free cooling with grid rescaling.
+    params : physical parameters.
     grid : velocity grid (default :meth:`VelocityGrid.for_parameters`).
-    dt : largest step; default ``cfl / nu_max`` of the initial state.
-    cfl : h * nu_max bound for the automatic step.
+    dt : largest step (default: no bound but the output interval).
+    rtol : local error tolerance per step (:func:`error_norm`).
+    tail_tol : largest fraction of the mass, second or fourth moment allowed in the outer
+        tenth of the range before the range is extended (by whole cells, exactly).
+    nv_max : cost bound for range extensions; past it the run warns instead.
+    scaled_cooling : with tau = inf, hand the run to the scaled free-cooling solver (True);
+        False keeps the unscaled equation (no bath: ETD-RK2 is then Heun's method), which is
+        what the phase-space solver's local step needs.
     """
 
     def __init__(self, params: Parameters, grid: VelocityGrid | None = None,
-                 dt: float | None = None, cfl: float = 0.5, parallel: bool = False):
+                 dt: float | None = None, rtol: float = DEFAULT_RTOL, *,
+                 tail_tol: float = DEFAULT_TAIL_TOL, nv_max: int = DEFAULT_NV_MAX,
+                 parallel: bool = False, scaled_cooling: bool = True):
         if dt is not None and not (dt > 0 and math.isfinite(dt)):
             raise ParameterError(f"dt = {dt!r} is invalid; valid range (0, inf)")
-        if not (0 < cfl <= 1):
-            raise ParameterError(f"cfl = {cfl!r} is invalid; valid range (0, 1]")
+        if not (0 < rtol < 1):
+            raise ParameterError(f"rtol = {rtol!r} is invalid; valid range (0, 1)")
+        if not (0 < tail_tol < 1):
+            raise ParameterError(f"tail_tol = {tail_tol!r} is invalid; valid range (0, 1)")
         self.params = params
-        self.grid = grid if grid is not None else VelocityGrid.for_parameters(params)
         self.dt_max = dt
-        self.cfl = cfl
+        self.rtol = rtol
+        self.tail_tol = tail_tol
+        self.nv_max = int(nv_max)
         self.parallel = parallel
-        self._set_grid(self.grid)
+        self.extend = True        # follow the tails by extending the range (not in phase space)
+        self.cooling = None
+        if params.free_cooling and scaled_cooling:
+            from .cooling import FreeCoolingSolver
+            self.cooling = FreeCoolingSolver(params, grid, rtol=rtol, tail_tol=tail_tol,
+                                             nv_max=nv_max, dt=dt)
+            self.grid = self.cooling.grid
+            return
+        self._set_grid(grid if grid is not None else VelocityGrid.for_parameters(params))
 
     def _set_grid(self, grid: VelocityGrid) -> None:
         self.grid = grid
         self.equation = HomogeneousFPB(self.params, grid, parallel=self.parallel)
-        self._L = None if self.params.free_cooling else self.equation.bath.dense()
-        self._phi_cache: dict[float, tuple[np.ndarray, ...]] = {}
+        self.ladder = PhiLadder(self.equation.bath.dense())
 
     def initial_state(self, temperature: float | None = None) -> np.ndarray:
         """Gaussian at ``temperature`` (default: the expected granular temperature)."""
+        if self.cooling is not None:
+            raise ParameterError("free cooling starts from FreeCoolingSolver.initial_state")
         T0 = self.params.expected_temperature() if temperature is None else temperature
         return self.grid.gaussian(self.params.density, T0)
 
-    def _phis(self, h: float) -> tuple[np.ndarray, ...]:
-        key = float(h)
-        if key not in self._phi_cache:
-            if len(self._phi_cache) > 4:
-                self._phi_cache.pop(next(iter(self._phi_cache)))
-            self._phi_cache[key] = phi_matrices(self._L, key)
-        return self._phi_cache[key]
+    def step(self, P: np.ndarray, h: float, segment: float | None = None,
+             level: int = 0) -> np.ndarray:
+        """One ETD-RK2 step of size h = segment / 2^level (for one row or a batch of rows)."""
+        return self.step_with_error(P, h, segment, level)[0]
 
-    def step(self, P: np.ndarray, h: float) -> np.ndarray:
-        """One ETD-RK2 step of size h (Heun's method when there is no bath), for one row
-        P[k] or a batch of independent rows P[row, k] (the local step of the phase-space
-        solver)."""
-        Q = self.equation.collision
-        N0 = Q(P)
-        if self._L is None:
-            A = P + h * N0
-            return A + 0.5 * h * (Q(A) - N0)
-        E, phi1, phi2 = self._phis(h)
-        if P.ndim == 1:
-            A = E @ P + h * (phi1 @ N0)
-            return A + h * (phi2 @ (Q(A) - N0))
-        A = P @ E.T + h * (N0 @ phi1.T)
-        return A + h * ((Q(A) - N0) @ phi2.T)
+    def step_with_error(self, P: np.ndarray, h: float, segment: float | None = None,
+                        level: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        if self.cooling is not None:
+            raise ParameterError("free cooling steps in scaled variables (kinetic.cooling)")
+        seg = h if segment is None else segment
+        E, phi1, phi2 = self.ladder.get(seg, level)
+        return etd_step(E, phi1, phi2, self.equation.collision, P, h)
 
-    def stable_dt(self, P: np.ndarray) -> float:
-        """cfl / max collision frequency over all rows (capped by the user's dt)."""
-        if self.params.r == 1.0:   # Q vanishes identically in 1D: no collisional limit
-            nu = 0.0
-        else:
-            nu = self.equation.collision.max_frequency(P)
-        h = self.cfl / nu if nu > 0 else math.inf
+    def first_level(self, P: np.ndarray, segment: float) -> int:
+        """Level of a cautious first step, h nu_max ~ 0.1, below dt."""
+        nu = self.equation.collision.support_frequency(P) if self.params.r < 1.0 else 0.0
+        h = 0.1 / nu if nu > 0 else segment
         if self.dt_max is not None:
             h = min(h, self.dt_max)
-        if not math.isfinite(h):
-            h = self.params.tau if not self.params.free_cooling else 1.0
-        return h
+        return max(0, math.ceil(math.log2(segment / h))) if h < segment else 0
 
-    def run(self, t_end: float, P0: np.ndarray | None = None, *, t0: float = 0.0,
+    def run(self, t_end: float, P0=None, *, t0: float = 0.0,
             interval: float | None = None, progress: bool | None = None,
-            on_output: Callable[[TimeSeriesResult], None] | None = None,
-            initial_series: dict[str, list] | None = None,
-            initial_snapshots: tuple[list, list] | None = None,
-            dt_start: float | None = None,
-            grid_temperature: float | None = None,
-            initial_counts: tuple[int, int, int] = (0, 0, 0)) -> TimeSeriesResult:
-        """Integrate from t0 to t_end, recording diagnostics every ``interval``.
-
-        ``on_output`` is called with the partial result at every output time (checkpoints).
-        A resumed run passes the stored records (``initial_series``, ``initial_snapshots``),
-        the step size (``dt_start``) and, for free cooling, the rescaling reference
-        temperature (``grid_temperature``), and then continues exactly as the uninterrupted
-        run would have.
-        """
+            on_output: Callable | None = None, resume: TimeSeriesResult | None = None):
+        """Integrate from t0 to t_end, recording diagnostics every ``interval`` (at its
+        multiples and at t_end). ``on_output`` gets the partial result at every record
+        (checkpoints); ``resume`` continues a stored run exactly as the uninterrupted run.
+        Free cooling: see :meth:`kinetic.cooling.FreeCoolingSolver.run` (P0 is then a
+        :class:`~kinetic.cooling.CoolingCheckpoint` or None)."""
+        if self.cooling is not None:
+            return self.cooling.run(t_end, P0, interval=interval, progress=progress,
+                                    on_output=on_output, initial_records=resume)
+        wall0 = time.perf_counter()
+        if resume is not None:
+            t0, P = resume.t, np.array(resume.P, dtype=np.float64)
+            if resume.grid != self.grid:
+                self._set_grid(resume.grid)
+        else:
+            P = self.initial_state() if P0 is None else np.array(P0, dtype=np.float64)
         if not (t_end > t0):
             raise ParameterError(f"t_end = {t_end!r} must exceed the start time {t0:g}")
-        wall0 = time.perf_counter()
-        P = self.initial_state() if P0 is None else np.array(P0, dtype=np.float64)
         if P.shape != (self.grid.nv,):
             raise ParameterError(f"initial state has shape {P.shape}, grid needs ({self.grid.nv},)")
         if np.any(P < 0) or not np.all(np.isfinite(P)):
             raise ParameterError("initial state must be finite and non-negative")
         if interval is None:
             interval = (t_end - t0) / 100.0
-        if not (interval > 0):
+        if not (interval > 0 and math.isfinite(interval)):
             raise ParameterError(f"interval = {interval!r} is invalid; valid range (0, inf)")
-        series = {k: list(initial_series[k]) for k in SERIES_KEYS} if initial_series else \
-            {k: [] for k in SERIES_KEYS}
-        snaps = list(initial_snapshots[0]) if initial_snapshots else []
-        snap_vmax = list(initial_snapshots[1]) if initial_snapshots else []
-        T_grid = moments(P, self.grid.v).temperature if grid_temperature is None \
-            else grid_temperature
-        counters = dict(zip(("steps", "rejected", "rescalings"), initial_counts, strict=True))
+        if (t_end - t0) / interval > 1e6:
+            raise ParameterError(f"interval = {interval:g} asks for "
+                                 f"{(t_end - t0) / interval:.3g} records; at most 1e6")
+        if resume is not None:
+            series = {k: list(resume.series[k]) for k in SERIES_KEYS}
+            snaps, grids = list(resume.snapshots), list(resume.snapshot_grids)
+            counts = dict(steps=resume.steps, rejected=resume.rejected_steps,
+                          extensions=resume.range_extensions)
+            error_sum, warns, level = resume.step_error_estimate, list(resume.warnings), \
+                resume.level
+        else:
+            series = {k: [] for k in SERIES_KEYS}
+            snaps, grids = [], []
+            counts = dict(steps=0, rejected=0, extensions=0)
+            error_sum, warns, level = 0.0, [], None
+        state = {"P": P, "t": t0, "level": level, "error_sum": error_sum, "warned": 0.0}
 
-        def record(t: float) -> None:
-            d = self.equation.diagnostics(P)
-            series["t"].append(t)
-            for k in SERIES_KEYS[1:]:
+        def record() -> None:
+            d = self.equation.diagnostics(state["P"])
+            t3, t4 = tail_masses_of(state["P"], self.grid)
+            d.update(t=state["t"], tail_mass_3=t3, tail_mass_4=t4, nv=self.grid.nv,
+                     vmax=self.grid.vmax,
+                     tail_fraction=float(tail_fraction(state["P"], self.grid).max()))
+            for k in SERIES_KEYS:
                 series[k].append(d[k])
-            snaps.append(P.copy())
-            snap_vmax.append(self.grid.vmax)
+            snaps.append(state["P"].copy())
+            grids.append(self.grid)
 
-        def result(t: float, h: float) -> TimeSeriesResult:
+        def result() -> TimeSeriesResult:
+            lev = state["level"] or 0
             return TimeSeriesResult(
-                self.params, self.grid, t, P.copy(),
+                self.params, self.grid, state["t"], state["P"].copy(),
                 {k: np.asarray(vals, dtype=np.float64) for k, vals in series.items()},
-                _stack(snaps), np.asarray(snap_vmax), counters["steps"],
-                counters["rejected"], counters["rescalings"], h,
-                time.perf_counter() - wall0, {"grid_temperature": T_grid})
+                list(snaps), list(grids), counts["steps"], counts["rejected"],
+                counts["extensions"], math.ldexp(interval, -lev), lev,
+                time.perf_counter() - wall0, state["error_sum"], self.rtol, warns)
+
+        def warn(message: str) -> None:
+            warns.append(message)
+            print(f"kinetic: warning: {message}", file=sys.stderr)
 
         if not series["t"]:
-            record(t0)
+            record()
         show = sys.stderr.isatty() if progress is None else progress
         bar = _Progress(t0, t_end, show)
-        t = t0
-        h = self.stable_dt(P) if dt_start is None else dt_start
-        # output times are the multiples of ``interval`` (and t_end), also after a resume
-        k_out = math.floor(t / interval * (1 + 1e-12)) + 1
-        next_out = min(k_out * interval, t_end)
-        while t < t_end - 1e-14 * max(1.0, abs(t_end)):
-            if self._L is None:
-                h = self.stable_dt(P)
-            # equal steps that land on the next output time: one cached exponential per run
-            remaining = next_out - t
-            h_try = remaining / math.ceil(remaining / h * (1 - 1e-12))
-            h_try = float(f"{h_try:.12g}")
-            while True:
-                P_new = self.step(P, h_try)
-                if np.all(P_new >= 0.0) and np.all(np.isfinite(P_new)):
-                    break
-                counters["rejected"] += 1
-                h_try *= 0.5
-                h = min(h, h_try)
-                if h_try < 1e-14 * max(1.0, t):
-                    raise FloatingPointError(f"step size underflow at t = {t:g}")
-            P = P_new
-            t = next_out if abs(next_out - (t + h_try)) <= 1e-9 * h_try else t + h_try
-            counters["steps"] += 1
-            bar.update(t)
-            if self._L is None and self.equation.diagnostics(P)["temperature"] < T_grid / 4:
-                new_grid = VelocityGrid(self.grid.nv, self.grid.vmax / 2)
-                P = remap_to_grid(P, self.grid, new_grid)
-                self._set_grid(new_grid)
-                T_grid /= 4
-                counters["rescalings"] += 1
-            if t == next_out:
-                record(t)
-                if on_output is not None:
-                    on_output(result(t, h))
-                k_out += 1
-                next_out = min(k_out * interval, t_end)
+        k_out = math.floor(t0 / interval * (1 + 1e-12)) + 1
+        while state["t"] < t_end - 1e-14 * max(1.0, abs(t_end)):
+            seg_start = state["t"]
+            next_out = min(k_out * interval, t_end)
+            segment = next_out - seg_start
+            if abs(segment - interval) <= 1e-12 * interval:
+                segment = interval                     # one ladder for all full segments
+            self._segment(state, segment, counts, warn)
+            state["t"] = next_out
+            bar.update(next_out)
+            record()
+            if on_output is not None:
+                on_output(result())
+            k_out += 1
         bar.close()
-        return result(t, h)
+        return result()
+
+    def _segment(self, state: dict, segment: float, counts: dict, warn: Callable) -> None:
+        """Advance state from a record to the next, over ``segment``, in dyadic steps
+        segment / 2^level: the position is an integer count of the finest step in use, the
+        level grows (finer) whenever the controller asks, and shrinks by one only where the
+        position is a multiple of the coarser step, so the segment ends exactly."""
+        P = state["P"]
+        level = state["level"]
+        if level is None:
+            level = self.first_level(P, segment)
+        min_level = 0
+        if self.dt_max is not None and self.dt_max < segment:
+            min_level = math.ceil(math.log2(segment / self.dt_max) - 1e-12)
+        level = max(level, min_level)
+        depth = level                 # the position counts steps of segment / 2^depth
+        pos = 0
+        while pos < 2 ** depth:
+            h = math.ldexp(segment, -level)
+            P_new, err_vec = self.step_with_error(P, h, segment, level)
+            positive = clip_roundoff(P_new)
+            err = error_norm(err_vec, P_new, self.grid.v) if positive else math.inf
+            if not positive or err > self.rtol:
+                counts["rejected"] += 1
+                drop = 1 if not positive else max(1, math.ceil(
+                    math.log2(math.sqrt(err / self.rtol) / 0.9)))
+                level += drop
+                if level > 60 or math.ldexp(segment, -level) < 1e-14 * max(1.0, state["t"]):
+                    raise FloatingPointError(
+                        f"step size underflow at t = {state['t'] + segment * pos / 2 ** depth:g}"
+                        f" (h = {math.ldexp(segment, -level):.3g}): the step cannot keep P "
+                        "non-negative within rtol")
+                if level > depth:
+                    pos <<= level - depth
+                    depth = level
+                continue
+            P = P_new
+            pos += 2 ** (depth - level)
+            counts["steps"] += 1
+            state["error_sum"] += err
+            grow = 2.0 if err == 0 else 0.9 * math.sqrt(self.rtol / err)
+            if grow >= 2.0 and level > min_level and pos % 2 ** (depth - level + 1) == 0:
+                level -= 1
+            # follow the tails
+            frac = tail_fraction(P, self.grid)
+            if frac.max() > self.tail_tol:
+                P = self._extend(P, frac, state, counts, warn)
+        state["P"] = P
+        state["level"] = level
+
+    def _extend(self, P: np.ndarray, frac: np.ndarray, state: dict, counts: dict,
+                warn: Callable) -> np.ndarray:
+        """Extend the range by whole cells (x1.5; the old cells are kept as they are, so it
+        is exact); past nv_max warn instead (once per doubling of the band's share)."""
+        grid = self.grid
+        new_nv = min(2 * math.ceil(0.75 * grid.nv) + (grid.nv % 2), self.nv_max)
+        pad = (new_nv - grid.nv) // 2 if self.extend else 0
+        if pad <= 0:
+            if frac.max() > 2 * state["warned"]:
+                state["warned"] = float(frac.max())
+                why = f"the cost bound nv_max = {self.nv_max}" if self.extend else \
+                    "a fixed grid"
+                warn(f"t = {state['t']:.6g}: the range cannot follow the tail with {why} "
+                     f"(vmax = {grid.vmax:.4g}): {frac[0]:.2g} of the "
+                     f"mass, {frac[1]:.2g} of the energy and {frac[2]:.2g} of the fourth moment "
+                     f"lie in the outer band |v| > 0.9 vmax (tolerance {self.tail_tol:g})")
+            return P
+        new_grid = VelocityGrid(grid.nv + 2 * pad, grid.vmax + pad * grid.dv)
+        out = np.zeros(new_grid.nv)
+        out[pad:pad + grid.nv] = P
+        self._set_grid(new_grid)
+        counts["extensions"] += 1
+        return out
 
     def run_to_steady_state(self, P0: np.ndarray | None = None, tol: float = 1e-10,
-                            t_max: float | None = None) -> tuple[np.ndarray, float, float]:
-        """Step until the relative residual is below ``tol`` (or t_max). Returns (P, t, res)."""
+                            t_max: float | None = None,
+                            max_steps: int = 100000) -> tuple[np.ndarray, float, float, str]:
+        """Step until the relative residual is below ``tol``, or t_max, or max_steps, or a
+        step-size underflow. Returns (P, t, residual, why it stopped)."""
         if self.params.free_cooling:
             raise ParameterError("tau = inf has no steady state (free cooling)")
         P = self.initial_state() if P0 is None else np.array(P0, dtype=np.float64)
-        h = self.stable_dt(P)
         if t_max is None:
             t_max = 1e4 * max(self.params.tau, 1.0 / (self.params.Lambda * self.params.density))
+        segment = max(self.params.tau, 1.0 / (self.params.Lambda * self.params.density))
+        level = self.first_level(P, segment)
         t = 0.0
         res = self.equation.residual(P)
-        k = 0
-        while res > tol and t < t_max:
-            P_new = self.step(P, h)
-            if not np.all(P_new >= 0):
-                h *= 0.5
+        steps = 0
+        while res > tol:
+            if t >= t_max:
+                return P, t, res, f"stopped at t_max = {t_max:.3g} with residual {res:.3g}"
+            if steps >= max_steps:
+                return P, t, res, f"stopped after {steps} steps with residual {res:.3g}"
+            if level > 60:
+                return P, t, res, f"step size underflow at t = {t:.3g} (residual {res:.3g})"
+            h = math.ldexp(segment, -level)
+            P_new, err_vec = self.step_with_error(P, h, segment, level)
+            if not clip_roundoff(P_new) or error_norm(err_vec, P_new, self.grid.v) > self.rtol:
+                level += 1
                 continue
             P = P_new
             t += h
-            k += 1
-            if k % 20 == 0:       # the residual costs about one collision evaluation
+            steps += 1
+            if level > 0 and error_norm(err_vec, P, self.grid.v) < 0.2 * self.rtol:
+                level -= 1
+            if steps % 10 == 0:       # the residual costs about one collision evaluation
                 res = self.equation.residual(P)
-        return P, t, self.equation.residual(P)
+        return P, t, res, f"reached residual {res:.3g} at t = {t:.4g} in {steps} steps"
 
 
-def _stack(snaps: list) -> np.ndarray:
-    return np.stack(snaps) if snaps else np.zeros((0, 0))
+def tail_masses_of(P: np.ndarray, grid: VelocityGrid) -> tuple[float, float]:
+    """Mass fractions beyond 3 and 4 standard deviations (see
+    :func:`kinetic.cooling.tail_masses`)."""
+    from .cooling import tail_masses
+
+    t3, t4 = tail_masses(P, grid)
+    return t3, t4
 
 
 class _Progress:

@@ -22,7 +22,7 @@ import numpy as np
 
 from ._version import __version__
 from .grid import VelocityGrid
-from .homogeneous import SERIES_KEYS, TimeSeriesResult
+from .homogeneous import TimeSeriesResult
 from .params import Parameters
 from .steady import SteadyStateResult
 
@@ -95,33 +95,93 @@ def save_steady(result: SteadyStateResult, path: str | os.PathLike) -> Path:
         _write_common(f, "steady", result.params, result.grid)
         d = f.create_dataset("P", data=result.P)
         d.attrs["description"] = "P(v): number density in phase space, sum P dv = n"
-        g = f.create_group("results")
-        for k, v in result.summary().items():
-            g.attrs[k] = v
+        _write_results(f, result.summary())
         f.create_dataset("newton_history", data=np.asarray(result.history, dtype=float))
     return Path(path)
 
 
-def save_run(result: TimeSeriesResult, path: str | os.PathLike,
-             config_text: str = "") -> Path:
-    """Write a time-dependent run: series, snapshots and the checkpoint (last state)."""
+def _write_results(f: h5py.File, summary: dict) -> None:
+    """Scalars as attributes of ``results``; lists and dicts (warnings, exact values) as
+    JSON text."""
+    g = f.create_group("results")
+    for k, v in summary.items():
+        g.attrs[k] = json.dumps(v) if isinstance(v, (list, dict)) else v
+
+
+def save_cooling_state(result, path: str | os.PathLike) -> Path:
+    """Write a homogeneous cooling state (:class:`kinetic.cooling.CoolingStateResult`): f(c)
+    on its scaled grid and every scalar with its error estimate."""
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        _write_common(f, "run", result.params, result.grid)
+        _write_common(f, "cooling-state", result.params, result.grid)
+        d = f.create_dataset("f", data=result.f)
+        d.attrs["description"] = ("f(c): the scaled cooling state, c = (v - u)/v0, unit mass "
+                                  "and second moment; the grid is in units of v0")
+        _write_results(f, result.summary())
+    return Path(path)
+
+
+def _write_snapshots(f: h5py.File, snapshots: list, grids: list, description: str) -> None:
+    """Ragged snapshots: one flat array and, per record, its offset and grid (nv, vmax)."""
+    g = f.create_group("snapshots")
+    g.attrs["description"] = description
+    nv = np.array([gr.nv for gr in grids], dtype=np.int64)
+    g.create_dataset("values", data=np.concatenate(snapshots) if snapshots else np.zeros(0))
+    g.create_dataset("offsets", data=np.concatenate([[0], np.cumsum(nv)[:-1]]).astype(np.int64)
+                     if len(nv) else np.zeros(0, dtype=np.int64))
+    g.create_dataset("nv", data=nv)
+    g.create_dataset("vmax", data=np.array([gr.vmax for gr in grids], dtype=np.float64))
+
+
+def _read_snapshots(f: h5py.File) -> tuple[list, list]:
+    g = f["snapshots"]
+    values, offsets = g["values"][()], g["offsets"][()]
+    nv, vmax = g["nv"][()], g["vmax"][()]
+    snaps = [values[o:o + n].copy() for o, n in zip(offsets, nv, strict=True)]
+    grids = [VelocityGrid(int(n), float(vm)) for n, vm in zip(nv, vmax, strict=True)]
+    return snaps, grids
+
+
+def save_run(result, path: str | os.PathLike, config_text: str = "") -> Path:
+    """Write a time-dependent run: series, snapshots with their grids, warnings and the
+    checkpoint (everything a resumed run needs). Free-cooling runs
+    (:class:`kinetic.cooling.CoolingRun`) store the scaled state f(c) and ln v0^2."""
+    from .cooling import CoolingRun
+
+    cooling = isinstance(result, CoolingRun)
+    grid = result.checkpoint.grid if cooling else result.grid
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        _write_common(f, "cooling-run" if cooling else "run", result.params, grid)
         f.attrs["config"] = config_text
-        f.create_dataset("P", data=result.P).attrs["description"] = "final P(v)"
+        f.attrs["warnings"] = json.dumps(list(result.warnings))
         s = f.create_group("series")
-        for k in SERIES_KEYS:
-            s.create_dataset(k, data=result.series[k])
-        f.create_dataset("snapshots", data=result.snapshots)
-        f.create_dataset("snapshot_vmax", data=result.snapshot_vmax)
+        for k, vals in result.series.items():
+            s.create_dataset(k, data=vals)
         c = f.create_group("checkpoint")
-        c.attrs.update({"t": result.t, "dt": result.dt, "steps": result.steps,
-                        "rejected_steps": result.rejected_steps,
-                        "rescalings": result.rescalings, "wall_s": result.wall_s,
-                        "vmax": result.grid.vmax, "nv": result.grid.nv,
-                        "grid_temperature": float(result.extra.get("grid_temperature",
-                                                                   np.nan))})
-        c.create_dataset("P", data=result.P)
+        if cooling:
+            cp = result.checkpoint
+            _write_snapshots(f, result.snapshots, result.snapshot_grids,
+                             "scaled f(c) per record, c = (v - u)/v0 on the record's grid; "
+                             "P(v) = n f(c) / v0, v0^2 = T / <c^2>")
+            c.attrs.update({"t": cp.t, "s": cp.s, "log_scale": cp.log_scale,
+                            "velocity": cp.velocity, "density": cp.density, "h": cp.h,
+                            "steps": cp.steps, "rejected_steps": cp.rejected,
+                            "range_extensions": cp.extensions, "error_sum": cp.error_sum,
+                            "h_cap": cp.h_cap,
+                            "nv": cp.grid.nv, "vmax": cp.grid.vmax, "wall_s": result.wall_s,
+                            "tail_warned": result.tail_warned, "rtol": result.rtol,
+                            "tail_tol": result.tail_tol, "nv_max": result.nv_max})
+            c.create_dataset("f", data=cp.f)
+        else:
+            f.create_dataset("P", data=result.P).attrs["description"] = "final P(v)"
+            _write_snapshots(f, result.snapshots, result.snapshot_grids,
+                             "P(v) per record on the record's grid")
+            c.attrs.update({"t": result.t, "dt": result.dt, "level": result.level,
+                            "steps": result.steps, "rejected_steps": result.rejected_steps,
+                            "range_extensions": result.range_extensions,
+                            "step_error_estimate": result.step_error_estimate,
+                            "rtol": result.rtol, "wall_s": result.wall_s,
+                            "vmax": result.grid.vmax, "nv": result.grid.nv})
+            c.create_dataset("P", data=result.P)
     return Path(path)
 
 
@@ -145,17 +205,50 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
                 int(r["iterations"]), str(r["method"]), float(r["wall_s"]),
                 message=str(r.get("message", "")), history=list(f["newton_history"][()]))
             for k in ("temperature", "kurtosis", "density", "momentum", "dissipation",
-                      "missing_dissipation", "energy_balance_residual", "leakage"):
+                      "missing_dissipation", "energy_balance_residual", "leakage",
+                      "tail_fraction", "temperature_error", "kurtosis_error", "error_target"):
+                setattr(res, k, float(r[k]))
+            res.warnings = json.loads(r.get("warnings", "[]"))
+            return res
+        if kind == "cooling-state":
+            from .cooling import CoolingStateResult
+
+            r = dict(f["results"].attrs)
+            res = CoolingStateResult(params, grid, f["f"][()], bool(r["converged"]),
+                                     float(r["residual"]), int(r["iterations"]),
+                                     float(r["wall_s"]), message=str(r.get("message", "")),
+                                     warnings=json.loads(r.get("warnings", "[]")),
+                                     exact=json.loads(r.get("exact", "{}")))
+            for k in ("kurtosis", "kurtosis_grid", "kurtosis_error", "cooling_rate",
+                      "cooling_rate_error", "tail_mass_3", "tail_mass_3_error", "tail_mass_4",
+                      "tail_mass_4_error", "missing_dissipation", "tail_fraction"):
                 setattr(res, k, float(r[k]))
             return res
         c = f["checkpoint"].attrs
         cgrid = VelocityGrid(int(c["nv"]), float(c["vmax"]))
+        snaps, grids = _read_snapshots(f)
+        series = {k: f["series"][k][()] for k in f["series"]}
+        warns = json.loads(f.attrs.get("warnings", "[]"))
+        if kind == "cooling-run":
+            from .cooling import CoolingCheckpoint, CoolingRun
+
+            cp = CoolingCheckpoint(float(c["t"]), float(c["s"]), float(c["log_scale"]),
+                                   float(c["velocity"]), float(c["density"]),
+                                   f["checkpoint/f"][()], cgrid, float(c["h"]),
+                                   int(c["steps"]), int(c["rejected_steps"]),
+                                   int(c["range_extensions"]), float(c["error_sum"]),
+                                   float(c["h_cap"]))
+            run = CoolingRun(params, {k: list(v) for k, v in series.items()}, snaps, grids,
+                             warns, float(c["tail_warned"]), float(c["wall_s"]),
+                             float(c["rtol"]), float(c["tail_tol"]), int(c["nv_max"]), cp)
+            run.extra = {"config": str(f.attrs.get("config", "")),
+                         "version": str(f.attrs["version"])}
+            return run
         res = TimeSeriesResult(
-            params, cgrid, float(c["t"]), f["checkpoint/P"][()],
-            {k: f["series"][k][()] for k in SERIES_KEYS}, f["snapshots"][()],
-            f["snapshot_vmax"][()], int(c["steps"]), int(c["rejected_steps"]),
-            int(c["rescalings"]), float(c["dt"]), float(c["wall_s"]))
+            params, cgrid, float(c["t"]), f["checkpoint/P"][()], series, snaps, grids,
+            int(c["steps"]), int(c["rejected_steps"]), int(c["range_extensions"]),
+            float(c["dt"]), int(c["level"]), float(c["wall_s"]),
+            float(c["step_error_estimate"]), float(c["rtol"]), warns)
         res.extra["config"] = str(f.attrs.get("config", ""))
-        res.extra["grid_temperature"] = float(c["grid_temperature"])
         res.extra["version"] = str(f.attrs["version"])
         return res

@@ -39,6 +39,7 @@ class CollisionOperator:
         self.kernel_code = coll.KERNEL_CODES[params.kernel]
         (self.active, self.hi_offset, self.hi_weight,
          self.lo_offset, self.lo_weight) = coll.redistribution_tables(grid.nv, params.r)
+        self.unresolved_excess = coll.unresolved_excess(grid.nv, params.r)
         self.rate = coll.pair_rates(grid.nv, grid.dv, params.Lambda, params.kernel)
         self._tables = (self.rate, self.active, self.hi_offset, self.hi_weight,
                         self.lo_offset, self.lo_weight)
@@ -110,11 +111,12 @@ class CollisionOperator:
         return float(W[0]) if single else W
 
     def missing_dissipation(self, P: np.ndarray) -> np.ndarray | float:
-        """Part of :meth:`dissipation` carried by unresolved pairs (left unchanged)."""
+        """Part of :meth:`dissipation` that the unresolved pairs (odd d, r d < 1) cannot carry
+        out on the grid (see :func:`kinetic.kernels.collision.unresolved_excess`)."""
         rows, single = _rows(P)
         W = np.empty(rows.shape[0])
-        coll.missing_dissipation_rows(rows, self.grid.v, self.params.Lambda, self.params.r,
-                                      self.kernel_code, self.active, W)
+        coll.missing_dissipation_rows(rows, self.grid.v, self.params.Lambda, self.kernel_code,
+                                      self.unresolved_excess, W)
         return float(W[0]) if single else W
 
 

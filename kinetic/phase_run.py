@@ -22,6 +22,7 @@ import pde
 from pde.trackers.base import TrackerBase
 
 from ._version import __version__
+from .homogeneous import tail_fraction
 from .io import atomic_path
 from .params import ParameterError, Parameters
 from .phase_space import (
@@ -39,7 +40,8 @@ SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "v
 
 
 def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: dict,
-                   P: np.ndarray, t: float, config_text: str, dt: float) -> None:
+                   P: np.ndarray, t: float, config_text: str, dt: float,
+                   local_level: int | None = None) -> None:
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update({"format": "granular-fpb/kinetic", "kind": KIND, "version": __version__,
                         "created": _dt.datetime.now(_dt.UTC).isoformat(),
@@ -57,6 +59,7 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
         c.create_dataset("P", data=P)
         c.attrs["t"] = t
         c.attrs["dt"] = dt
+        c.attrs["local_level"] = -1 if local_level is None else int(local_level)
 
 
 def load_phase_run(path) -> dict:
@@ -67,7 +70,8 @@ def load_phase_run(path) -> dict:
         return {"params": Parameters.from_dict(json.loads(f.attrs["parameters"])),
                 "grid": g, "series": {k: f["series"][k][()] for k in SERIES},
                 "P": f["checkpoint/P"][()], "t": float(f["checkpoint"].attrs["t"]),
-                "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()]}
+                "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()],
+                "local_level": int(f["checkpoint"].attrs.get("local_level", -1))}
 
 
 class _CheckpointTracker(TrackerBase):
@@ -142,12 +146,19 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     if cfg.dt is not None and cfg.dt * vmax / dx > 1 + 1e-12:
         raise ParameterError(f"dt = {cfg.dt:g} violates the transport CFL condition: vmax dt/dx "
                              f"= {cfg.dt * vmax / dx:.3g} > 1 (need dt <= {dx / vmax:.3g})")
-    leak = (state.data[:, :2].sum() + state.data[:, -2:].sum()) / state.data.sum()
-    if leak > 1e-8:
-        print(f"kinetic: warning: vmax = {vmax:g} is too small for the state: {leak:.2e} of "
-              "the mass is in the outermost velocity cells", file=sys.stderr)
-    dt = cfg.dt if cfg.dt is not None else default_dt(params, grid, state.data, cfg.cfl)
-    dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
+    frac = tail_fraction(state.data, cfg.grid)
+    start_warnings = []
+    if frac.max() > cfg.tail_tol:
+        start_warnings.append(
+            f"vmax = {vmax:g} is too small for the initial state: {frac[0]:.2g} of the mass, "
+            f"{frac[1]:.2g} of the energy and {frac[2]:.2g} of the fourth moment lie in the "
+            f"outer tenth of the velocity range (tolerance {cfg.tail_tol:g})")
+        print(f"kinetic: warning: {start_warnings[-1]}", file=sys.stderr)
+    if prev is not None and cfg.dt is None:
+        dt = prev["dt"]                   # the step of the run being continued
+    else:
+        dt = cfg.dt if cfg.dt is not None else default_dt(params, grid, state.data, cfg.cfl)
+        dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
     moments = MomentsTracker(params, interrupts=cfg.interval)
     series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
 
@@ -155,14 +166,16 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         s = moments.series()
         keep = s["t"] > (t0 + 1e-9 if prev is not None else -1.0)
         merged = {k: list(series[k]) + list(np.asarray(s[k])[keep]) for k in SERIES}
-        save_phase_run(out, params, grid, merged, P, t, cfg.text, dt)
+        save_phase_run(out, params, grid, merged, P, t, cfg.text, dt,
+                       solver.info.get("local_level"))
 
     trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
                                             cfg.interval)]
     if progress:
         trackers.append("progress")
     eq = FokkerPlanckBoltzmannPDE(params)
-    solver = StrangSplittingSolver(eq, cfl=cfg.cfl)
+    level = prev["local_level"] if prev is not None and prev["local_level"] >= 0 else None
+    solver = StrangSplittingSolver(eq, rtol=cfg.rtol, local_level=level)
     controller = pde.Controller(solver, t_range=(t0, cfg.t_end), tracker=trackers)
     final = controller.run(state, dt=dt)
     write(final.data, cfg.t_end)
@@ -171,8 +184,14 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                    out.with_name(out.stem + "-density.png"),
                    out.with_name(out.stem + "-P.png"))
     summary = _summary(stored["series"], final.data, grid, cfg.t_end, out, params)
+    warns = list(start_warnings) + list(solver.info.get("warnings", []))
+    for w in solver.info.get("warnings", []):
+        print(f"kinetic: warning: {w}", file=sys.stderr)
     summary.update(steps=int(solver.info.get("steps", 0)), dt=dt,
-                   rejected_steps=int(solver.info.get("rejected_steps", 0)))
+                   rejected_steps=int(solver.info.get("rejected_steps", 0)),
+                   local_substeps=int(solver.info.get("local_substeps", 0)),
+                   step_error_estimate=float(solver.info.get("step_error_estimate", 0.0)),
+                   rtol=cfg.rtol, warnings=warns)
     return summary
 
 

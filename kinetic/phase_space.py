@@ -36,7 +36,7 @@ from pde.trackers.base import TrackerBase
 from threadpoolctl import threadpool_limits
 
 from .grid import VelocityGrid
-from .homogeneous import HomogeneousSolver
+from .homogeneous import DEFAULT_RTOL, HomogeneousSolver
 from .kernels.bath import bath_coefficients, bath_rows
 from .kernels.collision import collision_rows
 from .kernels.transport import stream_rows, streaming_rate_rows
@@ -169,18 +169,25 @@ class StrangSplittingSolver(SolverBase):
     collisions explicit; the homogeneous solver's step on every x cell), half free streaming.
 
     The step ``dt`` (given to ``solve``/``Controller``) must satisfy the transport CFL condition
-    vmax dt / dx <= 1; the local step is subdivided where the collision frequency needs it
-    (h nu_max <= cfl) and halved again if P would turn negative.
+    vmax dt / dx <= 1. The local step is error-controlled like the homogeneous solver's
+    (:meth:`HomogeneousSolver._segment`: dyadic sub-steps dt / 2^k, the embedded error's norm,
+    max over the x cells, below ``rtol``; steps that would make P negative are halved).
+    ``info`` counts the local sub-steps and rejections and sums the local error estimates; a
+    tail that reaches the outer tenth of the velocity range is reported in ``info["warnings"]``
+    (the phase-space grid is fixed; it is not extended).
     """
 
     name = "fpb-strang"
 
-    def __init__(self, pde: FokkerPlanckBoltzmannPDE, *, cfl: float = 0.5,
-                 backend: str = "numpy"):
+    def __init__(self, pde: FokkerPlanckBoltzmannPDE, *, rtol: float = DEFAULT_RTOL,
+                 backend: str = "numpy", local_level: int | None = None):
         super().__init__(pde, backend="numpy")
-        self.cfl = cfl
+        self.rtol = rtol
+        self.info["local_level"] = local_level
         self.info["rejected_steps"] = 0
         self.info["local_substeps"] = 0
+        self.info["step_error_estimate"] = 0.0
+        self.info["warnings"] = []
 
     def _make_inner_stepper(self, state: pde.ScalarField):
         grid = state.grid
@@ -191,31 +198,27 @@ class StrangSplittingSolver(SolverBase):
         if cfl_x > 1.0 + 1e-12:
             raise ParameterError(f"dt = {dt:g} violates the transport CFL condition: "
                                  f"vmax dt/dx = {cfl_x:.3g} > 1 (need dt <= {dx / vg.vmax:.3g})")
-        local = HomogeneousSolver(self.pde.params, vg, cfl=self.cfl,
-                                  parallel=self.pde.parallel)
+        local = HomogeneousSolver(self.pde.params, vg, rtol=self.rtol,
+                                  parallel=self.pde.parallel, scaled_cooling=False)
+        local.extend = False
         half_shift = 0.5 * dt * vg.v / dx
         info = self.info
+        counts = {"steps": 0, "rejected": 0, "extensions": 0}
+        local_state = {"level": info["local_level"], "error_sum": 0.0, "warned": 0.0,
+                       "t": 0.0}
 
-        def local_step(P: np.ndarray, h: float) -> np.ndarray:
-            coll = local.equation.collision
-            nu = coll.support_frequency(P) if self.pde.params.r < 1.0 else 0.0
-            n_sub = max(1, math.ceil(h * nu / self.cfl))
-            while True:
-                sub = h / n_sub
-                Q = P
-                ok = True
-                for _ in range(n_sub):
-                    Q = local.step(Q, sub)
-                    if not (np.all(Q >= 0.0) and np.all(np.isfinite(Q))):
-                        ok = False
-                        break
-                if ok:
-                    info["local_substeps"] += n_sub
-                    return Q
-                info["rejected_steps"] += 1
-                n_sub *= 2
-                if n_sub > 2 ** 20:
-                    raise FloatingPointError("local step cannot keep P non-negative")
+        def warn(message: str) -> None:
+            info["warnings"].append(message)
+
+        def local_step(P: np.ndarray, t: float) -> np.ndarray:
+            local_state["P"] = P
+            local_state["t"] = t
+            local._segment(local_state, dt, counts, warn)
+            info["local_substeps"] = counts["steps"]
+            info["rejected_steps"] = counts["rejected"]
+            info["step_error_estimate"] = local_state["error_sum"]
+            info["local_level"] = local_state["level"]
+            return local_state["P"]
 
         def stepper(state_data: np.ndarray, t_start: float, t_end: float) -> float:
             steps = max(1, round((t_end - t_start) / dt))
@@ -224,9 +227,9 @@ class StrangSplittingSolver(SolverBase):
             # the collision kernel uses numba's threads; a threaded BLAS for the small
             # exponential-matrix products competes with them (measured: 1.6x slower)
             with threadpool_limits(1, user_api="blas"):
-                for _ in range(steps):
+                for k in range(steps):
                     stream_rows(P, half_shift, buf)
-                    P = local_step(buf, dt)
+                    P = local_step(buf, t_start + k * dt)
                     stream_rows(P, half_shift, buf)
                     P, buf = buf, P
             state_data[...] = P
@@ -330,11 +333,12 @@ def homogeneous_initial_state(params: Parameters, grid: pde.CartesianGrid, *,
 
 
 def solve(params: Parameters, state: pde.ScalarField, t_end: float, *, dt: float | None = None,
-          trackers=None, cfl: float = 0.5) -> pde.ScalarField:
-    """Run :class:`StrangSplittingSolver` with py-pde's Controller and the given trackers."""
+          trackers=None, cfl: float = 0.5, rtol: float = DEFAULT_RTOL) -> pde.ScalarField:
+    """Run :class:`StrangSplittingSolver` with py-pde's Controller and the given trackers
+    (``cfl`` bounds the splitting step, ``rtol`` the local step's error)."""
     eq = FokkerPlanckBoltzmannPDE(params)
     if dt is None:
         dt = default_dt(params, state.grid, state.data, cfl)
-    solver = StrangSplittingSolver(eq, cfl=cfl)
+    solver = StrangSplittingSolver(eq, rtol=rtol)
     controller = pde.Controller(solver, t_range=t_end, tracker=trackers)
     return controller.run(state, dt=dt)

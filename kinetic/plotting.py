@@ -43,21 +43,30 @@ def plot_distribution(P: np.ndarray, v: np.ndarray, path: str | os.PathLike,
 
 
 def plot_series(series: dict[str, np.ndarray], path: str | os.PathLike, title: str = "") -> Path:
-    """Temperature, kurtosis and energy-balance residual against time."""
+    """Temperature, kurtosis and, for driven runs, the energy-balance residual (free cooling:
+    the share of the dissipation the unresolved pairs cannot carry out) against time."""
     t = series["t"]
+    cooling = "log_temperature" in series
     fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True)
-    axes[0].plot(t, series["temperature"])
-    axes[0].set_ylabel("T")
+    if cooling:
+        axes[0].plot(t, series["log_temperature"] / np.log(10.0))
+        axes[0].set_ylabel("log10 T")
+    else:
+        axes[0].plot(t, series["temperature"])
+        axes[0].set_ylabel("T")
     axes[1].plot(t, series["kurtosis"])
     axes[1].set_ylabel("kurtosis")
-    axes[2].plot(t, np.abs(series["energy_balance_residual"]))
+    third = "missing_dissipation" if cooling else "energy_balance_residual"
+    axes[2].plot(t, np.abs(series[third]))
     axes[2].set_yscale("log")
-    axes[2].set_ylabel("|energy-balance residual|")
+    axes[2].set_ylabel("missing dissipation share" if cooling
+                       else "|energy-balance residual|")
     axes[2].set_xlabel("t")
     if t.size > 2 and t[1] > 0 and t[-1] / max(t[1], 1e-300) > 1e3:
         for ax in axes:
             ax.set_xscale("log")
-        axes[0].set_yscale("log")
+        if not cooling:
+            axes[0].set_yscale("log")
     axes[0].set_title(title)
     for ax in axes:
         ax.grid(alpha=0.3)

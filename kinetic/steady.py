@@ -1,13 +1,22 @@
-"""Direct steady-state solve of the homogeneous equation.
+"""Direct steady-state solve of the homogeneous equation, with its error estimate.
 
 Solves the stationary discrete equations F(P) = L P + Q(P) = 0 with the mass fixed,
 sum_k P_k dv = n, by Newton's method with the exact dense Jacobian J = L + dQ/dP (Q is
 bilinear, so dQ/dP is exact and cheap). Sum_k F_k = 0 identically (mass conservation), so one
 equation -- that of the peak cell -- is replaced by the mass constraint, which removes the
-singular direction. A backtracking line search on ||F|| guards the first iterations. If Newton
-fails, the solver falls back to time stepping (:class:`HomogeneousSolver`) and says so.
-"""
+singular direction. A backtracking line search on ||F|| guards the iterations and never accepts
+a step that does not lower it. If Newton fails, the solver falls back to time stepping
+(:class:`HomogeneousSolver`, with its own bounds) and says so.
 
+Error estimate: the same solve on the grid of half the cells (same range) gives
+``temperature_error`` and ``kurtosis_error``, absolute estimates of the grid error of the
+default or given grid: the difference between the two grids (3 times the Richardson estimate
+at the scheme's order 2, and still an upper bound where the convergence is not yet asymptotic;
+see :func:`_estimate_errors`); the share of the fourth moment in the outer tenth of the range
+adds a truncation estimate; Newton's residual is far below both. With
+a target (``target``, the CLI's ``--tol``) the grid is refined (nv doubled) until both relative
+errors are below it, or the cost bound says it cannot be done (``converged`` is then false).
+"""
 from __future__ import annotations
 
 import math
@@ -18,9 +27,40 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .grid import VelocityGrid
-from .homogeneous import HomogeneousFPB, HomogeneousSolver
+from .homogeneous import HomogeneousFPB, HomogeneousSolver, tail_fraction
 from .moments import moments
 from .params import ParameterError, Parameters
+
+#: Newton's dense Jacobian, its LU and the fallback's exponentials need about this many
+#: doubles per nv^2 (measured peak of a Newton solve and a fallback run, with margin)
+DOUBLES_PER_NV2 = 64
+
+
+def memory_needed(nv: int) -> float:
+    """Bytes a steady solve on ``nv`` cells needs at its peak (estimate)."""
+    return 8.0 * DOUBLES_PER_NV2 * float(nv) ** 2
+
+
+def available_memory() -> float:
+    """Bytes of memory available now (MemAvailable), or the physical memory."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    import os
+
+    return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+def check_memory(nv: int) -> None:
+    """Refuse, up front and in one line, a grid whose dense solve would not fit in memory."""
+    need, have = memory_needed(nv), available_memory()
+    if need > 0.8 * have:
+        raise ParameterError(f"nv = {nv} needs about {need / 2**30:.3g} GiB for the dense steady "
+                             f"solve; {have / 2**30:.3g} GiB are available")
 
 
 @dataclass
@@ -29,6 +69,8 @@ class SteadyStateResult:
 
     ``energy_balance_residual`` is [(T_F - T)/tau - W] / W with T (granular temperature) and
     W (pair-rule dissipation per particle) computed independently from P.
+    ``temperature_error`` and ``kurtosis_error`` are absolute estimates of the error of the
+    reported values against the converged (continuum) solution (module docstring).
     """
 
     params: Parameters
@@ -47,8 +89,13 @@ class SteadyStateResult:
     missing_dissipation: float = float("nan")
     energy_balance_residual: float = float("nan")
     leakage: float = float("nan")
+    tail_fraction: float = float("nan")
+    temperature_error: float = float("nan")
+    kurtosis_error: float = float("nan")
+    error_target: float = float("nan")
     message: str = ""
     history: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     @property
     def v(self) -> np.ndarray:
@@ -57,7 +104,8 @@ class SteadyStateResult:
     def summary(self) -> dict:
         """The scalar results (the CLI's JSON)."""
         return {
-            "temperature": self.temperature, "kurtosis": self.kurtosis,
+            "temperature": self.temperature, "temperature_error": self.temperature_error,
+            "kurtosis": self.kurtosis, "kurtosis_error": self.kurtosis_error,
             "density": self.density, "momentum": self.momentum,
             "dissipation": self.dissipation,
             "missing_dissipation": self.missing_dissipation,
@@ -65,7 +113,9 @@ class SteadyStateResult:
             "converged": self.converged, "residual": self.residual,
             "iterations": self.iterations, "method": self.method,
             "nv": self.grid.nv, "vmax": self.grid.vmax, "dv": self.grid.dv,
-            "leakage": self.leakage, "wall_s": self.wall_s, "message": self.message,
+            "leakage": self.leakage, "tail_fraction": self.tail_fraction,
+            "error_target": self.error_target, "wall_s": self.wall_s,
+            "message": self.message, "warnings": list(self.warnings),
             **{k: v for k, v in self.params.to_dict().items()},
         }
 
@@ -84,13 +134,14 @@ def _fill(result: SteadyStateResult, eq: HomogeneousFPB) -> SteadyStateResult:
     result.energy_balance_residual = ((p.T_F - m.temperature) / p.tau - W) / W if W > 0 \
         else float("nan")
     result.leakage = eq.grid.leakage(P)
+    result.tail_fraction = float(tail_fraction(P, eq.grid).max())
     return result
 
 
 def newton_steady_state(eq: HomogeneousFPB, P0: np.ndarray, tol: float = 1e-10,
-                        max_iter: int = 40) -> tuple[np.ndarray, bool, float, int, list]:
+                        max_iter: int = 40) -> tuple[np.ndarray, bool, float, int, list, str]:
     """Newton iteration for F(P) = 0 at fixed mass. Returns (P, converged, residual, its,
-    residual history)."""
+    residual history, message: why it stopped if it did not converge)."""
     grid = eq.grid
     n = float(P0.sum() * grid.dv)
     L = eq.bath.dense()
@@ -99,6 +150,7 @@ def newton_steady_state(eq: HomogeneousFPB, P0: np.ndarray, tol: float = 1e-10,
     res = eq.residual(P, F)
     history = [res]
     it = 0
+    message = ""
     while res > tol and it < max_iter:
         it += 1
         J = L + eq.collision.jacobian(P)
@@ -109,62 +161,157 @@ def newton_steady_state(eq: HomogeneousFPB, P0: np.ndarray, tol: float = 1e-10,
         try:
             delta = np.linalg.solve(J, rhs)
         except np.linalg.LinAlgError:
+            message = f"singular Jacobian at iteration {it}"
             break
         if not np.all(np.isfinite(delta)):
+            message = f"non-finite Newton step at iteration {it}"
             break
         norm0 = np.linalg.norm(F)
         alpha = 1.0
-        while True:
+        accepted = False
+        while alpha >= 1.0 / 1024:
             P_try = P + alpha * delta
             F_try = eq.rate(P_try)
-            if np.linalg.norm(F_try) < norm0 or alpha < 1e-3:
+            if np.linalg.norm(F_try) < norm0:
+                accepted = True
                 break
             alpha *= 0.5
+        if not accepted:
+            message = (f"the line search found no step that lowers the residual "
+                       f"{res:.3g} (iteration {it})")
+            break
         P, F = P_try, F_try
         res = eq.residual(P, F)
         history.append(res)
         if not math.isfinite(res):
+            message = f"non-finite residual at iteration {it}"
             break
-    converged = bool(res <= tol and np.min(P) >= -1e-12 * np.max(P))
-    return P, converged, res, it, history
+    positive = bool(np.min(P) >= -1e-12 * np.max(P))
+    converged = bool(res <= tol and positive)
+    if not converged and not message:
+        message = (f"residual {res:.3g} after {it} iterations (target {tol:g})" if positive
+                   else f"the solution has negative values (min {np.min(P):.3g})")
+    return P, converged, res, it, history, message
 
 
-def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
-                 tol: float = 1e-10, initial: np.ndarray | None = None,
-                 max_iter: int = 40, fallback: bool = True) -> SteadyStateResult:
-    """Steady state of dP/dt = (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2 + Q(P, P) at density n.
-
-    Newton from a Gaussian at the expected granular temperature (or ``initial``) to a relative
-    residual ``tol`` (see :meth:`HomogeneousFPB.residual`); if it fails, time stepping to the same
-    residual, then Newton again from there, with a warning.
-    """
-    if params.free_cooling:
-        raise ParameterError("tau = inf has no steady state (free cooling); use `kinetic run`")
+def _solve(params: Parameters, grid: VelocityGrid, tol: float, initial: np.ndarray | None,
+           max_iter: int, fallback: bool) -> SteadyStateResult:
     wall0 = time.perf_counter()
-    grid = grid if grid is not None else VelocityGrid.for_parameters(params)
     eq = HomogeneousFPB(params, grid)
     if initial is None:
         P0 = grid.gaussian(params.density, params.expected_temperature())
     else:
         P0 = np.asarray(initial, dtype=np.float64)
         P0 = P0 * params.density / (P0.sum() * grid.dv)
-    P, ok, res, its, hist = newton_steady_state(eq, P0, tol, max_iter)
+    P, ok, res, its, hist, why = newton_steady_state(eq, P0, tol, max_iter)
     method, message = "newton", ""
     if not ok and fallback:
-        message = (f"Newton failed (residual {res:.3g} after {its} iterations); "
-                   "fell back to time stepping")
-        warnings.warn(message, RuntimeWarning, stacklevel=2)
+        message = f"Newton failed ({why}); fell back to time stepping"
+        warnings.warn(message, RuntimeWarning, stacklevel=3)
         solver = HomogeneousSolver(params, grid)
-        P1, t, res1 = solver.run_to_steady_state(P0, tol=max(tol, 1e-9))
-        P, ok, res, its2, hist2 = newton_steady_state(eq, P1, tol, max_iter)
+        P1, t, res1, stop = solver.run_to_steady_state(P0, tol=max(tol, 1e-9))
+        P, ok, res, its2, hist2, why2 = newton_steady_state(eq, P1, tol, max_iter)
         hist += hist2
         its += its2
         method = "time-stepping+newton"
-        message += f" to t = {t:.4g} (residual {res1:.3g})"
+        message += f": {stop}"
         if not ok:
             P, res = P1, res1
             ok = res1 <= tol
             method = "time-stepping"
+            message += f"; Newton from there: {why2}"
+    elif not ok:
+        message = f"Newton failed: {why}"
+    if ok:
+        P = np.maximum(P, 0.0)
     result = SteadyStateResult(params, grid, P, ok, res, its, method,
                                time.perf_counter() - wall0, message=message, history=hist)
     return _fill(result, eq)
+
+
+def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
+                 tol: float = 1e-10, initial: np.ndarray | None = None,
+                 max_iter: int = 40, fallback: bool = True, error_estimate: bool = True,
+                 target: float | None = None, nv_max: int = 4096,
+                 tail_tol: float = 1e-6) -> SteadyStateResult:
+    """Steady state of dP/dt = (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2 + Q(P, P) at density n.
+
+    Newton from a Gaussian at the expected granular temperature (or ``initial``) to a relative
+    residual ``tol`` (see :meth:`HomogeneousFPB.residual`); if it fails, time stepping to the
+    same residual, then Newton again from there, with a warning.
+
+    ``error_estimate``: Richardson estimates of the grid error (module docstring).
+    ``target``: refine (double nv) until the relative errors of T and the kurtosis are below
+    it, within ``nv_max`` and the machine's memory. With the default grid, a range whose outer
+    tenth holds more than ``tail_tol`` of the fourth moment is extended first (x1.5).
+    """
+    if params.free_cooling:
+        raise ParameterError("tau = inf has no steady state; solve the cooling state "
+                             "(kinetic.cooling.cooling_state) or run free cooling")
+    if target is not None and not (0 < target < 1):
+        raise ParameterError(f"target = {target!r} is invalid; valid range (0, 1)")
+    wall0 = time.perf_counter()
+    default_grid = grid is None
+    grid = grid if grid is not None else VelocityGrid.for_parameters(params)
+    check_memory(grid.nv)
+    notes: list[str] = []
+    while True:
+        result = _solve(params, grid, tol, initial, max_iter, fallback)
+        if result.tail_fraction <= tail_tol or not default_grid or not result.converged:
+            break
+        wider = VelocityGrid(2 * math.ceil(0.75 * grid.nv), 1.5 * grid.vmax * (
+            2 * math.ceil(0.75 * grid.nv)) / (1.5 * grid.nv))
+        if wider.nv > nv_max:
+            break
+        notes.append(f"range extended from vmax = {grid.vmax:.4g} to {wider.vmax:.4g}: "
+                     f"{result.tail_fraction:.2g} of the fourth moment was in its outer tenth")
+        grid = wider
+        initial = None
+    while error_estimate:
+        _estimate_errors(result, params, tol, max_iter, fallback)
+        if target is None:
+            break
+        result.error_target = target
+        rel = max(result.temperature_error / result.temperature,
+                  result.kurtosis_error / result.kurtosis)
+        if rel <= target:
+            break
+        finer = VelocityGrid(2 * grid.nv, grid.vmax)
+        if finer.nv > nv_max or memory_needed(finer.nv) > 0.8 * available_memory():
+            result.converged = False
+            result.message = (f"the error target {target:g} is not met: estimated relative "
+                              f"error {rel:.3g} at nv = {grid.nv}, and nv = {finer.nv} is "
+                              f"beyond the cost bound (nv_max = {nv_max} or memory)")
+            break
+        notes.append(f"refined to nv = {finer.nv} (estimated relative error {rel:.3g} > "
+                     f"{target:g} at nv = {grid.nv})")
+        grid = finer
+        result = _solve(params, grid, tol, None, max_iter, fallback)
+    if result.tail_fraction > tail_tol:
+        notes.append(f"{result.tail_fraction:.2g} of the fourth moment lies in the outer tenth "
+                     f"of the range (vmax = {grid.vmax:.4g}); increase vmax")
+    result.warnings = notes + result.warnings
+    result.wall_s = time.perf_counter() - wall0
+    return result
+
+
+def _estimate_errors(result: SteadyStateResult, params: Parameters, tol: float,
+                     max_iter: int, fallback: bool) -> None:
+    """|X(nv) - X(nv/2)| plus the truncation estimate (the outer tenth's share of the fourth
+    moment, relative). For second-order convergence the difference is 3 times the Richardson
+    estimate of the error; it stays an upper bound on grids that are not yet in the
+    asymptotic regime, where two error terms of different order compete (measured: T at
+    r = 0.2, tau = 100 on nv = 128, 256, 512, ... changes by 4.9e-6, 3.8e-6, 1.1e-6, 2.9e-7;
+    the Richardson estimate at nv = 256 was 3.3 times too small)."""
+    grid = result.grid
+    if grid.nv < 32:
+        return
+    coarse = _solve(params, VelocityGrid(grid.nv // 2, grid.vmax), tol, None, max_iter,
+                    fallback)
+    if not coarse.converged:
+        result.warnings.append("the coarse-grid solve of the error estimate did not converge")
+        return
+    trunc = result.tail_fraction
+    result.temperature_error = abs(result.temperature - coarse.temperature) + \
+        trunc * result.temperature
+    result.kurtosis_error = abs(result.kurtosis - coarse.kurtosis) + trunc * result.kurtosis

@@ -80,7 +80,7 @@ def bench_steady(quick: bool) -> dict:
     solver.run_to_steady_state(start, tol=1e-6, t_max=1.0)   # compile / warm the caches
     solver = HomogeneousSolver(p, grid)
     t0 = time.perf_counter()
-    P, t_sim, res_t = solver.run_to_steady_state(start, tol=1e-10)
+    P, t_sim, res_t, _ = solver.run_to_steady_state(start, tol=1e-10)
     wall_t = time.perf_counter() - t0
     return {"nv": 256, "newton_wall_s": statistics.median(walls),
             "newton_iterations": res.iterations, "newton_residual": res.residual,

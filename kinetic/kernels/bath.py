@@ -45,7 +45,10 @@ def energy_consistency_factor(dv: float, T_F: float) -> float:
     """c = 1 / (1 - dv^2 / (4 T_F)) (see the module docstring)."""
     x = dv * dv / (4.0 * T_F)
     if x >= 0.5:
-        raise ValueError(f"dv = {dv:g} is too coarse for T_F = {T_F:g} (need dv^2 < 2 T_F)")
+        from ..params import ParameterError
+
+        raise ParameterError(f"dv = {dv:g} is too coarse for T_F = {T_F:g} (need dv^2 < 2 T_F:"
+                             f" nv > {2.0 / math.sqrt(2.0 * T_F):.3g} vmax)")
     return 1.0 / (1.0 - x)
 
 

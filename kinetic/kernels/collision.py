@@ -22,11 +22,18 @@ The left side is continuous, non-decreasing and piecewise *linear* in y (the y^2
 is explicit in each cell segment. The contracted targets stay in the cell segment of the exact
 ones, so the weights are in [0, 1] (positivity) and each pair conserves mass, momentum and energy
 exactly; the post-collision spread then equals the physical one. The only pairs for which this
-is impossible are those with odd d and r d < 1 (for r > 1/3 only neighbours, d = 1): their
-exact post-collision spread is below the minimal spread dv^2/4 of a positive distribution with a
-mean on a cell face. Those pairs are left unchanged (an elastic exchange), so they neither heat
-nor dissipate; the dissipation they miss is of relative order (dv/sigma)^4 (hard rods) or
-(dv/sigma)^3 (Maxwell) and is computed exactly by :func:`missing_dissipation_rows`.
+is impossible are those with odd d and r d < 1 (for r > 1/3 only neighbours, d = 1; for
+r < 1/3 every odd d < 1/r): their centre of mass sits on a cell face, and no positive
+distribution on cell centres with its mean on a face has a spread below dv^2/4, while the exact
+post-collision spread (r d dv/2)^2 is smaller. Those pairs get the best positive placement
+instead: each particle goes to its exact target V +- r d dv/2 with linear weights on the two
+cells beside the face (spread dv^2/4, mean exact). Neighbours (d = 1) are already in that
+configuration, so they are left unchanged. The energy these pairs cannot dissipate is, per
+collision, ``(1 - r^2 d^2) dv^2 / 4`` (:func:`unresolved_excess`); in total it is of relative
+order (dv/sigma)^4 (hard rods) or (dv/sigma)^3 (Maxwell) and is computed exactly by
+:func:`missing_dissipation_rows`. (Leaving the odd pairs with d > 1 unchanged, as earlier
+versions did, removed every collision of separation d < 1/r at r < 1/3: at r = 0.1 a band of
+ten cells, which made the kurtosis converge non-monotonically in nv.)
 
 Everything that depends only on (nv, r) -- targets and weights, per d -- is tabulated once by
 :func:`redistribution_tables`; the kernels are then pure gathers and scatters.
@@ -70,10 +77,13 @@ def redistribution_tables(nv: int, r: float) -> tuple[np.ndarray, ...]:
         else:
             seg = math.floor(half + spread)  # cell segment holding the exact target
             a = half - seg
-            if a == 0.5:                     # odd d with r d < 1: not resolvable
-                continue
-            y = (spread * spread - a * (1.0 - a)) / (1.0 - 2.0 * a)
-            y = min(max(y, 0.0), spread)
+            if a == 0.5:                     # odd d with r d < 1: V on a face, spread < 1/2
+                if d == 1:                   # the best placement is the pair itself
+                    continue
+                y = spread                   # exact mean, spread dv^2/4 (see module doc)
+            else:
+                y = (spread * spread - a * (1.0 - a)) / (1.0 - 2.0 * a)
+                y = min(max(y, 0.0), spread)
         active[d] = True
         t_hi = half + y                      # relative to base, >= 1/2 -> ceil - 1 >= 0
         k_hi = math.ceil(t_hi) - 1
@@ -84,6 +94,16 @@ def redistribution_tables(nv: int, r: float) -> tuple[np.ndarray, ...]:
         lo_off[d] = k_lo
         lo_w[d] = t_lo - k_lo
     return active, hi_off, hi_w, lo_off, lo_w
+
+
+def unresolved_excess(nv: int, r: float) -> np.ndarray:
+    """Energy a pair of separation d cannot dissipate on the grid, per collision, in units of
+    dv^2: ``(1 - r^2 d^2)/4`` for odd d with r d < 1 (spread dv^2/4 on the grid against the
+    exact (r d dv / 2)^2 per particle), 0 for every other d."""
+    d = np.arange(nv, dtype=np.float64)
+    excess = np.where((d % 2 == 1) & (r * d < 1.0), 0.25 * (1.0 - (r * d) ** 2), 0.0)
+    excess[0] = 0.0
+    return excess
 
 
 def pair_rates(nv: int, dv: float, Lambda: float, kernel: str) -> np.ndarray:
@@ -220,19 +240,21 @@ def dissipation_rows(P, v, Lambda, r, kernel, W):
 
 
 @njit(cache=True, fastmath=False)
-def missing_dissipation_rows(P, v, Lambda, r, kernel, active, W_missing):
-    """Dissipation per unit length of the unresolved pairs (``active[d]`` False), which the
-    discrete operator leaves unchanged; the operator dissipates exactly W - W_missing."""
+def missing_dissipation_rows(P, v, Lambda, kernel, excess, W_missing):
+    """Dissipation per unit length that the unresolved pairs (odd d, r d < 1) cannot carry out
+    on the grid: sum over pairs of their collision rate times ``excess[d] dv^2`` (see
+    :func:`unresolved_excess`). The operator dissipates exactly W - W_missing."""
     nrows, nv = P.shape
     dv = v[1] - v[0]
-    pref = Lambda * (1.0 - r * r) / 4.0 * dv * dv
     for row in range(nrows):
         s = 0.0
         for d in range(1, nv):
-            if active[d]:
+            if excess[d] == 0.0:
                 continue
             g = d * dv
             rate = g if kernel == HARD_RODS else 1.0
+            pairs = 0.0
             for j in range(nv - d):
-                s += P[row, j] * P[row, j + d] * rate * g * g
-        W_missing[row] = pref * s
+                pairs += P[row, j] * P[row, j + d]
+            s += rate * excess[d] * pairs
+        W_missing[row] = Lambda * dv ** 4 * s

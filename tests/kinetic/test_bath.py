@@ -58,7 +58,7 @@ def test_ornstein_uhlenbeck_variance_relaxation(tau):
     res = solver.run(2.0 * tau, P0, interval=0.25 * tau, progress=False)
     exact = T_F + (T0 - T_F) * np.exp(-2 * res.series["t"] / tau)
     assert np.max(np.abs(res.series["temperature"] - exact)) < 2e-6
-    assert np.all(res.snapshots >= 0)
+    assert all(np.all(s >= 0) for s in res.snapshots)
 
 
 def test_stiff_bath_takes_any_step():

@@ -73,9 +73,10 @@ def test_redistribution_weights_positive_and_inside_pair():
         base = d // 2   # with j = 0
         assert np.all(base + hi_o[active] >= 0) and np.all(base + hi_o[active] + 1 <= d)
         assert np.all(base + lo_o[active] >= 0) and np.all(base + lo_o[active] + 1 <= d)
-        # only odd separations with r d < 1 are unresolved
+        # only neighbours are left unchanged (odd d > 1 with r d < 1 get the best positive
+        # placement, whose mean is exact)
         inactive = np.arange(1, 200)[~active[1:]]
-        assert np.all((inactive % 2 == 1) & (r * inactive < 1))
+        assert list(inactive) == ([] if r == 1.0 else [1])
 
 
 def test_batch_rows_equal_single_rows_and_parallel():

@@ -1,6 +1,7 @@
 """HDF5 round trip, atomic writes, the command line (JSON, bad input, run and resume)."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -123,12 +124,18 @@ def test_cli_run_and_resume_equal_uninterrupted(tmp_path):
 
 def test_cli_free_cooling_run(tmp_path):
     (tmp_path / "fc.toml").write_text(
-        '[physics]\nr = 0.8\ntau = "inf"\n[grid]\nnv = 64\n[run]\nt_end = 100.0\n'
-        '[output]\nfile = "fc.h5"\ninterval = 10.0\n')
+        '[physics]\nr = 0.8\ntau = "inf"\n[run]\nt_end = 1e4\n'
+        '[output]\nfile = "fc.h5"\ninterval = 1e3\n')
     out = run_cli("run", "fc.toml", "--json", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
-    assert d["temperature"] < 0.05 and d["rescalings"] >= 1
+    assert d["temperature"] < 0.05 and d["warnings"] == []
+    # Haff's law with the cooling state's rate, T0 = T_F = 1
+    from kinetic.cooling import cooling_state
+    zeta = cooling_state(kinetic.Parameters(r=0.8, tau=math.inf)).cooling_rate
+    run = kinetic.load(tmp_path / "fc.h5")
+    assert abs(d["cooling_rate"] / zeta - 1) < 1e-3     # the shape has reached the HCS
+    assert len(run.snapshots) == len(run.series["t"]) == 11
 
 
 PHASE = """
@@ -190,4 +197,4 @@ def test_cli_phase_space_vmax_warning(tmp_path):
     (tmp_path / "c.toml").write_text("[physics]\ntau = 10.0\n[grid]\nnx = 8\nlength = 10.0\n"
                                      "nv = 32\nvmax = 0.8\n[run]\nt_end = 0.5\n")
     out = run_cli("run", "c.toml", cwd=tmp_path)
-    assert out.returncode == 0 and "too small for the state" in out.stderr
+    assert out.returncode == 0 and "too small for the initial state" in out.stderr

@@ -78,13 +78,11 @@ def test_homogeneous_state_equals_homogeneous_solver():
     grid = phase_space_grid(8.0, 8, vg)
     P0 = vg.gaussian(1.0, 0.6)
     state = pde.ScalarField(grid, np.tile(P0, (8, 1)))
-    dt = 0.05
+    dt = 0.0625
     out = solve(p, state, 2.0, dt=dt)
-    hom = HomogeneousSolver(p, vg, dt=dt)
-    P = P0.copy()
-    for _ in range(40):
-        P = hom.step(P, dt)
-    assert np.max(np.abs(out.data - P[None, :])) < 1e-10 * P.max()
+    # the local step is the homogeneous solver's error-controlled segment of length dt
+    P = HomogeneousSolver(p, vg, tail_tol=0.99).run(2.0, P0, interval=dt, progress=False).P
+    assert np.max(np.abs(out.data - P[None, :])) < 1e-12 * P.max()
     assert np.max(np.abs(out.data - out.data[0])) < 1e-13 * P.max()
 
 

@@ -1,0 +1,841 @@
+"""Free cooling (tau = inf) in self-similar variables, and the homogeneous cooling state (HCS).
+
+Without a bath the gas cools for ever, T -> 0. Writing
+
+    P(v, t) = n / v0(t) f(c, s),    c = (v - u) / v0,    ds = Lambda n v0 dt   (hard rods)
+                                                           ds = Lambda n dt      (Maxwell),
+
+with u the (conserved) mean velocity, the equation for the shape f (int f dc = 1) becomes
+
+    df/ds = Q1(f, f) + zeta A f,     A f = -(1/2) d(c f)/dc,     d ln v0^2 / ds = -zeta,
+
+where Q1 is the collision integral at unit density and Lambda = 1 (the same discrete operator as
+everywhere, :class:`kinetic.operators.CollisionOperator`, on the c grid) and A the dilation
+(:mod:`kinetic.kernels.dilation`). f stays of order one at every t, so nothing under- or
+overflows: the temperature is carried as ln v0^2.
+
+Two cooling rates, kept apart on purpose:
+
+* ``zeta_d`` (the shape's): the value that holds the second moment of f fixed exactly, given the
+  discrete operator, ``zeta_d = -(c^2 . Q1(f)) / (w . f)``; it is what the dilation term uses.
+* ``zeta_e`` (the temperature's): 2 W1(f) / <c^2>, with W1 the pair-rule dissipation of f
+  (:meth:`CollisionOperator.dissipation`, a quadrature of the exact integral). The temperature
+  follows it. The two differ by the unresolved pairs' missing dissipation
+  (:meth:`CollisionOperator.missing_dissipation`): that energy is removed as a uniform
+  contraction (it lowers T, it does not change the shape). For Maxwell molecules zeta_e is
+  exactly (1 - r^2)/2 for every shape, so T(t) is exact; the test with content is the shape.
+
+Time stepping (:meth:`CoolingEquation.step`): the IMEX scheme ARS(2,2,2) of Ascher, Ruuth and
+Spiteri (1997) -- collisions explicit, the dilation implicit (its rate grows like c_max / dc, it
+would limit an explicit step), L-stable, second order, stiffly accurate. In every stage the
+cooling rate is solved for (a scalar fixed point, one banded solve per iteration) so that the
+second moment is exact; a steady state of the discrete equations (the discrete HCS) is a fixed
+point of the step. The embedded first-order solution f_n + h Q1(f_n) + h zeta_3 A Y_3 gives
+the local error estimate that sets the step (``rtol``).
+
+The HCS (:func:`cooling_state`) is the steady state of the same discrete equations, by Newton.
+For hard rods it has exponential tails and a finite kurtosis. The 1D inelastic Maxwell model has
+the exact scaling solution f(c) = 2 / (pi (1 + c^2)^2) (Baldassarri, Marini Bettolo Marconi and
+Puglisi, Europhys. Lett. 58, 14 (2002)), whose fourth moment diverges: there is no scaling
+state with a finite kurtosis. The solver then returns the grid's state, reports the kurtosis as
+infinite and compares the tail masses with the exact ones (see :func:`cooling_state`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from .grid import VelocityGrid
+from .homogeneous import clip_roundoff
+from .kernels.dilation import banded_form, dilation_matrix
+from .operators import CollisionOperator
+from .params import ParameterError, Parameters
+
+#: ARS(2,2,2) coefficients
+GAMMA = 1.0 - 1.0 / math.sqrt(2.0)
+DELTA = 1.0 - 1.0 / (2.0 * GAMMA)
+#: default spacing of the scaled grid, in thermal speeds
+DEFAULT_DC = 0.05
+#: band (fraction of the range) watched for tail mass, and its default tolerance on the
+#: fraction of the mass, second and fourth moments it may hold
+TAIL_BAND = 0.9
+DEFAULT_TAIL_TOL = 1e-6
+DEFAULT_NV_MAX = 4096
+DEFAULT_RTOL = 1e-4
+
+
+class CoolingError(RuntimeError):
+    """Free cooling cannot continue (a step cannot keep f non-negative, or the range cannot
+    hold the tail and the user asked for that to be an error)."""
+
+
+def default_cmax(params: Parameters) -> float:
+    """A scaled range that holds a unit Gaussian and, for hard rods, the HCS tail.
+
+    The hard-rod HCS decays as exp(-2 c / zeta) (collisional loss |c| f against the dilation
+    (zeta/2) c f'); with zeta ~ (1 - r^2) 2/sqrt(pi) (Gaussian estimate) the range holds 40 e-folds
+    of it. Maxwell tails are power laws; they are followed by extending the range as they grow.
+    """
+    c_gauss = math.sqrt(2.0 * 16.0 * math.log(10.0))     # exp(-c^2/2) = 1e-16
+    if params.kernel == "hard-rods" and params.r < 1.0:
+        zeta = (1.0 - params.r ** 2) * 2.0 / math.sqrt(math.pi)
+        return max(c_gauss, 20.0 * zeta + 3.0)
+    return c_gauss
+
+
+def scaled_grid(params: Parameters, nv: int | None = None, cmax: float | None = None,
+                dc: float = DEFAULT_DC) -> VelocityGrid:
+    """The default grid in c = (v - u)/v0: spacing ``dc``, range :func:`default_cmax`; nv even."""
+    cmax = default_cmax(params) if cmax is None else cmax
+    if nv is None:
+        nv = 2 * math.ceil(cmax / dc)
+    return VelocityGrid(int(nv), float(cmax))
+
+
+def tail_fractions(f: np.ndarray, grid: VelocityGrid, band: float = TAIL_BAND) -> np.ndarray:
+    """Fractions of the mass, second and fourth moments held by the cells with
+    |c| > band * cmax (the outer band, where a truncated range shows first)."""
+    c = grid.v
+    outer = np.abs(c) > band * grid.vmax
+    out = np.empty(3)
+    for i, m in enumerate((0, 2, 4)):
+        w = np.abs(c) ** m * f
+        total = w.sum()
+        out[i] = w[outer].sum() / total if total > 0 else 0.0
+    return out
+
+
+def tail_masses(f: np.ndarray, grid: VelocityGrid, sigmas=(3.0, 4.0)) -> list[float]:
+    """Mass fraction beyond ``k`` standard deviations (cell masses, the boundary cell split
+    linearly)."""
+    c, dc = grid.v, grid.dv
+    n = f.sum() * dc
+    u = (c * f).sum() * dc / n
+    s = math.sqrt(((c - u) ** 2 * f).sum() * dc / n)
+    out = []
+    for k in sigmas:
+        # fraction of each cell beyond |c - u| = k s
+        lo = np.clip((np.abs(c - u) + 0.5 * dc - k * s) / dc, 0.0, 1.0)
+        out.append(float((f * lo).sum() * dc / n))
+    return out
+
+
+class CoolingEquation:
+    """The scaled free-cooling equation df/ds = Q1(f) + zeta_d(f) A f on a grid in c (see the
+    module docstring), its diagnostics, its Jacobian and one ARS(2,2,2) step."""
+
+    def __init__(self, params: Parameters, grid: VelocityGrid):
+        if not params.free_cooling:
+            raise ParameterError("the scaled cooling equation is for tau = inf")
+        self.params = params
+        self.grid = grid
+        self.unit = Parameters(r=params.r, tau=math.inf, T_F=1.0, density=1.0, Lambda=1.0,
+                               kernel=params.kernel)
+        self.collision = CollisionOperator(self.unit, grid)
+        self.c2 = grid.v ** 2 * grid.dv
+        self.w4 = 1.0 + grid.v ** 4            # error weights: mass to fourth moment
+        self.set_dilation(None)
+
+    def set_dilation(self, f: np.ndarray | None) -> None:
+        """Build A for the state f (faces where f is not smooth take the upwind value; see
+        :mod:`kinetic.kernels.dilation`) and its energy functional w = A^T c^2 dc."""
+        self.A = dilation_matrix(self.grid.nv, self.grid.vmax, f)
+        self.w = self.A.T @ self.c2            # c2 . (A f) = w . f
+
+    # ------------------------------------------------------------------ diagnostics
+    def zeta_shape(self, f: np.ndarray, Qf: np.ndarray | None = None) -> float:
+        """zeta_d: the rate that holds sum c^2 f dc fixed, -(c^2 . Q1 f) / (w . f)."""
+        Qf = self.collision(f) if Qf is None else Qf
+        return float(-(self.c2 @ Qf) / (self.w @ f))
+
+    def zeta_energy(self, f: np.ndarray) -> float:
+        """zeta_e = 2 W1 / <c^2>: the pair-rule cooling rate, d ln T / ds."""
+        n = f.sum() * self.grid.dv
+        m2 = (self.c2 @ f) / n
+        return float(2.0 * self.collision.dissipation(f) / n / m2)
+
+    def missing_fraction(self, f: np.ndarray) -> float:
+        """Share of the pair-rule dissipation the unresolved pairs cannot carry out."""
+        W = self.collision.dissipation(f)
+        return float(self.collision.missing_dissipation(f) / W) if W > 0 else 0.0
+
+    def rate(self, f: np.ndarray) -> np.ndarray:
+        self.set_dilation(f)
+        Qf = self.collision(f)
+        return Qf + self.zeta_shape(f, Qf) * (self.A @ f)
+
+    def residual(self, f: np.ndarray, F: np.ndarray | None = None) -> float:
+        """max |F| over max of the largest single term (collisional loss nu f)."""
+        F = self.rate(f) if F is None else F
+        scale = np.max(self.collision.frequency(f) * np.abs(f))
+        return float(np.max(np.abs(F)) / scale)
+
+    def jacobian(self, f: np.ndarray) -> np.ndarray:
+        """Dense dF/df of F = Q1(f) + zeta_d(f) A f (zeta_d's own derivative included)."""
+        self.set_dilation(f)
+        JQ = self.collision.jacobian(f)
+        Qf = JQ @ f / 2.0
+        Af = self.A @ f
+        e = self.w @ f
+        zeta = -(self.c2 @ Qf) / e
+        grad = -((self.c2 @ JQ) * e - (self.c2 @ Qf) * self.w) / e ** 2
+        return JQ + zeta * self.A.toarray() + np.outer(Af, grad)
+
+    def recentre(self, f: np.ndarray) -> np.ndarray:
+        """Remove the first moment (round-off, amplified by the dilation at rate zeta/2) by an
+        infinitesimal shift, f + m1 df/dc; changes mass by O(m1 f_edge), energy by O(m1^2)."""
+        dc = self.grid.dv
+        n = f.sum() * dc
+        m1 = float((self.grid.v * f).sum() * dc / n)
+        if m1 == 0.0:
+            return f
+        df = np.empty_like(f)
+        df[1:-1] = f[2:] - f[:-2]
+        df[0] = f[1]
+        df[-1] = -f[-2]
+        return f + m1 * df / (2.0 * dc)
+
+    # ------------------------------------------------------------------ one step
+    def _implicit(self, theta: float, b: np.ndarray, energy: float,
+                  zeta0: float) -> tuple[np.ndarray, float]:
+        """Solve Y = b + theta zeta A Y with zeta such that c2 . Y = energy."""
+        target = energy - self.c2 @ b
+        zeta = zeta0
+        Y = b
+        for _ in range(30):
+            ab = banded_form(self.A, theta * zeta)
+            Y = scipy.linalg.solve_banded((2, 2), ab, b, check_finite=False)
+            wY = self.w @ Y
+            new = target / (theta * wY) if wY != 0 else 0.0
+            if abs(new - zeta) <= 1e-15 * max(abs(new), 1e-300):
+                zeta = new
+                break
+            zeta = new
+        ab = banded_form(self.A, theta * zeta)
+        Y = scipy.linalg.solve_banded((2, 2), ab, b, check_finite=False)
+        return Y, zeta
+
+    def step(self, f: np.ndarray, h: float) -> StepResult:
+        """One ARS(2,2,2) step of size h in s (see the module docstring); the dilation's
+        face choice is frozen at the start of the step."""
+        self.set_dilation(f)
+        energy = self.c2 @ f
+        Q1 = self.collision(f)
+        zeta_1 = self.zeta_shape(f, Q1)
+        z1e = self.zeta_energy(f)
+        b2 = f + h * GAMMA * Q1
+        Y2, zeta_2 = self._implicit(h * GAMMA, b2, energy, zeta_1)
+        Q2 = self.collision(Y2)
+        z2e = self.zeta_energy(Y2) if np.all(Y2 >= 0) else z1e
+        AY2 = self.A @ Y2
+        b3 = f + h * (DELTA * Q1 + (1.0 - DELTA) * Q2) + h * (1.0 - GAMMA) * zeta_2 * AY2
+        Y3, zeta_3 = self._implicit(h * GAMMA, b3, energy, zeta_2)
+        AY3 = self.A @ Y3
+        error = h * (1.0 - DELTA) * (Q2 - Q1) + h * (1.0 - GAMMA) * (zeta_2 * AY2 - zeta_3 * AY3)
+        d_log_scale = -h * (DELTA * z1e + (1.0 - DELTA) * z2e)
+        log_scale_error = abs(h * (1.0 - DELTA) * (z2e - z1e))
+        return StepResult(Y3, d_log_scale, error, log_scale_error, zeta_3)
+
+
+@dataclass
+class StepResult:
+    f: np.ndarray
+    d_log_scale: float          # change of ln v0^2 over the step
+    error: np.ndarray           # embedded error estimate of f
+    log_scale_error: float      # and of ln v0^2
+    zeta_shape: float
+
+
+# ---------------------------------------------------------------------------- the HCS
+@dataclass
+class CoolingStateResult:
+    """The homogeneous cooling state on a scaled grid, with error estimates.
+
+    ``cooling_rate`` is zeta* in dT/dt = -zeta* Lambda n T^{3/2} (hard rods; Haff's law
+    T = T0 / (1 + zeta* Lambda n sqrt(T0) t / 2)^2) or dT/dt = -zeta* Lambda n T (Maxwell).
+    Errors are absolute estimates of the grid error (the difference to the grid of twice the
+    spacing: 3 times the Richardson estimate at order 2, see :mod:`kinetic.steady`) plus the
+    truncation estimate of the range (tail band).
+    """
+
+    params: Parameters
+    grid: VelocityGrid
+    f: np.ndarray
+    converged: bool
+    residual: float
+    iterations: int
+    wall_s: float
+    kurtosis: float = float("nan")
+    kurtosis_grid: float = float("nan")
+    kurtosis_error: float = float("nan")
+    cooling_rate: float = float("nan")
+    cooling_rate_error: float = float("nan")
+    tail_mass_3: float = float("nan")
+    tail_mass_3_error: float = float("nan")
+    tail_mass_4: float = float("nan")
+    tail_mass_4_error: float = float("nan")
+    missing_dissipation: float = float("nan")
+    tail_fraction: float = float("nan")
+    message: str = ""
+    warnings: list = field(default_factory=list)
+    exact: dict = field(default_factory=dict)
+
+    @property
+    def c(self) -> np.ndarray:
+        return self.grid.v
+
+    def summary(self) -> dict:
+        return {
+            "kind": "homogeneous cooling state", "kurtosis": self.kurtosis,
+            "kurtosis_grid": self.kurtosis_grid, "kurtosis_error": self.kurtosis_error,
+            "cooling_rate": self.cooling_rate, "cooling_rate_error": self.cooling_rate_error,
+            "tail_mass_3": self.tail_mass_3, "tail_mass_3_error": self.tail_mass_3_error,
+            "tail_mass_4": self.tail_mass_4, "tail_mass_4_error": self.tail_mass_4_error,
+            "missing_dissipation": self.missing_dissipation,
+            "tail_fraction": self.tail_fraction, "converged": self.converged,
+            "residual": self.residual, "iterations": self.iterations, "nv": self.grid.nv,
+            "cmax": self.grid.vmax, "dc": self.grid.dv, "wall_s": self.wall_s,
+            "message": self.message, "warnings": list(self.warnings),
+            **({"exact": self.exact} if self.exact else {}),
+            **self.params.to_dict(),
+        }
+
+
+def maxwell_scaling_solution(c: np.ndarray) -> np.ndarray:
+    """The 1D inelastic Maxwell model's HCS, f(c) = 2 / (pi (1 + c^2)^2): unit mass and
+    variance, tails c^-4 (infinite fourth moment), independent of r."""
+    return 2.0 / (np.pi * (1.0 + c * c) ** 2)
+
+
+def maxwell_scaling_tail_mass(k: float) -> float:
+    """Mass of :func:`maxwell_scaling_solution` beyond |c| = k:
+    1 - (2/pi) (k/(1+k^2) + arctan k)."""
+    return 1.0 - (2.0 / math.pi) * (k / (1.0 + k * k) + math.atan(k))
+
+
+def newton_cooling_state(eq: CoolingEquation, f0: np.ndarray, tol: float = 1e-10,
+                         max_iter: int = 60) -> tuple[np.ndarray, bool, float, int, str]:
+    """Newton for F(f) = 0 with mass 1 and <c^2> = 1 fixed (two rows, implied by the others,
+    replaced by the constraints); backtracking line search that never accepts a larger
+    residual. Returns (f, converged, residual, iterations, message)."""
+    grid = eq.grid
+    dc = grid.dv
+    f = np.array(f0, dtype=np.float64)
+    F = eq.rate(f)
+    res = eq.residual(f, F)
+    it = 0
+    k_energy = int(np.argmin(np.abs(np.abs(grid.v) - 1.0)))
+    message = ""
+    while res > tol and it < max_iter:
+        it += 1
+        J = eq.jacobian(f)
+        k_mass = int(np.argmax(f))
+        rhs = -F
+        J[k_mass, :] = dc
+        rhs[k_mass] = 1.0 - f.sum() * dc
+        J[k_energy, :] = eq.c2
+        rhs[k_energy] = 1.0 - eq.c2 @ f
+        try:
+            delta = np.linalg.solve(J, rhs)
+        except np.linalg.LinAlgError:
+            message = f"singular Jacobian at iteration {it}"
+            break
+        if not np.all(np.isfinite(delta)):
+            message = f"non-finite Newton step at iteration {it}"
+            break
+        alpha = 1.0
+        norm0 = float(np.linalg.norm(F))
+        accepted = False
+        while alpha >= 1.0 / 1024:
+            f_try = f + alpha * delta
+            F_try = eq.rate(f_try)
+            if np.linalg.norm(F_try) < norm0:
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            message = (f"line search found no step that lowers the residual {res:.3g} "
+                       f"(iteration {it})")
+            break
+        f, F = f_try, F_try
+        res = eq.residual(f, F)
+    if np.min(f) < -1e-12 * np.max(f):
+        message = f"the solution has negative values (min {np.min(f):.3g})"
+        return f, False, res, it, message
+    f = np.maximum(f, 0.0)
+    converged = bool(res <= tol)
+    if not converged and not message:
+        message = f"residual {res:.3g} after {it} iterations (target {tol:g})"
+    return f, converged, res, it, message
+
+
+def relax_cooling_state(eq: CoolingEquation, f0: np.ndarray, s_max: float = 200.0,
+                        tol: float = 1e-8, rtol: float = 1e-4,
+                        max_steps: int = 20000) -> tuple[np.ndarray, float, str]:
+    """Time-step the scaled equation towards its steady state (the Newton fallback); stops
+    at residual ``tol``, at s_max, after max_steps or when the step underflows, and says
+    which."""
+    f = np.array(f0, dtype=np.float64)
+    h = 0.05
+    s = 0.0
+    steps = 0
+    res = eq.residual(f)
+    while res > tol:
+        if s >= s_max:
+            return f, res, f"stopped at s = {s:.3g} (s_max) with residual {res:.3g}"
+        if steps >= max_steps:
+            return f, res, f"stopped after {steps} steps with residual {res:.3g}"
+        if h < 1e-10:
+            return f, res, f"step size underflow at s = {s:.3g} (residual {res:.3g})"
+        st = eq.step(f, h)
+        err = _error_norm(eq, st)
+        if not clip_roundoff(st.f) or err > rtol:
+            h *= 0.5
+            continue
+        f = eq.recentre(st.f)
+        s += h
+        steps += 1
+        h = min(h * min(2.0, 0.9 * math.sqrt(rtol / max(err, 1e-300))), 5.0)
+        if steps % 10 == 0:
+            res = eq.residual(f)
+    return f, res, f"relaxed to s = {s:.3g} in {steps} steps"
+
+
+def _error_norm(eq: CoolingEquation, st: StepResult) -> float:
+    """Weighted relative L1 norm of the embedded error: sum |e| (1 + c^4) / sum f (1 + c^4),
+    i.e. a bound on the relative error of the mass and of the second and fourth moments; the
+    scale's error adds."""
+    num = float(np.abs(st.error) @ eq.w4)
+    den = float(np.abs(st.f) @ eq.w4)
+    return num / den + st.log_scale_error
+
+
+def _state_numbers(eq: CoolingEquation, f: np.ndarray) -> dict[str, float]:
+    grid = eq.grid
+    c, dc = grid.v, grid.dv
+    n = f.sum() * dc
+    m2 = (c * c * f).sum() * dc / n
+    m4 = (c ** 4 * f).sum() * dc / n
+    t3, t4 = tail_masses(f, grid)
+    return {"kurtosis": m4 / m2 ** 2, "cooling_rate": eq.zeta_energy(f),
+            "tail_mass_3": t3, "tail_mass_4": t4}
+
+
+def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
+                  tol: float = 1e-10, error_estimate: bool = True,
+                  initial: np.ndarray | None = None) -> CoolingStateResult:
+    """The homogeneous cooling state: Newton on the scaled equation (see the module docstring),
+    from a unit Gaussian; falls back to relaxing in s if Newton fails, and says so.
+
+    With ``error_estimate`` the same solve on the grid of twice the spacing (same range) gives
+    the error estimate of every reported number (their difference); the outer-band fraction of
+    the fourth moment bounds the truncation error of the kurtosis.
+
+    Maxwell kernel: the exact HCS has tails c^-4 and no finite kurtosis (module docstring); the
+    grid state is returned, ``kurtosis`` is inf, ``kurtosis_grid`` the truncated value (it grows
+    with the range), and ``exact`` holds the exact tail masses for comparison.
+    """
+    if not params.free_cooling:
+        raise ParameterError("the cooling state needs tau = inf")
+    if params.r == 1.0:
+        raise ParameterError("r = 1: elastic collisions do not cool; the state is any "
+                             "Gaussian (no cooling state to solve for)")
+    wall0 = time.perf_counter()
+    grid = grid if grid is not None else scaled_grid(params)
+    eq = CoolingEquation(params, grid)
+    f0 = grid.gaussian(1.0, 1.0) if initial is None else np.asarray(initial, dtype=float)
+    f, ok, res, its, message = newton_cooling_state(eq, f0, tol)
+    warnings: list[str] = []
+    if not ok:
+        f1, res1, why = relax_cooling_state(eq, f0)
+        f, ok, res, its2, message2 = newton_cooling_state(eq, f1, tol)
+        its += its2
+        warnings.append(f"Newton from a Gaussian failed ({message}); relaxed in time ({why}) "
+                        f"and restarted Newton: {'converged' if ok else message2}")
+        message = warnings[-1]
+    out = CoolingStateResult(params, grid, f, ok, res, its, 0.0, message=message,
+                             warnings=warnings)
+    nums = _state_numbers(eq, f)
+    out.kurtosis_grid = nums["kurtosis"]
+    out.cooling_rate = nums["cooling_rate"]
+    out.tail_mass_3, out.tail_mass_4 = nums["tail_mass_3"], nums["tail_mass_4"]
+    out.missing_dissipation = eq.missing_fraction(f)
+    fr = tail_fractions(f, grid)
+    out.tail_fraction = float(fr.max())
+    truncation = float(fr[2])   # relative effect on the fourth moment, at most
+    if error_estimate and grid.nv >= 64:
+        coarse = VelocityGrid(grid.nv // 2, grid.vmax)
+        eqc = CoolingEquation(params, coarse)
+        fc, okc, _, _, _ = newton_cooling_state(eqc, eqc.grid.gaussian(1.0, 1.0), tol)
+        numc = _state_numbers(eqc, fc)
+        for key in ("kurtosis", "cooling_rate", "tail_mass_3", "tail_mass_4"):
+            err = abs(nums[key] - numc[key])
+            if key == "kurtosis":
+                err += truncation * nums[key]
+            setattr(out, f"{key}_error", err if okc else float("nan"))
+        if not okc:
+            warnings.append("the coarse-grid solve for the error estimate did not converge")
+    if params.kernel == "maxwell":
+        out.kurtosis = math.inf
+        out.exact = {"cooling_rate": (1.0 - params.r ** 2) / 2.0,
+                     "tail_mass_3": maxwell_scaling_tail_mass(3.0),
+                     "tail_mass_4": maxwell_scaling_tail_mass(4.0), "kurtosis": "inf"}
+        warnings.append("Maxwell kernel: the exact cooling state 2/(pi (1+c^2)^2) has tails "
+                        "c^-4 and an infinite kurtosis; kurtosis_grid is the truncated grid "
+                        f"value at cmax = {grid.vmax:g} and grows with the range")
+    else:
+        out.kurtosis = out.kurtosis_grid
+        if out.tail_fraction > DEFAULT_TAIL_TOL:
+            warnings.append(f"{out.tail_fraction:.2g} of the fourth moment lies in the outer "
+                            f"band of the range (cmax = {grid.vmax:g}); increase cmax")
+    out.wall_s = time.perf_counter() - wall0
+    return out
+
+
+# ------------------------------------------------------------------- time-dependent runs
+COOLING_SERIES = ("t", "s", "density", "velocity", "temperature", "log_temperature",
+                  "kurtosis", "dissipation", "cooling_rate", "missing_dissipation",
+                  "tail_mass_3", "tail_mass_4", "tail_fraction", "nv", "vmax")
+
+
+@dataclass
+class CoolingCheckpoint:
+    """Everything a resumed free-cooling run needs to continue as the uninterrupted one."""
+
+    t: float
+    s: float
+    log_scale: float       # ln v0^2
+    velocity: float        # u, the conserved mean velocity
+    density: float
+    f: np.ndarray
+    grid: VelocityGrid
+    h: float
+    steps: int = 0
+    rejected: int = 0
+    extensions: int = 0
+    error_sum: float = 0.0
+    h_cap: float = math.inf      # the step bound learnt from rejected (non-positive) steps
+
+
+class FreeCoolingSolver:
+    """Free cooling in self-similar variables with error-controlled steps and a range that
+    follows the tails.
+
+    Parameters
+    ----------
+    params : physical parameters with tau = inf.
+    grid : scaled grid in c (default :func:`scaled_grid`).
+    rtol : local error tolerance per step (weighted norm, see :func:`_error_norm`).
+    tail_tol : largest fraction of the mass, second or fourth moment allowed in the outer band
+        (|c| > 0.9 cmax) before the range is extended (by whole cells: the old cells are kept
+        exactly, so the extension conserves everything).
+    nv_max : the cost bound; past it the range is no longer extended and the run says so in
+        its ``warnings``.
+    """
+
+    def __init__(self, params: Parameters, grid: VelocityGrid | None = None, *,
+                 rtol: float = DEFAULT_RTOL, tail_tol: float = DEFAULT_TAIL_TOL,
+                 nv_max: int = DEFAULT_NV_MAX, dt: float | None = None):
+        if not params.free_cooling:
+            raise ParameterError("FreeCoolingSolver is for tau = inf")
+        if not (0 < rtol < 1):
+            raise ParameterError(f"rtol = {rtol!r} is invalid; valid range (0, 1)")
+        if not (0 < tail_tol < 1):
+            raise ParameterError(f"tail_tol = {tail_tol!r} is invalid; valid range (0, 1)")
+        self.params = params
+        self.grid = grid if grid is not None else scaled_grid(params)
+        if nv_max < self.grid.nv:
+            raise ParameterError(f"nv_max = {nv_max} is below the grid's nv = {self.grid.nv}")
+        self.rtol = rtol
+        self.tail_tol = tail_tol
+        self.nv_max = int(nv_max)
+        self.h_max = math.inf if dt is None else float(dt)
+        self.equation = CoolingEquation(params, self.grid)
+
+    # ------------------------------------------------------------ scale and time maps
+    def _rate_factor(self, log_scale: float) -> float:
+        """ds/dt at scale v0 = exp(log_scale/2)."""
+        p = self.params
+        if p.kernel == "hard-rods":
+            return p.Lambda * p.density * math.exp(0.5 * log_scale)
+        return p.Lambda * p.density
+
+    def _dt_of_step(self, log_scale: float, d_log_scale: float, h: float) -> float:
+        """Real time of a step of size h in s, with ln v0^2 linear in s over the step."""
+        p = self.params
+        if p.kernel != "hard-rods":
+            return h / (p.Lambda * p.density)
+        zeta = -d_log_scale / h
+        base = math.exp(-0.5 * log_scale) / (p.Lambda * p.density)
+        x = 0.5 * zeta * h
+        return base * h * (math.expm1(x) / x if abs(x) > 1e-12 else 1.0 + 0.5 * x)
+
+    def initial_state(self, temperature: float | None = None,
+                      velocity: float = 0.0) -> CoolingCheckpoint:
+        T0 = self.params.T_F if temperature is None else temperature
+        f = self.grid.gaussian(1.0, 1.0)
+        m2 = (self.equation.c2 @ f) / (f.sum() * self.grid.dv)
+        return CoolingCheckpoint(0.0, 0.0, math.log(T0 / m2), velocity,
+                                 self.params.density, f, self.grid, 0.05)
+
+    def state_from_distribution(self, P: np.ndarray, vgrid: VelocityGrid) -> CoolingCheckpoint:
+        """Scaled state of a physical P(v) on ``vgrid`` (exact remap of mass, momentum and
+        energy onto the c grid; the range is extended first if P reaches beyond it)."""
+        from .homogeneous import remap_masses
+        from .moments import moments
+
+        m = moments(P, vgrid.v)
+        v0 = math.sqrt(m.temperature)
+        x = (vgrid.v - m.velocity) / v0
+        occupied = x[P > 0]
+        reach = float(np.max(np.abs(occupied))) + vgrid.dv / v0
+        grid = self.grid
+        if reach > grid.vmax - grid.dv:
+            grid = _extended(grid, reach + 2 * grid.dv)
+        f = remap_masses(x, P * vgrid.dv / m.density, grid)
+        self._set_grid(grid)
+        m2 = (self.equation.c2 @ f) / (f.sum() * grid.dv)
+        return CoolingCheckpoint(0.0, 0.0, math.log(m.temperature / m2), m.velocity,
+                                 m.density, f, grid, 0.05)
+
+    def _set_grid(self, grid: VelocityGrid) -> None:
+        if grid != self.grid:
+            self.grid = grid
+            self.equation = CoolingEquation(self.params, grid)
+
+    # ------------------------------------------------------------ the run
+    def run(self, t_end: float, state: CoolingCheckpoint | None = None, *,
+            interval: float | None = None, progress: bool | None = None,
+            on_output: Callable[[CoolingRun], None] | None = None,
+            initial_records: CoolingRun | None = None) -> CoolingRun:
+        """Integrate from the state's t to t_end, recording every ``interval`` (multiples of
+        it, and t_end). ``on_output`` receives the partial run at every record (checkpoints);
+        a resumed run passes the stored records and continues exactly."""
+        from .homogeneous import _Progress
+
+        st = self.initial_state() if state is None else state
+        self._set_grid(st.grid)
+        if not (t_end > st.t):
+            raise ParameterError(f"t_end = {t_end!r} must exceed the start time {st.t:g}")
+        if interval is None:
+            interval = (t_end - st.t) / 100.0
+        if not (interval > 0 and math.isfinite(interval)):
+            raise ParameterError(f"interval = {interval!r} is invalid; valid range (0, inf)")
+        n_records = (t_end - st.t) / interval
+        if n_records > 1e6:
+            raise ParameterError(f"interval = {interval:g} asks for {n_records:.3g} records; "
+                                 "at most 1e6")
+        wall0 = time.perf_counter()
+        run = initial_records if initial_records is not None else CoolingRun(self.params)
+        run.rtol, run.tail_tol, run.nv_max = self.rtol, self.tail_tol, self.nv_max
+        f = st.f.copy()
+        t, s, log_scale = st.t, st.s, st.log_scale
+        h = st.h
+        counters = {"steps": st.steps, "rejected": st.rejected, "extensions": st.extensions}
+        error_sum = st.error_sum
+        h_cap = st.h_cap
+
+        def checkpoint() -> CoolingCheckpoint:
+            return CoolingCheckpoint(t, s, log_scale, st.velocity, st.density, f.copy(),
+                                     self.grid, h, counters["steps"], counters["rejected"],
+                                     counters["extensions"], error_sum, h_cap)
+
+        if not run.records["t"]:
+            run.record(self, checkpoint())
+        show = sys.stderr.isatty() if progress is None else progress
+        bar = _Progress(st.t, t_end, show)
+        k_out = math.floor(t / interval * (1 + 1e-12)) + 1
+        next_out = min(k_out * interval, t_end)
+        eq = self.equation
+        while t < t_end * (1 - 1e-14):
+            h_try = min(h, self.h_max * self._rate_factor(log_scale))
+            landing = False
+            # does this step pass the next output time? then land on it exactly
+            st_try = None
+            for _ in range(8):
+                st_try = eq.step(f, h_try)
+                dt = self._dt_of_step(log_scale, st_try.d_log_scale, h_try)
+                if t + dt <= next_out * (1 + 1e-13):
+                    landing = abs(t + dt - next_out) <= 1e-12 * max(next_out, 1e-300)
+                    break
+                h_try = h_try * _land_fraction(self, log_scale, st_try, h_try, next_out - t)
+                landing = True
+            err = _error_norm(eq, st_try)
+            ok_positive = clip_roundoff(st_try.f)
+            if not ok_positive or err > self.rtol:
+                counters["rejected"] += 1
+                factor = 0.5 if not ok_positive else max(0.2, 0.9 * math.sqrt(self.rtol / err))
+                h = h_try * factor
+                if not ok_positive:       # the explicit collisions' stability bound, roughly
+                    h_cap = 0.9 * h_try
+                if h < 1e-12:
+                    raise CoolingError(f"step size underflow at t = {t:.6g} (s = {s:.6g}): "
+                                       "the scaled state cannot be kept non-negative")
+                continue
+            # accept
+            f = eq.recentre(st_try.f)
+            s += h_try
+            t = next_out if landing else t + self._dt_of_step(log_scale, st_try.d_log_scale,
+                                                              h_try)
+            log_scale += st_try.d_log_scale
+            error_sum += err
+            counters["steps"] += 1
+            grow = 2.0 if err == 0 else min(2.0, 0.9 * math.sqrt(self.rtol / err))
+            h = max(h_try * grow, h) if landing else h_try * grow
+            h_cap *= 1.05
+            h = min(h, h_cap)
+            bar.update(t)
+            # follow the tails
+            fr = tail_fractions(f, self.grid)
+            if fr.max() > self.tail_tol:
+                f = self._extend(f, run, t, fr, counters)
+                eq = self.equation
+            if t >= next_out * (1 - 1e-13):
+                t = next_out
+                run.record(self, checkpoint())
+                if on_output is not None:
+                    on_output(run)
+                k_out += 1
+                next_out = min(k_out * interval, t_end)
+        bar.close()
+        run.wall_s += time.perf_counter() - wall0
+        run.checkpoint = checkpoint()
+        return run
+
+    def _extend(self, f: np.ndarray, run: CoolingRun, t: float, fr: np.ndarray,
+                counters: dict) -> np.ndarray:
+        """Extend the range by whole cells (1.5x) so that the old cells are kept as they
+        are; past nv_max, warn once per doubling of the band's share instead."""
+        grid = self.grid
+        new_nv = 2 * math.ceil(1.5 * grid.nv / 2)
+        if new_nv > self.nv_max:
+            new_nv = self.nv_max - (self.nv_max % 2)
+        if new_nv <= grid.nv:
+            worst = float(fr.max())
+            if worst > 2 * run.tail_warned:
+                run.tail_warned = worst
+                run.warn(f"t = {t:.6g}: the range cannot follow the tail at the cost bound "
+                         f"nv_max = {self.nv_max} (cmax = {grid.vmax:.4g}): {fr[0]:.2g} of "
+                         f"the mass, {fr[1]:.2g} of the energy and {fr[2]:.2g} of the fourth "
+                         f"moment lie in the outer band |c| > {TAIL_BAND:g} cmax (tolerance "
+                         f"{self.tail_tol:g}); raise nv_max")
+            return f
+        pad = (new_nv - grid.nv) // 2
+        new_grid = VelocityGrid(new_nv, grid.vmax + pad * grid.dv)
+        g = np.zeros(new_nv)
+        g[pad:pad + grid.nv] = f
+        self._set_grid(new_grid)
+        counters["extensions"] += 1
+        return g
+
+
+def _land_fraction(solver: FreeCoolingSolver, log_scale: float, st: StepResult, h: float,
+                   remaining: float) -> float:
+    """Factor on h that makes the step's real time equal ``remaining`` (closed form with the
+    step's mean cooling rate)."""
+    p = solver.params
+    if p.kernel != "hard-rods":
+        return remaining * p.Lambda * p.density / h
+    zeta = -st.d_log_scale / h
+    base = math.exp(-0.5 * log_scale) / (p.Lambda * p.density)
+    x = remaining / base
+    if abs(zeta) * x < 1e-12:
+        return x / h
+    return (2.0 / zeta) * math.log1p(0.5 * zeta * x) / h
+
+
+def _extended(grid: VelocityGrid, cmax: float) -> VelocityGrid:
+    pad = math.ceil((cmax - grid.vmax) / grid.dv)
+    return VelocityGrid(grid.nv + 2 * pad, grid.vmax + pad * grid.dv)
+
+
+@dataclass
+class CoolingRun:
+    """A free-cooling run: records of the physical moments and of the scaled state."""
+
+    params: Parameters
+    records: dict = field(default_factory=lambda: {k: [] for k in COOLING_SERIES})
+    snapshots: list = field(default_factory=list)        # scaled f per record
+    snapshot_grids: list = field(default_factory=list)   # its c grid
+    warnings: list = field(default_factory=list)
+    tail_warned: float = 0.0
+    wall_s: float = 0.0
+    rtol: float = DEFAULT_RTOL
+    tail_tol: float = DEFAULT_TAIL_TOL
+    nv_max: int = DEFAULT_NV_MAX
+    checkpoint: CoolingCheckpoint | None = None
+    extra: dict = field(default_factory=dict)
+
+    def warn(self, message: str) -> None:
+        self.warnings.append(message)
+        print(f"kinetic: warning: {message}", file=sys.stderr)
+
+    def record(self, solver: FreeCoolingSolver, cp: CoolingCheckpoint) -> None:
+        eq = solver.equation
+        f, grid = cp.f, cp.grid
+        dc = grid.dv
+        n1 = f.sum() * dc
+        m2 = (eq.c2 @ f) / n1
+        m4 = (grid.v ** 4 * f).sum() * dc / n1
+        log_T = cp.log_scale + math.log(m2)
+        zeta_e = eq.zeta_energy(f)
+        t3, t4 = tail_masses(f, grid)
+        rate = solver._rate_factor(cp.log_scale)
+        with np.errstate(over="ignore", under="ignore"):
+            T = math.exp(log_T) if log_T > -745 else 0.0
+            W = 0.5 * zeta_e * T * rate
+        values = {"t": cp.t, "s": cp.s, "density": cp.density * n1, "velocity": cp.velocity,
+                  "temperature": T, "log_temperature": log_T, "kurtosis": m4 / m2 ** 2,
+                  "dissipation": W, "cooling_rate": zeta_e,
+                  "missing_dissipation": eq.missing_fraction(f),
+                  "tail_mass_3": t3, "tail_mass_4": t4,
+                  "tail_fraction": float(tail_fractions(f, grid).max()),
+                  "nv": grid.nv, "vmax": grid.vmax * math.exp(0.5 * cp.log_scale)}
+        for k in COOLING_SERIES:
+            self.records[k].append(values[k])
+        self.snapshots.append(f.copy())
+        self.snapshot_grids.append(grid)
+        self.checkpoint = cp
+
+    @property
+    def series(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v, dtype=np.float64) for k, v in self.records.items()}
+
+    @property
+    def t(self) -> float:
+        return float(self.records["t"][-1])
+
+    def snapshot(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(v, P) of record i in physical units (P normalised to the density)."""
+        c, f = self.snapshot_grids[i].v, self.snapshots[i]
+        s = self.records
+        v0 = math.exp(0.5 * (s["log_temperature"][i])) / math.sqrt(_m2(f, c))
+        return s["velocity"][i] + v0 * c, s["density"][i] * f / (f.sum() * (c[1] - c[0])) / v0
+
+    def scaled_snapshot(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(c, f) of record i with c = (v - u)/sqrt(T): unit mass and variance."""
+        c, f = self.snapshot_grids[i].v, self.snapshots[i]
+        sd = math.sqrt(_m2(f, c))
+        f = f / (f.sum() * (c[1] - c[0]))
+        return c / sd, f * sd
+
+    def summary(self) -> dict:
+        last = {k: float(v[-1]) for k, v in self.series.items()}
+        cp = self.checkpoint
+        last.update(steps=cp.steps if cp else 0, rejected_steps=cp.rejected if cp else 0,
+                    range_extensions=cp.extensions if cp else 0, wall_s=self.wall_s,
+                    step_error_estimate=cp.error_sum if cp else 0.0,
+                    rtol=self.rtol, tail_tol=self.tail_tol, nv_max=self.nv_max,
+                    warnings=list(self.warnings))
+        return last
+
+
+def _m2(f: np.ndarray, c: np.ndarray) -> float:
+    return float((c * c * f).sum() / f.sum())

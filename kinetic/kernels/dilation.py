@@ -1,0 +1,87 @@
+"""The dilation operator of free cooling in self-similar variables, on a uniform grid.
+
+In the variable c = (v - u) / v0(t) (v0 the thermal speed), free cooling adds the term
+
+    A f = -(1/2) d(c f)/dc                                     (times the cooling rate zeta),
+
+a dilation: the distribution spreads outward in c while v0 shrinks. It is discretised in flux
+form, F_i = c_i f_i (face i between cells i-1 and i), with upwind-biased face values of the
+kappa family (van Leer 1985): for c_i > 0,
+
+    f_i^face = f_{i-1} + (1 + kappa)/4 (f_i - f_{i-1}) + (1 - kappa)/4 (f_{i-1} - f_{i-2}),
+
+mirrored for c_i < 0. In the bulk kappa = 0 (Fromm's scheme); in the outer band
+|c| > 0.8 cmax kappa = -1 (linear upwind). Both are second order. Measured on the hard-rod HCS
+(r = 0.7, kurtosis against dc = 0.1, 0.05, 0.025): linear upwind alone errs by -0.032, -0.0095,
+-0.0023, a central flux by +0.033, +0.0084, +0.0021, Fromm by -0.0035, -0.0005, -0.0001. The
+outer band is linear upwind because the flow there is outward and its spurious root (about
+1/3 per cell, positive) decays towards the edge, whereas Fromm's (-4.2) and the central scheme's
+(-1) oscillate and the zero-flux edge would excite them. Where the profile is not smooth at the
+scale of a cell (a face value outside [f_up / 2, 2 f_up], e.g. the front of a tail entering the
+empty cells of a freshly extended range), the face takes the first-order upwind value f_up, so
+that no face value is ever negative; the solvers make this choice from the state at the start
+of a step. Both outer faces carry zero flux (mass is conserved exactly; what reaches the edge
+stays in the edge cell, and the solvers watch that band).
+
+Discrete identities (all exact): sum_k (A f)_k dc = 0 (mass); the energy functional
+sum_k c_k^2 (A f)_k dc = w . f with w = A^T (c^2 dc) (linear in f; the solvers fix the cooling
+rate with it so that the second moment is held exactly).
+
+The operator is a 5-band matrix; :func:`dilation_matrix` returns it as a scipy sparse matrix and
+:func:`banded_form` in the layout of ``scipy.linalg.solve_banded`` (l = u = 2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+#: kappa of the bulk and of the outer band, and where the band begins (fraction of cmax)
+KAPPA_BULK = 0.0
+KAPPA_EDGE = -1.0
+EDGE_BAND = 0.8
+
+
+def dilation_matrix(nv: int, cmax: float, f: np.ndarray | None = None) -> sparse.csr_matrix:
+    """A = -(1/2) d(c f)/dc on ``nv`` cells of [-cmax, cmax] (module docstring); with a state
+    ``f``, faces where it is not smooth at the cell scale take the upwind value."""
+    dc = 2.0 * cmax / nv
+    i = np.arange(1, nv)                              # interior faces; F_0 = F_nv = 0
+    c = -cmax + i * dc
+    c[np.abs(c) < 1e-12 * dc] = 0.0
+    right = c > 0
+    kappa = np.where(np.abs(c) < EDGE_BAND * cmax, KAPPA_BULK, KAPPA_EDGE)
+    down = 0.25 * (1.0 + kappa)                       # downwind cell
+    up2 = -0.25 * (1.0 - kappa)                       # second upwind cell
+    up1 = 1.0 - down - up2                            # upwind cell
+    k_down = np.where(right, i, i - 1)
+    k_up1 = np.where(right, i - 1, i)
+    k_up2 = np.clip(np.where(right, i - 2, i + 1), 0, nv - 1)
+    if f is not None:
+        f = np.asarray(f, dtype=np.float64)
+        face = down * f[k_down] + up1 * f[k_up1] + up2 * f[k_up2]
+        rough = (face < 0.5 * f[k_up1]) | (face > 2.0 * f[k_up1])
+        down = np.where(rough, 0.0, down)
+        up1 = np.where(rough, 1.0, up1)
+        up2 = np.where(rough, 0.0, up2)
+    rows, cols, vals = [], [], []
+    for k, w in ((k_down, down), (k_up1, up1), (k_up2, up2)):
+        phi = w * c / dc
+        # D f_{i-1} gets +F_i / dc, D f_i gets -F_i / dc; A = -D / 2
+        rows += [i - 1, i]
+        cols += [k, k]
+        vals += [-0.5 * phi, 0.5 * phi]
+    return sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
+                                                     np.concatenate(cols))), shape=(nv, nv))
+
+
+def banded_form(A: sparse.spmatrix, theta: float) -> np.ndarray:
+    """``I - theta A`` in the (l = 2, u = 2) banded layout of ``scipy.linalg.solve_banded``."""
+    n = A.shape[0]
+    coo = sparse.coo_matrix(A)
+    if coo.nnz and np.max(np.abs(coo.row - coo.col)) > 2:
+        raise ValueError("the dilation operator has at most two bands each side")
+    ab = np.zeros((5, n))
+    np.add.at(ab, (2 + coo.row - coo.col, coo.col), -theta * coo.data)
+    ab[2] += 1.0
+    return ab
