@@ -69,6 +69,8 @@ TAIL_BAND = 0.9
 DEFAULT_TAIL_TOL = 1e-6
 DEFAULT_NV_MAX = 4096
 DEFAULT_RTOL = 1e-4
+#: default range of the Maxwell cooling state: its energy beyond cmax is 4/(pi cmax), 3 %
+MAXWELL_CMAX = 40.0
 
 
 class CoolingError(RuntimeError):
@@ -448,7 +450,11 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
         raise ParameterError("r = 1: elastic collisions do not cool; the state is any "
                              "Gaussian (no cooling state to solve for)")
     wall0 = time.perf_counter()
-    grid = grid if grid is not None else scaled_grid(params)
+    if grid is None:
+        grid = scaled_grid(params, cmax=MAXWELL_CMAX if params.kernel == "maxwell" else None)
+    from .steady import check_memory
+
+    check_memory(grid.nv)
     eq = CoolingEquation(params, grid)
     f0 = grid.gaussian(1.0, 1.0) if initial is None else np.asarray(initial, dtype=float)
     f, ok, res, its, message = newton_cooling_state(eq, f0, tol)

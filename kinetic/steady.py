@@ -255,6 +255,7 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
     grid = grid if grid is not None else VelocityGrid.for_parameters(params)
     check_memory(grid.nv)
     notes: list[str] = []
+    refined: list[str] = []
     while True:
         result = _solve(params, grid, tol, initial, max_iter, fallback)
         if result.tail_fraction <= tail_tol or not default_grid or not result.converged:
@@ -283,14 +284,16 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
                               f"error {rel:.3g} at nv = {grid.nv}, and nv = {finer.nv} is "
                               f"beyond the cost bound (nv_max = {nv_max} or memory)")
             break
-        notes.append(f"refined to nv = {finer.nv} (estimated relative error {rel:.3g} > "
-                     f"{target:g} at nv = {grid.nv})")
+        refined.append(f"refined to nv = {finer.nv} (estimated relative error {rel:.3g} > "
+                       f"{target:g} at nv = {grid.nv})")
         grid = finer
         result = _solve(params, grid, tol, None, max_iter, fallback)
     if result.tail_fraction > tail_tol:
         notes.append(f"{result.tail_fraction:.2g} of the fourth moment lies in the outer tenth "
                      f"of the range (vmax = {grid.vmax:.4g}); increase vmax")
     result.warnings = notes + result.warnings
+    if refined:
+        result.message = "; ".join(refined + ([result.message] if result.message else []))
     result.wall_s = time.perf_counter() - wall0
     return result
 

@@ -48,8 +48,10 @@ def test_cli_steady_json(tmp_path):
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)             # exactly one JSON object
     for key in ("temperature", "kurtosis", "density", "momentum", "dissipation",
-                "energy_balance_residual", "converged", "residual", "nv", "vmax", "wall_s"):
+                "energy_balance_residual", "converged", "residual", "nv", "vmax", "wall_s",
+                "temperature_error", "kurtosis_error", "warnings"):
         assert key in d
+    assert 0 < d["temperature_error"] < 1e-4 and 0 < d["kurtosis_error"] < 1e-2
     assert d["converged"] and d["residual"] < 1e-10 and abs(d["energy_balance_residual"]) < 1e-4
     assert (tmp_path / "s.h5").exists() and (tmp_path / "s.png").exists()
     assert kinetic.load(tmp_path / "s.h5").temperature == d["temperature"]
@@ -60,11 +62,17 @@ def test_cli_steady_json(tmp_path):
     ["steady", "--kernel", "bgk"], ["steady", "--out", "nodir/s.h5"], ["steady", "--tau", "x"],
     ["run", "missing.toml"], ["run", "bad.toml"], ["run", "unknown.toml"],
     ["run", "ok.toml", "--out", "nodir/r.h5"],
+    # a grid too coarse for the bath temperature; a memory request beyond the machine
+    ["steady", "--tf", "0.01", "--vmax", "10", "--nv", "16"], ["steady", "--nv", "100000000"],
+    ["steady", "--tau", "inf", "--nv", "100000000"], ["steady", "--tol", "2"],
+    ["steady", "--tau", "inf", "--r", "1"], ["run", "cfl.toml"], ["run", "huge.toml"],
 ])
 def test_cli_bad_input(tmp_path, args):
     (tmp_path / "bad.toml").write_text("[physics\nr = 0.7\n")
     (tmp_path / "unknown.toml").write_text("[physics]\nr = 0.7\nrr = 1\n[run]\nt_end = 1\n")
     (tmp_path / "ok.toml").write_text("[run]\nt_end = 1\n")
+    (tmp_path / "cfl.toml").write_text("[run]\nt_end = 1\ncfl = 0.5\n")
+    (tmp_path / "huge.toml").write_text("[grid]\nnv = 100000000\n[run]\nt_end = 1\n")
     before = set(os.listdir(tmp_path))
     out = run_cli(*args, cwd=tmp_path)
     assert out.returncode == 2
@@ -72,6 +80,23 @@ def test_cli_bad_input(tmp_path, args):
     assert len(lines) == 1 and lines[0].startswith("kinetic: error:"), out.stderr
     assert "Traceback" not in out.stderr and out.stdout == ""
     assert set(os.listdir(tmp_path)) == before
+
+
+def test_cli_cooling_state_json(tmp_path):
+    out = run_cli("steady", "--tau", "inf", "--r", "0.5", "--json", "--out", "h.h5",
+                  cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    for key in ("kurtosis", "kurtosis_error", "cooling_rate", "cooling_rate_error",
+                "tail_mass_3", "tail_mass_3_error", "tail_mass_4", "tail_mass_4_error"):
+        assert isinstance(d[key], float), key
+    assert d["converged"] and d["warnings"] == []
+    back = kinetic.load(tmp_path / "h.h5")
+    assert back.kurtosis == d["kurtosis"] and (tmp_path / "h.png").exists()
+    out = run_cli("steady", "--tau", "inf", "--kernel", "maxwell", "--json", "--out", "m.h5",
+                  cwd=tmp_path)
+    d = json.loads(out.stdout)
+    assert out.returncode == 0 and d["kurtosis"] == "inf" and "infinite" in out.stderr
 
 
 def test_unknown_key_lists_valid_ones(tmp_path):
