@@ -37,6 +37,11 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
     xs = [sim.records.snap_x[k] for k in snaps]
     out: dict = {"model": sim.model, "t": sim.t, "t_equil": t_equil, "seed": sim.seed,
                  "n": p.n, "length": p.length, "r": p.r}
+    if vs and sim.model == "dsmc" and getattr(p, "rescale", False):
+        for a in (3, 4):
+            share = [float(np.mean(np.abs(np.asarray(v)[:, 0] - np.mean(v))
+                                   > a * np.std(np.asarray(v)[:, 0]))) for v in vs]
+            out[f"tail_mass_{a}"], out[f"tail_mass_{a}_err"] = obs.blocking_error(np.array(share))
     if vs:
         temps = [float(np.mean(np.var(np.asarray(v).reshape(len(v), -1), axis=0))) for v in vs]
         out["temperature"], out["temperature_err"] = obs.blocking_error(np.array(temps))
@@ -60,6 +65,11 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
             out["energy_balance_residual"] = (inj - W) / W if W > 0 else float("nan")
             out["energy_balance_residual_err"] = math.hypot(dinj, eb["dissipation_err"]) / W \
                 if W > 0 else float("nan")
+        elif sim.model == "dsmc" and p.rescale:
+            # free cooling held at T = T_F: W is the cooling, dT/dt = -2 W = -zeta* rate T
+            rate = p.Lambda * p.density * (math.sqrt(T_F) if p.kernel == "hard-rods" else 1.0)
+            out["cooling_rate"] = 2.0 * eb["dissipation"] / (rate * T_F)
+            out["cooling_rate_err"] = 2.0 * eb["dissipation_err"] / (rate * T_F)
         else:
             out["energy_balance_residual"] = eb["residual"]
             out["energy_balance_residual_err"] = eb["residual_err"]

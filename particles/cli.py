@@ -93,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
                            help="collision-rate prefactor (1 for point particles)")
             s.add_argument("--dt", type=_f, default=None, help="DSMC time step (< tau)")
             s.add_argument("--l", type=_f, default=None, help="collision range")
+            s.add_argument("--rescale", action="store_true",
+                           help="free cooling (--tau inf, homogeneous): dilate the velocities "
+                           "back to the variance T_F after every step (samples the cooling "
+                           "state)")
     return ap
 
 
@@ -105,7 +109,7 @@ def make_params(a: argparse.Namespace):
         return WallsParameters(T=a.tf, delta=a.delta, max_events=a.max_events, **common)
     mode = "homogeneous" if a.homogeneous else a.mode
     return DSMCParameters(tau=a.tau, T_F=a.tf, Lambda=a.Lambda, kernel=a.kernel, mode=mode,
-                          dt=a.dt, l=a.l, **common)
+                          dt=a.dt, l=a.l, rescale=a.rescale, **common)
 
 
 def _clean(d: dict) -> dict:

@@ -137,6 +137,9 @@ class DSMCParameters:
     mode: ``1d`` (ring with positions), ``homogeneous`` (mean field), ``2d`` (periodic square
     of side L). l: collision range (default 2 / n in 1D, sqrt(4 / (pi n)) in 2D: about four
     candidates). dt: time step (default min(tau/20, 0.05 / (Lambda n sqrt(T_F)))).
+    rescale: free cooling (tau = inf, homogeneous) with the velocities dilated back to the
+    variance T_F after every step, so that a long run samples the cooling state at a fixed
+    cost per collision time (see :func:`particles.kernels.dsmc.dsmc_homogeneous_chunk`).
     """
 
     n: int = 200
@@ -150,6 +153,7 @@ class DSMCParameters:
     dt: float | None = None
     l: float | None = None
     n_boxes: int = 100
+    rescale: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in DSMC_MODES:
@@ -172,6 +176,11 @@ class DSMCParameters:
         if self.dt >= self.tau:
             raise ParticleParameterError(
                 f"dt = {self.dt:g} is out of range; valid (0, tau = {self.tau:g})")
+        if not isinstance(self.rescale, bool):
+            raise ParticleParameterError(f"rescale = {self.rescale!r} is invalid; valid: bool")
+        if self.rescale and (self.mode != "homogeneous" or self.tau != math.inf):
+            raise ParticleParameterError("rescale (velocity rescaling of free cooling) needs "
+                                         "--mode homogeneous and --tau inf")
         if self.l is None:
             default = 2.0 / self.density if self.mode != "2d" else math.sqrt(
                 4.0 / (math.pi * self.density))
@@ -392,7 +401,7 @@ class DSMC(Simulation):
         hard = p.kernel == "hard-rods"
         if p.mode == "homogeneous":
             dsmc_homogeneous_chunk(self.v.reshape(-1), p.length, p.r, p.Lambda, hard, p.tau,
-                                   p.T_F, p.dt, n_steps, seed, stats)
+                                   p.T_F, p.dt, n_steps, seed, stats, p.rescale)
         elif p.mode == "1d":
             # contiguous 1D views; the kernel permutes them into position order
             dsmc_ring_chunk(self.x.reshape(-1), self.v.reshape(-1), p.length, p.r, p.Lambda,

@@ -13,7 +13,7 @@ from particles.analysis import d2_radii, summarize
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters, WallsMD, WallsParameters
 
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
-TASK_VERSION = 5
+TASK_VERSION = 6
 
 
 def _hist(vs, scale: bool, bins: int = 61, vrange=None) -> dict:
@@ -59,7 +59,8 @@ def walls(spec: dict) -> dict:
 def dsmc(spec: dict) -> dict:
     p = DSMCParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"],
                        Lambda=spec.get("Lambda", 1.0), kernel=spec.get("kernel", "hard-rods"),
-                       mode=spec["mode"], dt=spec.get("dt"), l=spec.get("l"))
+                       mode=spec["mode"], dt=spec.get("dt"), l=spec.get("l"),
+                       rescale=spec.get("rescale", False))
     sim = DSMC(p, seed=spec.get("seed", 0))
     if "wave" in spec:                       # density wave initial condition (1D)
         A = spec["wave"]
@@ -180,6 +181,62 @@ def kinetic_wave(spec: dict) -> dict:
             "T_steady": float(np.mean(s["temperature"][0]))}
 
 
+def kinetic_hcs(spec: dict) -> dict:
+    """The cooling state by Newton on the default grid (with its error estimates), and the
+    kurtosis on grids of twice and half the spacing (convergence)."""
+    import kinetic
+    from kinetic.cooling import cooling_state, scaled_grid
+
+    p = kinetic.Parameters(r=spec["r"], tau=math.inf, kernel=spec.get("kernel", "hard-rods"))
+    st = cooling_state(p)
+    out = {k: getattr(st, k) for k in (
+        "kurtosis", "kurtosis_error", "cooling_rate", "cooling_rate_error", "tail_mass_3",
+        "tail_mass_3_error", "tail_mass_4", "tail_mass_4_error", "missing_dissipation",
+        "converged")}
+    out.update(nv=st.grid.nv, cmax=st.grid.vmax, warnings=st.warnings)
+    g = scaled_grid(p)
+    out["convergence"] = []
+    for factor in (0.5, 1.0, 2.0):
+        nv = 2 * round(g.nv * factor / 2)
+        s2 = st if factor == 1.0 else cooling_state(p, kinetic.VelocityGrid(nv, g.vmax),
+                                                    error_estimate=False)
+        out["convergence"].append({"dc": 2 * g.vmax / nv, "kurtosis": s2.kurtosis,
+                                   "missing_dissipation": s2.missing_dissipation})
+    return out
+
+
+def kinetic_cooling_run(spec: dict) -> dict:
+    """Free cooling on the defaults (scaled variables, error-controlled steps, the range
+    following the tails), from a Gaussian at T_F = 1: the moment series, the warnings and the
+    scaled P(c) at the requested times."""
+    import kinetic
+    from kinetic.cooling import FreeCoolingSolver
+
+    p = kinetic.Parameters(r=spec["r"], tau=math.inf, kernel=spec.get("kernel", "hard-rods"))
+    run = FreeCoolingSolver(p).run(spec["t_end"], interval=spec["interval"], progress=False)
+    s = run.series
+    out = {k: s[k].tolist() for k in ("t", "density", "temperature", "log_temperature",
+                                      "kurtosis", "cooling_rate", "tail_mass_3",
+                                      "tail_mass_4", "tail_fraction", "nv")}
+    out["warnings"] = list(run.warnings)
+    out["summary"] = {k: v for k, v in run.summary().items() if k != "warnings"}
+    out["profiles"] = []
+    for t in spec.get("profile_times", []):
+        i = int(np.argmin(np.abs(s["t"] - t)))
+        c, f = run.scaled_snapshot(i)
+        out["profiles"].append({"t": float(s["t"][i]), "c": c.tolist(), "f": f.tolist()})
+    return out
+
+
+def maxwell_fourier(spec: dict) -> dict:
+    """The exact finite-time Maxwell solution (validation.references), on a fixed c grid."""
+    from .references import maxwell_free_cooling
+
+    c = np.linspace(-spec["cmax"], spec["cmax"], int(round(2 * spec["cmax"] / spec["dc"])) + 1)
+    F = maxwell_free_cooling(spec["r"], spec["times"], c)
+    return {"c": c.tolist(), "times": list(spec["times"]), "f": F.tolist()}
+
+
 def benchmarks(spec: dict) -> dict:
     from validation import bench_kinetic, bench_particles
     from validation.machine import machine_info
@@ -192,7 +249,9 @@ def benchmarks(spec: dict) -> dict:
 
 
 KINDS = {"ring": ring, "walls": walls, "dsmc": dsmc, "kinetic_steady": kinetic_steady,
-         "kinetic_wave": kinetic_wave, "benchmarks": benchmarks}
+         "kinetic_wave": kinetic_wave, "kinetic_hcs": kinetic_hcs,
+         "kinetic_cooling_run": kinetic_cooling_run, "maxwell_fourier": maxwell_fourier,
+         "benchmarks": benchmarks}
 
 
 def run_task(spec: dict) -> dict:

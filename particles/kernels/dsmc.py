@@ -130,11 +130,18 @@ def _track_probability(p, stats):
 
 
 @njit(cache=True)
-def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, seed, stats):
+def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, seed, stats,
+                           rescale=False):
     """Mean-field DSMC (no positions; ``v`` of shape (N,)): every particle attempts with
     p = (N-1) Lambda dt g_max / (2 L) against a uniformly chosen other particle, in the order
     of the labels. stats: [0] collisions, [1] energy dissipated, [2] time integral of E
-    (sampled after each step), [3] clipped attempts, [4] max p."""
+    (sampled after each step), [3] clipped attempts, [4] max p.
+
+    ``rescale`` (free cooling, tau = inf): after every step the velocities are dilated about
+    their mean back to the variance T_F, v -> u + lambda (v - u). The dynamics of the shape is
+    then that of the scaled equation (for hard rods a dilation only changes the time unit;
+    Maxwell rates do not depend on the scale), at a fixed ratio of the step to the collision
+    time; the energy it restores is the dissipation, so the records hold W at T = T_F."""
     state = seed_state(seed)
     n = v.shape[0]
     dummy = np.zeros((1, 1))
@@ -171,6 +178,18 @@ def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, se
         stats[0] += collisions
         stats[1] += dissipated
         stats[2] += (energy - dissipated) * dt
+        if rescale:
+            mean = 0.0
+            for i in range(n):
+                mean += v[i]
+            mean /= n
+            var = 0.0
+            for i in range(n):
+                var += (v[i] - mean) ** 2
+            var /= n
+            lam = np.sqrt(T_F / var)
+            for i in range(n):
+                v[i] = mean + lam * (v[i] - mean)
 
 
 @njit(cache=True)

@@ -13,7 +13,8 @@ from validation.runner import code_fingerprint, run_all, source_fingerprint
 EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 4, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
-    "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 10, "performance": 6,
+    "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 10, "kinetic_cooling": 43,
+    "performance": 6,
 }
 
 
@@ -42,7 +43,8 @@ def test_every_row_is_there_and_well_formed(report):
     assert s["code"] == code_fingerprint() and s["machine"]["particles"] == particles_version
     assert {g.name for g in GROUPS} == set(EXPECTED)
     assert s["failed_runs"] == []
-    for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png"):
+    for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png",
+                "maxwell_cooling.png", "hcs_kurtosis.png"):
         assert (out / "figures" / fig).exists()
 
 
@@ -64,6 +66,15 @@ def test_rows_compare_what_they_claim(report):
     kd = [r for r in s["rows"] if r["group"] == "kinetic_vs_dsmc"]
     # where the Boltzmann equation is exact the kinetic solver must agree with DSMC
     assert all(r["verdict"] == "pass" for r in kd)
+    # free cooling: exact Maxwell results and DSMC of the cooling state; every row states
+    # its rule and is recomputable from its numbers
+    cool = [r for r in s["rows"] if r["group"] == "kinetic_cooling"]
+    assert all(r["verdict"] == "pass" for r in cool), [r for r in cool if r["verdict"] != "pass"]
+    for r in cool:
+        m, ref, tol = r["measured"], r["reference"], r["tolerance"]
+        expect = {"within": abs(m - ref) <= tol, "below": m <= tol, "above": m >= tol,
+                  "below or warned": m <= tol or not r["comparison"].startswith("0 warnings")}
+        assert expect[r["rule"]] == (r["verdict"] == "pass"), r
 
 
 def test_stored_runs_are_reused(report):
