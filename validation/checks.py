@@ -937,7 +937,8 @@ class Cooling(Group):
                 continue
             s1, s2 = d1["summary"], d2["summary"]
 
-            def extrapolated(key: str, err: str) -> tuple[float, float, float, float]:
+            def extrapolated(key: str, err: str, s1=s1, s2=s2) -> tuple[float, ...]:
+                """Richardson from dt and dt/2 (DSMC's bias is linear in dt)."""
                 a, b = s1[key], s2[key]
                 return 2 * b - a, math.hypot(2 * s2[err], s1[err]), a, b
 
