@@ -77,6 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--out", default=None, help="HDF5 output (overrides [output] file)")
     rn.add_argument("--resume", action="store_true",
                     help="continue from the last checkpoint in the output file")
+    rn.add_argument("--rtol", type=_float, default=None,
+                    help="local error tolerance per step (overrides [run] rtol; default 1e-4)")
     rn.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     rn.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     return parser
@@ -185,6 +187,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .steady import check_memory
 
     cfg = parse_config(args.config)
+    if args.rtol is not None:
+        if not (0 < args.rtol < 1):
+            raise ParameterError(f"rtol = {args.rtol!r} is invalid; valid range (0, 1)")
+        cfg.rtol = args.rtol
     out = check_writable(args.out or cfg.output)
     check_memory(cfg.grid.nv)
     if cfg.phase_space:
