@@ -55,6 +55,7 @@ import scipy.linalg
 from .grid import VelocityGrid
 from .homogeneous import clip_roundoff
 from .kernels.dilation import banded_form, dilation_matrix
+from .newton import newton
 from .operators import CollisionOperator
 from .params import ParameterError, Parameters
 
@@ -324,58 +325,23 @@ def maxwell_scaling_tail_mass(k: float) -> float:
 
 def newton_cooling_state(eq: CoolingEquation, f0: np.ndarray, tol: float = 1e-10,
                          max_iter: int = 60) -> tuple[np.ndarray, bool, float, int, str]:
-    """Newton for F(f) = 0 with mass 1 and <c^2> = 1 fixed (two rows, implied by the others,
-    replaced by the constraints); backtracking line search that never accepts a larger
-    residual. Returns (f, converged, residual, iterations, message)."""
+    """Newton for F(f) = 0 (:func:`kinetic.newton.newton`) with mass 1 and <c^2> = 1 fixed:
+    the rows of the peak cell and of the cell at |c| = 1, implied by the others through the two
+    identities sum F dc = 0 and c^2 . F = 0, are replaced by the constraints. Returns (f,
+    converged, residual, iterations, message)."""
     grid = eq.grid
-    dc = grid.dv
-    f = np.array(f0, dtype=np.float64)
-    F = eq.rate(f)
-    res = eq.residual(f, F)
-    it = 0
     k_energy = int(np.argmin(np.abs(np.abs(grid.v) - 1.0)))
-    message = ""
-    while res > tol and it < max_iter:
-        it += 1
-        J = eq.jacobian(f)
+
+    def constrain(J: np.ndarray, rhs: np.ndarray, f: np.ndarray) -> None:
         k_mass = int(np.argmax(f))
-        rhs = -F
-        J[k_mass, :] = dc
-        rhs[k_mass] = 1.0 - f.sum() * dc
+        J[k_mass, :] = grid.dv
+        rhs[k_mass] = 1.0 - f.sum() * grid.dv
         J[k_energy, :] = eq.c2
         rhs[k_energy] = 1.0 - eq.c2 @ f
-        try:
-            delta = np.linalg.solve(J, rhs)
-        except np.linalg.LinAlgError:
-            message = f"singular Jacobian at iteration {it}"
-            break
-        if not np.all(np.isfinite(delta)):
-            message = f"non-finite Newton step at iteration {it}"
-            break
-        alpha = 1.0
-        norm0 = float(np.linalg.norm(F))
-        accepted = False
-        while alpha >= 1.0 / 1024:
-            f_try = f + alpha * delta
-            F_try = eq.rate(f_try)
-            if np.linalg.norm(F_try) < norm0:
-                accepted = True
-                break
-            alpha *= 0.5
-        if not accepted:
-            message = (f"line search found no step that lowers the residual {res:.3g} "
-                       f"(iteration {it})")
-            break
-        f, F = f_try, F_try
-        res = eq.residual(f, F)
-    if np.min(f) < -1e-12 * np.max(f):
-        message = f"the solution has negative values (min {np.min(f):.3g})"
-        return f, False, res, it, message
-    f = np.maximum(f, 0.0)
-    converged = bool(res <= tol)
-    if not converged and not message:
-        message = f"residual {res:.3g} after {it} iterations (target {tol:g})"
-    return f, converged, res, it, message
+
+    f, ok, res, its, _, message = newton(f0, eq.rate, eq.jacobian, eq.residual, constrain,
+                                         tol, max_iter)
+    return f, ok, res, its, message
 
 
 def relax_cooling_state(eq: CoolingEquation, f0: np.ndarray, s_max: float = 200.0,

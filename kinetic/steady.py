@@ -29,6 +29,7 @@ import numpy as np
 from .grid import VelocityGrid
 from .homogeneous import HomogeneousFPB, HomogeneousSolver, tail_fraction
 from .moments import moments
+from .newton import newton
 from .params import ParameterError, Parameters
 
 #: Newton's dense Jacobian, its LU and the fallback's exponentials need about this many
@@ -140,58 +141,20 @@ def _fill(result: SteadyStateResult, eq: HomogeneousFPB) -> SteadyStateResult:
 
 def newton_steady_state(eq: HomogeneousFPB, P0: np.ndarray, tol: float = 1e-10,
                         max_iter: int = 40) -> tuple[np.ndarray, bool, float, int, list, str]:
-    """Newton iteration for F(P) = 0 at fixed mass. Returns (P, converged, residual, its,
-    residual history, message: why it stopped if it did not converge)."""
-    grid = eq.grid
-    n = float(P0.sum() * grid.dv)
+    """Newton iteration for F(P) = 0 at fixed mass (:func:`kinetic.newton.newton`; the peak
+    cell's equation, implied by the others, is replaced by the mass). Returns (P, converged,
+    residual, its, residual history, message)."""
+    dv = eq.grid.dv
+    n = float(P0.sum() * dv)
     L = eq.bath.dense()
-    P = np.array(P0, dtype=np.float64)
-    F = eq.rate(P)
-    res = eq.residual(P, F)
-    history = [res]
-    it = 0
-    message = ""
-    while res > tol and it < max_iter:
-        it += 1
-        J = L + eq.collision.jacobian(P)
+
+    def constrain(J: np.ndarray, rhs: np.ndarray, P: np.ndarray) -> None:
         m0 = int(np.argmax(P))
-        rhs = -F
-        J[m0, :] = grid.dv
-        rhs[m0] = n - P.sum() * grid.dv
-        try:
-            delta = np.linalg.solve(J, rhs)
-        except np.linalg.LinAlgError:
-            message = f"singular Jacobian at iteration {it}"
-            break
-        if not np.all(np.isfinite(delta)):
-            message = f"non-finite Newton step at iteration {it}"
-            break
-        norm0 = np.linalg.norm(F)
-        alpha = 1.0
-        accepted = False
-        while alpha >= 1.0 / 1024:
-            P_try = P + alpha * delta
-            F_try = eq.rate(P_try)
-            if np.linalg.norm(F_try) < norm0:
-                accepted = True
-                break
-            alpha *= 0.5
-        if not accepted:
-            message = (f"the line search found no step that lowers the residual "
-                       f"{res:.3g} (iteration {it})")
-            break
-        P, F = P_try, F_try
-        res = eq.residual(P, F)
-        history.append(res)
-        if not math.isfinite(res):
-            message = f"non-finite residual at iteration {it}"
-            break
-    positive = bool(np.min(P) >= -1e-12 * np.max(P))
-    converged = bool(res <= tol and positive)
-    if not converged and not message:
-        message = (f"residual {res:.3g} after {it} iterations (target {tol:g})" if positive
-                   else f"the solution has negative values (min {np.min(P):.3g})")
-    return P, converged, res, it, history, message
+        J[m0, :] = dv
+        rhs[m0] = n - P.sum() * dv
+
+    return newton(P0, eq.rate, lambda P: L + eq.collision.jacobian(P), eq.residual,
+                  constrain, tol, max_iter)
 
 
 def _solve(params: Parameters, grid: VelocityGrid, tol: float, initial: np.ndarray | None,
@@ -222,8 +185,6 @@ def _solve(params: Parameters, grid: VelocityGrid, tol: float, initial: np.ndarr
             message += f"; Newton from there: {why2}"
     elif not ok:
         message = f"Newton failed: {why}"
-    if ok:
-        P = np.maximum(P, 0.0)
     result = SteadyStateResult(params, grid, P, ok, res, its, method,
                                time.perf_counter() - wall0, message=message, history=hist)
     return _fill(result, eq)
