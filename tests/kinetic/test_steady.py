@@ -92,3 +92,27 @@ def test_fallback_to_time_stepping_is_reported():
 def test_maxwell_default_grid_energy_balance():
     s = steady_state(Parameters(kernel="maxwell"))
     assert s.converged and abs(s.energy_balance_residual) < 1e-4
+
+
+def test_error_estimates_are_honest_at_strong_inelasticity():
+    """r = 0.2 (odd pairs d = 1, 3 unresolved), tau = 100, default grid: the true error
+    against a grid 8 times finer (same range) is within 3 times the estimate, and the estimate
+    is not more than 10 times pessimistic (the grid error at nv = 2048 is below 2 % of that at
+    256 for both, at order 2)."""
+    p = Parameters(r=0.2, tau=100.0)
+    st = steady_state(p)
+    ref = steady_state(p, VelocityGrid(8 * st.grid.nv, st.grid.vmax), error_estimate=False)
+    for value, error, exact in ((st.temperature, st.temperature_error, ref.temperature),
+                                (st.kurtosis, st.kurtosis_error, ref.kurtosis)):
+        true = abs(value - exact)
+        assert true <= 3 * error and error <= 10 * true, (value, error, exact)
+
+
+def test_accuracy_target_refines_until_met():
+    p = Parameters(r=0.5, tau=10.0)
+    st = steady_state(p, target=2e-4)
+    assert st.converged and st.grid.nv > 256 and "refined" in st.message
+    assert st.kurtosis_error / st.kurtosis <= 2e-4 and st.temperature_error / st.temperature <= 2e-4
+    # a target beyond the cost bound is reported as not met
+    st = steady_state(p, target=1e-9, nv_max=512)
+    assert not st.converged and "not met" in st.message
