@@ -27,6 +27,15 @@ def coarse_d2_range(length: float, n: int, dim: int = 1,
     return lo, min(10.0 * lo, 0.25 * length)
 
 
+def known_mean(sim: Simulation) -> float | None:
+    """The true mean velocity where it is known: 0 with a bath (the ring and DSMC at finite
+    tau: the ensemble mean of a system that does not conserve momentum), None otherwise (free
+    cooling and the walls model: use each snapshot's mean). See
+    :func:`particles.observables.temperature`."""
+    tau = getattr(sim.params, "tau", math.inf)
+    return 0.0 if sim.model in ("ring", "dsmc") and math.isfinite(tau) else None
+
+
 def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
     """Temperature, kurtosis, E, W, the energy-balance residual (with errors), d2, rates."""
     p = sim.params
@@ -37,17 +46,21 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
     xs = [sim.records.snap_x[k] for k in snaps]
     out: dict = {"model": sim.model, "t": sim.t, "t_equil": t_equil, "seed": sim.seed,
                  "n": p.n, "length": p.length, "r": p.r}
+    mean = known_mean(sim)
     if vs and sim.model == "dsmc" and getattr(p, "rescale", False):
         for a in (3, 4):
             share = [float(np.mean(np.abs(np.asarray(v)[:, 0] - np.mean(v))
                                    > a * np.std(np.asarray(v)[:, 0]))) for v in vs]
             out[f"tail_mass_{a}"], out[f"tail_mass_{a}_err"] = obs.blocking_error(np.array(share))
     if vs:
-        temps = [float(np.mean(np.var(np.asarray(v).reshape(len(v), -1), axis=0))) for v in vs]
+        temps = [obs.temperature(v, mean) for v in vs]
         out["temperature"], out["temperature_err"] = obs.blocking_error(np.array(temps))
-        out["kurtosis"] = obs.pooled_kurtosis(vs)
+        out["kurtosis"] = obs.pooled_kurtosis(vs, mean)
         # error of the pooled kurtosis: blocking over the per-snapshot values
-        out["kurtosis_err"] = obs.blocking_error(np.array([obs.kurtosis(v) for v in vs]))[1]
+        out["kurtosis_err"] = obs.blocking_error(np.array([obs.kurtosis(v, mean)
+                                                           for v in vs]))[1]
+        out["velocity_mean"] = "0 (bath: the ensemble mean)" if mean == 0.0 else \
+            "sample mean of each snapshot (conserved)"
         out["snapshots_used"] = len(vs)
     else:
         out["temperature"] = out["kurtosis"] = float("nan")
@@ -89,6 +102,11 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
             else None
         out["max_collision_probability"] = sim.counters["max_p"]
         out["mode"] = p.mode
+        if p.mode == "2d":
+            # pairs faster than the step's bound: their acceptance saturated at 1
+            exceeded = sim.counters.get("g_max_exceeded", 0.0)
+            out["g_max_exceeded"] = int(exceeded)
+            out["g_max_exceeded_share"] = exceeded / max(sim.counters["collisions"], 1.0)
     if sim.model == "ring" or (sim.model == "dsmc" and p.mode != "homogeneous"):
         dim = 2 if sim.model == "dsmc" and p.mode == "2d" else 1
         if xs:

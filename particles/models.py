@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -235,7 +236,7 @@ class Simulation:
         self.records = Records()
         self.counters = {"collisions": 0.0, "wall_s": 0.0, "particle_steps": 0.0,
                          "max_collisions_per_step": 0.0, "elastic_collisions": 0.0,
-                         "clipped_attempts": 0.0, "max_p": 0.0}
+                         "clipped_attempts": 0.0, "max_p": 0.0, "g_max_exceeded": 0.0}
         self.x, self.v = self.initial_state()
 
     # -- to be provided by the models
@@ -396,7 +397,36 @@ class DSMC(Simulation):
     def _advance(self, duration: float, seed: int) -> dict:
         p = self.params
         n_steps = max(1, round(duration / p.dt))
-        stats = np.zeros(5)
+        x0, v0 = self.x.copy(), self.v.copy()
+        stats, cb = self._chunk(n_steps, seed)
+        if stats[3] > 0:
+            # refuse a collision probability above 1 without moving anything: rerun from the
+            # chunk's start (same seed, same draws) to the start of the failing step
+            done = int(stats[5])
+            self.x[...], self.v[...] = x0, v0
+            if done > 0:
+                self._chunk(done, seed)
+            self.t += done * p.dt
+            self.counters["particle_steps"] += p.n * done
+            raise ParticleParameterError(
+                f"dt = {p.dt:g} is too large: the collision probability reached "
+                f"{stats[4]:.3g} > 1 in the step from t = {self.t:.6g}; the state is kept at "
+                "that time; reduce dt")
+        self.counters["particle_steps"] += p.n * n_steps
+        self.counters["max_p"] = max(self.counters["max_p"], stats[4])
+        self.counters["g_max_exceeded"] = self.counters.get("g_max_exceeded", 0.0) + stats[6]
+        if p.mode == "2d" and stats[6] > 0.01 * max(stats[0], 1.0):
+            warnings.warn(f"2D DSMC: {stats[6]:.0f} pairs were faster than the step's g_max "
+                          f"bound ({stats[6] / max(stats[0], 1.0):.2%} of the collisions); "
+                          "their acceptance saturated at 1: reduce dt", RuntimeWarning,
+                          stacklevel=2)
+        return {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
+                "coll_box": cb}
+
+    def _chunk(self, n_steps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        stats = np.zeros(7)
+        stats[5] = -1.0
         cb = np.zeros(p.n_boxes, dtype=np.int64)
         hard = p.kernel == "hard-rods"
         if p.mode == "homogeneous":
@@ -409,14 +439,7 @@ class DSMC(Simulation):
         else:
             dsmc_plane_chunk(self.x, self.v, p.length, p.r, p.Lambda, hard, p.l, p.tau, p.T_F,
                              p.dt, n_steps, seed, p.n_boxes, cb, stats)
-        if stats[3] > 0:
-            raise ParticleParameterError(
-                f"dt = {p.dt:g} is too large: the collision probability reached "
-                f"{stats[4]:.3g} > 1; reduce dt")
-        self.counters["particle_steps"] += p.n * n_steps
-        self.counters["max_p"] = max(self.counters["max_p"], stats[4])
-        return {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
-                "coll_box": cb}
+        return stats, cb
 
 
 MODELS = {"ring": (RingMD, RingParameters), "walls": (WallsMD, WallsParameters),

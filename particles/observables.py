@@ -59,25 +59,45 @@ def blocking_error(series: np.ndarray) -> tuple[float, float]:
     return mean, max(best, windowed)
 
 
-def kurtosis(v: np.ndarray) -> float:
-    """<(v-<v>)^4> / <(v-<v>)^2>^2 (3 for a Gaussian); v may be (N,) or (N, d) (per component)."""
-    v = np.asarray(v, dtype=np.float64).reshape(len(v), -1)
-    c = v - v.mean(axis=0)
+def _centred(v: np.ndarray, mean: float | None) -> np.ndarray:
+    a = np.asarray(v, dtype=np.float64).reshape(len(v), -1)
+    return a - (a.mean(axis=0) if mean is None else mean)
+
+
+def temperature(v: np.ndarray, mean: float | None = None) -> float:
+    """Granular temperature of one snapshot, per component, averaged over components.
+
+    ``mean``: the true mean velocity when it is known. With a bath (the ring, DSMC at finite
+    tau) the total momentum is not conserved and the ensemble mean is 0, while the sample mean
+    of a snapshot fluctuates by sqrt(T/N): the variance about the sample mean is biased low by
+    the factor 1 - 1/N (0.5 % at N = 200), the mean square about 0 is not. Without a bath
+    (free cooling) the mean is conserved and the sample mean *is* the true one: pass None."""
+    c = _centred(v, mean)
+    return float(np.mean((c * c).mean(axis=0)))
+
+
+def kurtosis(v: np.ndarray, mean: float | None = None) -> float:
+    """<c^4> / <c^2>^2 of one snapshot, c = v - mean (the sample mean if None), per component
+    and averaged over components; 3 for a Gaussian. A ratio of sample moments: biased by
+    O(1/N) (for N Gaussian samples about the true mean E[K] = 3 N / (N + 2)); pool snapshots
+    (:func:`pooled_kurtosis`) for an estimate without it."""
+    c = _centred(v, mean)
     return float(np.mean((c ** 4).mean(axis=0) / (c ** 2).mean(axis=0) ** 2))
 
 
-def pooled_kurtosis(snapshots: Sequence[np.ndarray]) -> float:
-    """Kurtosis <c^4> / <c^2>^2 of the snapshots pooled, each centred on its own mean
-    (c = v - <v>_snapshot, per component, averaged over components as :func:`kurtosis`).
+def pooled_kurtosis(snapshots: Sequence[np.ndarray], mean: float | None = None) -> float:
+    """Kurtosis <c^4> / <c^2>^2 of the snapshots pooled (per component, averaged over
+    components as :func:`kurtosis`). With a known ``mean`` the moments are taken about it (no
+    bias but the O(1/(N n_snapshots)) of the ratio); with None each snapshot is centred on its
+    own mean, which biases both moments by O(1/N).
 
     Accumulated snapshot by snapshot from the power sums of c, so memory stays O(N) whatever
-    the number of snapshots; the moments are taken about the pooled mean of c (zero up to
-    round-off, as every snapshot is centred)."""
+    the number of snapshots; the moments are taken about the pooled mean of c."""
     count = 0
     sums = None
     for v in snapshots:
         a = np.asarray(v, dtype=np.float64).reshape(len(v), -1)
-        c = a - a.mean(axis=0)
+        c = _centred(a, mean)
         c2 = c * c
         part = np.stack([c.sum(axis=0), c2.sum(axis=0), (c2 * c).sum(axis=0),
                          (c2 * c2).sum(axis=0)])
@@ -86,23 +106,27 @@ def pooled_kurtosis(snapshots: Sequence[np.ndarray]) -> float:
     if sums is None:
         raise ValueError("pooled_kurtosis needs at least one snapshot")
     m1, m2, m3, m4 = sums / count
+    if mean is not None:          # moments about the known mean, not about the pooled one
+        return float(np.mean(m4 / m2 ** 2))
     mu2 = m2 - m1 * m1
     mu4 = m4 - 4.0 * m1 * m3 + 6.0 * m1 * m1 * m2 - 3.0 * m1 ** 4
     return float(np.mean(mu4 / mu2 ** 2))
 
 
 def velocity_histogram(snapshots: Sequence[np.ndarray], bins: int | np.ndarray = 60,
-                       scale: bool = False, vrange: tuple[float, float] | None = None):
+                       scale: bool = False, vrange: tuple[float, float] | None = None,
+                       mean: float | None = None):
     """P(v) (or P(v / sigma) with ``scale``) pooled over snapshots, with error bars.
 
-    Each snapshot is centred on its mean (and divided by its sigma if ``scale``). The error of
-    each bin is the standard error over snapshots, blocked (snapshots are correlated in time).
+    Each snapshot is centred on ``mean`` (its own mean if None; see :func:`temperature`) and
+    divided by its sigma about that mean if ``scale``. The error of each bin is the standard
+    error over snapshots, blocked (snapshots are correlated in time).
     Returns (centres, density, error).
     """
     def centred(v):
         c = np.asarray(v, dtype=np.float64).ravel()
-        c = c - c.mean()
-        return c / c.std() if scale else c
+        c = c - (c.mean() if mean is None else mean)
+        return c / math.sqrt(np.mean(c * c)) if scale else c
 
     # two passes over the snapshots (the range, then the counts) rather than a copy of all
     if vrange is None:

@@ -9,15 +9,15 @@ import time
 import numpy as np
 
 from particles import observables as obs
-from particles.analysis import d2_radii, summarize
+from particles.analysis import d2_radii, known_mean, summarize
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters, WallsMD, WallsParameters
 
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
-TASK_VERSION = 6
+TASK_VERSION = 7
 
 
-def _hist(vs, scale: bool, bins: int = 61, vrange=None) -> dict:
-    c, d, e = obs.velocity_histogram(vs, bins=bins, scale=scale, vrange=vrange)
+def _hist(vs, scale: bool, bins: int = 61, vrange=None, mean=None) -> dict:
+    c, d, e = obs.velocity_histogram(vs, bins=bins, scale=scale, vrange=vrange, mean=mean)
     return {"centres": c.tolist(), "density": d.tolist(), "error": e.tolist()}
 
 
@@ -35,7 +35,7 @@ def ring(spec: dict) -> dict:
         radii, fit = d2_radii(p.length, p.n)
         out["C"] = {"R": radii.tolist(),
                     "C": obs.correlation_integral(xs, p.length, radii).tolist(), "fit": fit}
-        out["hist_scaled"] = _hist(vs, True, vrange=(-6, 6))
+        out["hist_scaled"] = _hist(vs, True, vrange=(-6, 6), mean=0.0)
         st = obs.box_statistics(xs, vs, p.length, p.n_boxes)
         out["boxes"] = {k: np.asarray(v).tolist() for k, v in st.items()}
         out["box_fit"] = obs.fit_box_exponents(st)
@@ -100,17 +100,20 @@ def dsmc(spec: dict) -> dict:
     sim.run(spec["t_end"], 1.0, snapshot_interval=snap, progress=False)
     keep = [k for k, tt in enumerate(sim.records.snap_t) if tt >= spec["t_equil"]]
     vs = [sim.records.snap_v[k] for k in keep]
-    T, dT = obs.blocking_error(np.array([np.asarray(v).var(axis=0).mean() for v in vs]))
-    K, dK = obs.blocking_error(np.array([obs.kurtosis(v) for v in vs]))
-    out = {"T": T, "T_err": dT, "K": K, "K_err": dK, "summary": summarize(sim, spec["t_equil"])}
+    # T about the known mean (0 with a bath: no 1/N bias), the kurtosis pooled over snapshots
+    # (no O(1/N) ratio bias); errors from the per-snapshot series
+    summary = summarize(sim, spec["t_equil"])
+    mean = known_mean(sim)
+    out = {"T": summary["temperature"], "T_err": summary["temperature_err"],
+           "K": summary["kurtosis"], "K_err": summary["kurtosis_err"], "summary": summary}
     if spec.get("histogram"):
-        out["hist"] = _hist([np.asarray(v)[:, 0] for v in vs], False, bins=81)
+        out["hist"] = _hist([np.asarray(v)[:, 0] for v in vs], False, bins=81, mean=mean)
     if spec.get("tails"):
         for a in TAIL_SIGMAS:
             series = []
             for v in vs:
-                c = np.asarray(v)[:, 0] - np.mean(v)
-                series.append(np.mean(np.abs(c) > a * c.std()))
+                c = np.asarray(v)[:, 0] - (np.mean(v) if mean is None else mean)
+                series.append(np.mean(np.abs(c) > a * math.sqrt(np.mean(c * c))))
             out[f"tail{a}"], out[f"tail{a}_err"] = obs.blocking_error(np.array(series))
     return out
 

@@ -104,6 +104,10 @@ def _collide_disks(v, i, j, r, hard_rods, g_max, state, stats):
     rejected)."""
     g2 = (v[i, 0] - v[j, 0]) ** 2 + (v[i, 1] - v[j, 1]) ** 2
     g = math.sqrt(g2)
+    if hard_rods and g > g_max:
+        # a pair made faster by an earlier collision of this step (a random orientation can
+        # leave the bounding box of the step's velocities): its acceptance saturates at 1
+        stats[6] += 1.0
     if hard_rods and uniform(state) * g_max >= g:
         return 0.0
     phi = 2.0 * math.pi * uniform(state)
@@ -135,7 +139,10 @@ def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, se
     """Mean-field DSMC (no positions; ``v`` of shape (N,)): every particle attempts with
     p = (N-1) Lambda dt g_max / (2 L) against a uniformly chosen other particle, in the order
     of the labels. stats: [0] collisions, [1] energy dissipated, [2] time integral of E
-    (sampled after each step), [3] clipped attempts, [4] max p.
+    (sampled after each step), [3] attempts whose probability exceeded 1, [4] max p, [5] the
+    index of the step at which that happened (the chunk returns at the end of that step, and
+    the caller restores the state of its start), [6] (2D) pairs faster than the step's g_max
+    bound.
 
     ``rescale`` (free cooling, tau = inf): after every step the velocities are dilated about
     their mean back to the variance T_F, v -> u + lambda (v - u). The dynamics of the shape is
@@ -178,6 +185,9 @@ def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, se
         stats[0] += collisions
         stats[1] += dissipated
         stats[2] += (energy - dissipated) * dt
+        if stats[3] > 0.0:                    # a probability above 1: stop at this step
+            stats[5] = _step
+            return
         if rescale:
             mean = 0.0
             for i in range(n):
@@ -497,6 +507,9 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
         stats[0] += collisions
         stats[1] += dissipated
         stats[2] += (energy - dissipated) * dt
+        if stats[3] > 0.0:                    # a probability above 1: stop at this step
+            stats[5] = _step
+            return
 
 
 @njit(inline="always")
@@ -640,3 +653,6 @@ def dsmc_plane_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, se
             if stats[0] > before:
                 coll_box[_box_of(x[i, 0], box_scale, n_boxes)] += 1
         stats[2] += energy * dt
+        if stats[3] > 0.0:                    # a probability above 1: stop at this step
+            stats[5] = _step
+            return

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from particles.models import DSMC, DSMCParameters, ParticleParameterError
-from particles.observables import blocking_error, kurtosis
+from particles.observables import blocking_error, kurtosis, pooled_kurtosis, temperature
 
 
 @pytest.mark.parametrize("mode", ["1d", "homogeneous", "2d"])
@@ -54,10 +54,10 @@ def test_elastic_dsmc_is_gaussian_at_tf(mode):
     sim = DSMC(p, seed=8)
     sim.run(100.0, 1.0, snapshot_interval=1.0, progress=False)
     vs = sim.records.snap_v[10:]
-    T, dT = blocking_error(np.array([v.var(axis=0).mean() for v in vs]))
-    K, dK = blocking_error(np.array([kurtosis(v) for v in vs]))
+    T, dT = blocking_error(np.array([temperature(v, 0.0) for v in vs]))
+    dK = blocking_error(np.array([kurtosis(v, 0.0) for v in vs]))[1]
     assert abs(T - 0.7) < 4 * dT + 0.7 * p.dt / p.tau
-    assert abs(K - 3 * (p.n - 1) / (p.n + 1)) < 4 * dK
+    assert abs(pooled_kurtosis(vs, 0.0) - 3.0) < 4 * dK
 
 
 def test_rate_mapping_1d_equals_homogeneous_at_uniform_density():
@@ -105,3 +105,29 @@ def test_2d_energy_balance_counts_both_components():
     s = summarize(sim, 50.0)
     assert abs(s["energy_balance_residual"]) < 4 * s["energy_balance_residual_err"] + 0.01
     assert s["d2_fit_range"][0] == pytest.approx(p.l)
+
+
+def test_probability_above_one_is_refused_before_anything_moves():
+    """A cold gas heated by a hot bath: the collision probability crosses 1 after some steps.
+    The run stops with an error at the start of the failing step: t counts the completed
+    steps and x, v equal those of an identical run stopped there."""
+    p = DSMCParameters(n=1000, length=1000.0, r=0.7, tau=1.0, T_F=100.0, mode="homogeneous",
+                       dt=0.05)
+    sim = DSMC(p, seed=4)
+    sim.v *= 0.01
+    v_start = sim.v.copy()
+    with pytest.raises(ParticleParameterError, match="state is kept at that time"):
+        sim.run(1.0, 1.0, progress=False)
+    done = round(sim.t / p.dt)
+    assert 0 < done < 20 and sim.t == done * p.dt
+    twin = DSMC(p, seed=4)
+    twin.v[...] = v_start
+    twin.run(sim.t, 1.0, progress=False)
+    assert np.array_equal(twin.v, sim.v) and np.array_equal(twin.x, sim.x)
+    # a first step already above 1: nothing moves at all
+    hot = DSMC(DSMCParameters(n=1000, length=1000.0, r=0.7, tau=1.0, T_F=100.0,
+                              mode="homogeneous", dt=0.5), seed=1)
+    x0, v0 = hot.x.copy(), hot.v.copy()
+    with pytest.raises(ParticleParameterError):
+        hot.run(1.0, 1.0, progress=False)
+    assert hot.t == 0.0 and np.array_equal(hot.x, x0) and np.array_equal(hot.v, v0)

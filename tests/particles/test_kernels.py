@@ -172,7 +172,7 @@ def test_ring_dsmc_samplers_give_the_exact_attempt_law(direct, dt, sampler):
     counts = []
     for seed in range(3000):
         x, v = x0.copy(), v0.copy()
-        stats = np.zeros(5)
+        stats = np.zeros(7)
         dsmc_ring_chunk(x, v, length, 1.0, 1.0, False, l, math.inf, 1.0, dt, 1, seed, 10,
                         np.zeros(10, dtype=np.int64), stats, direct)
         counts.append(stats[0])
@@ -239,7 +239,7 @@ def test_ring_dsmc_dense_cluster_uses_the_exact_weights():
     kernel, reference = [], []
     for seed in range(2000):
         x, v = x0.copy(), v0.copy()
-        stats = np.zeros(5)
+        stats = np.zeros(7)
         dsmc_ring_chunk(x, v, length, r, 1.0, True, l, math.inf, 1.0, dt, 1, seed, 10,
                         np.zeros(10, dtype=np.int64), stats)
         assert stats[3] == 0                       # nothing clipped
@@ -293,7 +293,7 @@ def test_plane_dsmc_dense_cluster_uses_the_exact_weights():
     kernel, reference = [], []
     for seed in range(2000):
         x, v = x0.copy(), v0.copy()
-        stats = np.zeros(5)
+        stats = np.zeros(7)
         dsmc_plane_chunk(x, v, length, r, 1.0, True, l, math.inf, 1.0, dt, 1, seed, 10,
                          np.zeros(10, dtype=np.int64), stats)
         assert stats[3] == 0

@@ -99,7 +99,29 @@ def test_toy_model_normalised_and_gaussian_limit():
     u = np.linspace(-12, 12, 4001)
     q = obs.toy_model_scaled(u, 0.14, 0.5)
     assert abs(np.trapezoid(q, u) - 1) < 1e-6 and abs(np.trapezoid(q * u * u, u) - 1) < 1e-6
-    assert obs.kurtosis(np.random.default_rng(5).normal(size=200000)) - 3 < 0.05
+    # 2e5 Gaussian values: the kurtosis' standard error is sqrt(24 / n) = 0.011
+    assert abs(obs.kurtosis(np.random.default_rng(5).normal(size=200000)) - 3) < 4 * 0.011
+
+
+def test_estimators_against_exact_finite_n_expectations():
+    """20000 Gaussian snapshots of N = 200 with variance 0.7 and true mean 0 (as with a bath).
+    About the known mean, E[T] = 0.7 exactly and E[m4/m2^2] = 3 N/(N+2); about the sample mean
+    E[T] = 0.7 (1 - 1/N): a 0.5 % bias, about 7 standard errors here."""
+    rng = np.random.default_rng(21)
+    n, trials, T0 = 200, 20000, 0.7
+    snaps = rng.normal(0.0, math.sqrt(T0), size=(trials, n))
+    known = np.array([obs.temperature(v, 0.0) for v in snaps])
+    sample = np.array([obs.temperature(v) for v in snaps])
+    se = known.std(ddof=1) / math.sqrt(trials)            # 5e-4
+    assert abs(known.mean() - T0) < 4 * se
+    assert abs(sample.mean() - T0 * (1 - 1 / n)) < 4 * se
+    assert abs(sample.mean() - T0) > 4 * se               # the bias the known mean removes
+    K = np.array([obs.kurtosis(v, 0.0) for v in snaps])
+    se_K = K.std(ddof=1) / math.sqrt(trials)
+    assert abs(K.mean() - 3 * n / (n + 2)) < 4 * se_K
+    # pooled over snapshots about the known mean: no O(1/N) bias left
+    pooled = obs.pooled_kurtosis(list(snaps[:2000]), mean=0.0)
+    assert abs(pooled - 3.0) < 4 * math.sqrt(24 / (2000 * n))
 
 
 def test_energy_balance_residual():

@@ -10,7 +10,7 @@ from particles import io
 from particles.analysis import summarize
 from particles.kernels.ring import collide
 from particles.models import CollapseError, RingMD, RingParameters
-from particles.observables import blocking_error, kurtosis
+from particles.observables import blocking_error, kurtosis, pooled_kurtosis, temperature
 
 
 @pytest.mark.parametrize("r", [0.05, 0.5, 0.9, 1.0])
@@ -61,11 +61,11 @@ def test_elastic_ring_is_gaussian_at_tf():
     sim = RingMD(p, seed=2)
     sim.run(400.0, 1.0, snapshot_interval=1.0, progress=False)
     vs = sim.records.snap_v[20:]
-    T, dT = blocking_error(np.array([v.var() for v in vs]))
-    K, dK = blocking_error(np.array([kurtosis(v) for v in vs]))
+    # about the known mean 0 (the bath): no 1/N bias in T, none of O(1/N) in the pooled K
+    T, dT = blocking_error(np.array([temperature(v, 0.0) for v in vs]))
+    dK = blocking_error(np.array([kurtosis(v, 0.0) for v in vs]))[1]
     assert abs(T - 1.5) < 4 * dT and dT < 0.02
-    # the per-snapshot kurtosis has an O(1/N) bias: E[m4/m2^2] = 3 (N-1)/(N+1)
-    assert abs(K - 3 * (p.n - 1) / (p.n + 1)) < 4 * dK and dK < 0.03
+    assert abs(pooled_kurtosis(vs, 0.0) - 3.0) < 4 * dK and dK < 0.03
 
 
 def test_energy_balance_within_statistical_error():
