@@ -1,13 +1,14 @@
 """Build the validation report.
 
-    python -m validation [--quick] [--out DIR] [--scheduler ADDRESS]
+    python -m validation [--quick] [--out DIR] [--scheduler ADDRESS] [--only GROUPS]
 
-Runs the cases of validation/cases/*.toml on Dask (a local cluster of 2 workers by default, or
-the scheduler at ADDRESS), reusing stored runs in DIR/runs/, and writes DIR/summary.json (a row
-per check: name, quantity, reference, measured value and uncertainty, tolerance fixed in the case
-files, verdict computed from the data) and DIR/index.html with the figures. ``--quick`` uses the
-short run lengths (about a minute on 2 cores); the full mode needs about 3 core-hours
-(estimated from the per-run costs, see the README).
+Runs the cases of validation/cases/*.toml (installed with the package) on Dask (a local
+cluster of 2 workers by default, or the scheduler at ADDRESS), reusing stored runs in DIR/runs/
+(DIR: ./validation-report by default), and writes DIR/summary.json (a row per check: name,
+quantity, reference, measured value and uncertainty, rule, tolerance fixed in the case files,
+verdict computed from the data by the rule) and DIR/index.html with the figures. ``--quick``
+uses the short run lengths (about two minutes on 2 cores); the full mode needs about an hour
+on 2 cores (estimated from the per-run costs, see the README).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ CASE_OF = {"paper_d2": "paper", "paper_pv": "paper", "paper_boxes": "paper",
            "paper_dsmc_2d": "paper", "kinetic_vs_dsmc": "kinetic_dsmc",
            "kinetic_vs_spatial_dsmc": "spatial", "md_vs_kinetic": "spatial",
            "kinetic_cooling": "cooling",
-           "performance": None}
+           "performance": "performance"}
 
 
 def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
@@ -57,11 +58,13 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
         sections.append((g, r, figs))
     failed_runs = [rec.get("error") for rec in results.values() if not rec.get("ok")]
     summary = {"mode": mode, "machine": machine_info(), "code": code_fingerprint(),
+               "installed_at": str(Path(__file__).resolve().parent),
                "groups": [g.name for g in groups],
                "runtime_s": time.perf_counter() - t0, "runs": len(results),
                "failed_runs": failed_runs, "rows": rows,
                "counts": {v: sum(r["verdict"] == v for r in rows)
-                          for v in ("pass", "fail", "error", "info")}}
+                          for v in ("pass", "fail", "reproduced", "not reproduced", "error",
+                                    "info")}}
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "index.html").write_text(_html(summary, sections))
     return summary
@@ -75,30 +78,62 @@ def _fmt(x) -> str:
     return html.escape(str(x))
 
 
+RULE_TEXT = {
+    "within": "|measured - reference| <= tolerance",
+    "above": "measured - reference >= tolerance",
+    "below": "reference - measured >= tolerance",
+    "within_or_warned": "within, or the run warned",
+    "info": "no verdict",
+}
+
+
 def _html(summary: dict, sections) -> str:
-    parts = ["<!doctype html><meta charset='utf-8'><title>granular-fpb validation</title>",
-             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
-             "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;"
-             "padding:3px 6px}.pass{background:#dfd}.fail{background:#fdd}"
-             ".error{background:#fd9}.info{background:#eef}</style>",
-             f"<h1>granular-fpb validation ({summary['mode']})</h1>",
-             f"<p>{summary['counts']} &mdash; {summary['runs']} runs, "
-             f"{summary['runtime_s']:.0f} s</p>",
-             f"<p>{html.escape(json.dumps(summary['machine']))}; code {summary['code']}</p>"]
+    counts = summary["counts"]
+    machine = summary["machine"]
+    parts = ["<!doctype html><meta charset='utf-8'>",
+             "<title>granular-fpb validation report</title>",
+             "<style>body{font-family:sans-serif;max-width:1150px;margin:auto;padding:0 1em}"
+             "table{border-collapse:collapse;font-size:13px;margin:0.5em 0}"
+             "td,th{border:1px solid #ccc;padding:3px 6px;vertical-align:top}"
+             "th{background:#f3f3f3}.pass,.reproduced{background:#dfd}"
+             ".fail,.not-reproduced{background:#fdd}.error{background:#fd9}"
+             ".info{background:#eef}dl{display:grid;grid-template-columns:max-content auto;"
+             "gap:2px 12px;font-size:13px}dt{font-weight:bold}"
+             "figure{display:inline-block;margin:6px;max-width:100%}img{max-width:100%}</style>",
+             f"<h1>granular-fpb validation report ({html.escape(summary['mode'])} mode)</h1>",
+             "<table><tr>" + "".join(f"<th>{html.escape(k)}</th>" for k in counts) +
+             "</tr><tr>" + "".join(f"<td class='{k.replace(' ', '-')}'>{v}</td>"
+                                   for k, v in counts.items()) + "</tr></table>",
+             f"<p>{summary['runs']} runs in {summary['runtime_s']:.0f} s"
+             + (f"; <b>{len(summary['failed_runs'])} runs failed</b>"
+                if summary["failed_runs"] else "") + ".</p>",
+             "<dl>" + "".join(f"<dt>{html.escape(str(k))}</dt><dd>{html.escape(str(v))}</dd>"
+                              for k, v in machine.items()) +
+             f"<dt>code</dt><dd>{html.escape(summary['code'])}</dd>"
+             f"<dt>package</dt><dd>{html.escape(summary.get('installed_at', ''))}</dd></dl>",
+             "<p>Verdicts: <i>pass / fail</i> for checks of the code (exact results, "
+             "independent methods, conservation laws), <i>reproduced / not reproduced</i> for "
+             "the paper's published values, <i>info</i> for numbers without a reference. "
+             "Rules: " + "; ".join(f"<b>{k}</b>: {html.escape(v)}"
+                                   for k, v in RULE_TEXT.items()) +
+             ". Every tolerance is fixed in validation/cases before the run.</p>"]
     head = ("<tr><th>check</th><th>quantity</th><th>reference</th><th>source</th>"
-            "<th>measured</th><th>uncertainty</th><th>tolerance</th><th>verdict</th>"
-            "<th>comparison</th></tr>")
+            "<th>measured</th><th>uncertainty</th><th>rule</th><th>tolerance</th>"
+            "<th>verdict</th><th>comparison</th></tr>")
     for g, rows, figs in sections:
         parts.append(f"<h2>{html.escape(g.title)}</h2><table>{head}")
         for r in rows:
-            parts.append(f"<tr class='{r['verdict']}'><td>{_fmt(r['name'])}</td>"
+            cls = r["verdict"].replace(" ", "-")
+            parts.append(f"<tr class='{cls}'><td>{_fmt(r['name'])}</td>"
                          f"<td>{_fmt(r['quantity'])}</td><td>{_fmt(r['reference'])}</td>"
                          f"<td>{_fmt(r['reference_source'])}</td><td>{_fmt(r['measured'])}"
-                         f"</td><td>{_fmt(r['uncertainty'])}</td><td>{_fmt(r['tolerance'])}"
-                         f"</td><td>{r['verdict']}</td><td>{_fmt(r['comparison'])}</td></tr>")
+                         f"</td><td>{_fmt(r['uncertainty'])}</td><td>{_fmt(r.get('rule'))}</td>"
+                         f"<td>{_fmt(r['tolerance'])}</td><td>{r['verdict']}</td>"
+                         f"<td>{_fmt(r['comparison'])}</td></tr>")
         parts.append("</table>")
         for f in figs:
-            parts.append(f"<img src='figures/{html.escape(f)}' style='max-width:520px'>")
+            parts.append(f"<figure><img src='figures/{html.escape(f)}' "
+                         f"alt='{html.escape(f)}'></figure>")
     return "\n".join(parts)
 
 
@@ -106,7 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m validation", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="short runs (minutes)")
-    ap.add_argument("--out", default="validation/out", help="output directory")
+    ap.add_argument("--out", default="validation-report",
+                    help="output directory (default ./validation-report)")
     ap.add_argument("--scheduler", default=None, help="address of a Dask scheduler")
     ap.add_argument("--only", default=None,
                     help="comma-separated check groups (default: all): " +
@@ -125,6 +161,12 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         print(f"validation: error: cannot create {out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        print("validation: error: the report runs its sweeps on Dask; install it with "
+              "pip install 'granular-fpb[report]'", file=sys.stderr)
         return 2
     s = build(out, a.quick, a.scheduler, only=only)
     print(f"validation: {s['counts']} in {s['runtime_s']:.0f} s; wrote {out / 'index.html'}")

@@ -13,31 +13,39 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .rules import verdict  # noqa: E402
 from .runner import spec_key  # noqa: E402
 from .tasks import TAIL_SIGMAS  # noqa: E402
 
 
-def row(group: str, name: str, quantity: str, reference, source: str, measured,
-        uncertainty, tolerance, passed: bool | str | None, comparison: str,
-        rule: str | None = None) -> dict:
-    def clean(x):
-        if isinstance(x, (np.floating, np.integer)):
-            x = x.item()
-        if isinstance(x, float) and not math.isfinite(x):
-            return None
-        return x
+def _clean(x):
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    return x
 
-    if passed is None:
-        verdict = "error"
-    elif passed == "info":
-        verdict = "info"          # a quantified comparison with no expectation to test
-    else:
-        verdict = "pass" if passed else "fail"
-    return {"group": group, "name": name, "quantity": quantity, "reference": clean(reference),
-            "reference_source": source, "measured": clean(measured),
-            "uncertainty": clean(uncertainty), "tolerance": clean(tolerance),
-            "verdict": verdict, "comparison": comparison,
-            **({"rule": rule} if rule else {})}
+
+def row(group: str, name: str, quantity: str, reference, source: str, measured,
+        uncertainty, tolerance, rule: str, comparison: str, *, kind: str = "check",
+        tolerance_parts: dict | None = None, inputs: dict | None = None) -> dict:
+    """One row of the report. The verdict is computed from ``rule`` and the numbers
+    (:mod:`validation.rules`), so it can be recomputed from the row alone: ``kind`` "check"
+    (pass / fail: a check of the code) or "claim" (reproduced / not reproduced: a value the
+    paper published). ``tolerance_parts`` says what the tolerance is made of (k sigma,
+    allowances, each with its number); ``inputs`` holds what else the rule or a reader needs."""
+    measured, reference, tolerance = _clean(measured), _clean(reference), _clean(tolerance)
+    inputs = _clean(inputs or {})
+    return {"group": group, "name": name, "quantity": quantity, "reference": reference,
+            "reference_source": source, "measured": measured,
+            "uncertainty": _clean(uncertainty), "tolerance": tolerance, "rule": rule,
+            "kind": kind, "tolerance_parts": _clean(tolerance_parts or {}), "inputs": inputs,
+            "verdict": verdict(rule, measured, reference, tolerance, kind, inputs),
+            "comparison": comparison}
 
 
 class Group:
@@ -66,11 +74,32 @@ class Group:
 
     def failed_row(self, name: str, quantity: str, spec: dict, res: dict) -> dict:
         rec = res.get(spec_key(spec), {})
-        return row(self.name, name, quantity, None, "", None, None, None, None,
-                   f"run failed: {rec.get('error', 'missing')}")
+        out = row(self.name, name, quantity, None, "", None, None, None, "within",
+                  f"run failed: {rec.get('error', 'missing')}")
+        out["verdict"] = "error"
+        return out
+
+
+def seeded(spec: dict) -> dict:
+    """The spec with a seed of its own, derived from its content (every run has its own
+    seed; the same spec keeps its seed from one report to the next)."""
+    import hashlib
+    import json
+
+    if "seed" in spec:
+        return spec
+    digest = hashlib.sha1(json.dumps(spec, sort_keys=True).encode()).hexdigest()
+    return dict(spec, seed=int(digest[:8], 16))
 
 
 def _save(fig, figdir: Path, name: str) -> str:
+    from matplotlib.ticker import NullFormatter
+
+    # log axes: label the decades only (minor labels such as 2 x 10^-2, 3 x 10^-2 overlap)
+    for ax in fig.axes:
+        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+            if scale == "log":
+                axis.set_minor_formatter(NullFormatter())
     path = figdir / name
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
@@ -85,52 +114,87 @@ class PaperD2(Group):
     def _specs(self):
         c = self.case["d2"]
         q = self.size(c)
-        return [[{"kind": "ring", "r": r, "tau": c["tau"], "t_end": q["t_end"],
-                  "t_equil": q["t_equil"], "seed": s, "extras": True, "cost": q["t_end"] / 1e3}
+        return [[seeded({"kind": "ring", "r": r, "tau": c["tau"], "t_end": q["t_end"],
+                         "t_equil": q["t_equil"], "replica": s, "extras": True,
+                         "cost": q["t_end"] / 1e3})
                  for s in range(q["seeds"])] for r in c["r"]]
 
+    def _delta_specs(self):
+        """The disputed case, r = c["r"][0], with the collapse regularisation changed."""
+        c = self.case["d2"]
+        q = self.size(c)
+        return [seeded({"kind": "ring", "r": c["r"][0], "tau": c["tau"], "t_end": q["t_end"],
+                        "t_equil": q["t_equil"], "delta": d, "extras": True,
+                        "cost": q["t_end"] / 1e3}) for d in c["delta_scan"]]
+
     def specs(self):
-        return [s for group in self._specs() for s in group]
+        return [s for group in self._specs() for s in group] + self._delta_specs()
+
+    @staticmethod
+    def _d2(out, fit) -> tuple[float, float]:
+        from particles.observables import correlation_dimension
+
+        R, C = np.array(out["C"]["R"]), np.array(out["C"]["C"])
+        spacing = out["C"]["spacing"]
+        return correlation_dimension(R, C, (fit[0] * spacing, fit[1] * spacing))
 
     def rows(self, res, figdir):
         c = self.case["d2"]
+        fit = c["fit_range"]
         rows, figs = [], []
         fig, (ax, ax_slope) = plt.subplots(1, 2, figsize=(10, 4))
-        for r, ref, group in zip(c["r"], c["reference"], self._specs(), strict=True):
+        for k, (r, ref, group) in enumerate(zip(c["r"], c["reference"], self._specs(),
+                                                strict=True)):
             outs = [self.get(res, s) for s in group]
             if any(o is None for o in outs):
                 rows.append(self.failed_row(f"d2 r={r}", "d2", group[0], res))
                 continue
-            d2 = np.array([o["summary"]["d2"] for o in outs])
+            d2 = np.array([self._d2(o, fit)[0] for o in outs])
             err = (d2.std(ddof=1) / math.sqrt(len(d2)) if len(d2) > 1
-                   else outs[0]["summary"]["d2_err"])
-            tol = c["tolerance"] + 4 * err
-            C = outs[0]["C"]
-            # how much the answer could depend on the fit range: the local slope's span
-            R = np.array(C["R"])
+                   else self._d2(outs[0], fit)[1])
+            R = np.array(outs[0]["C"]["R"]) / outs[0]["C"]["spacing"]
             CC = np.mean([o["C"]["C"] for o in outs], axis=0)      # pooled over seeds
             ok = CC > 0
             local = np.diff(np.log(CC[ok])) / np.diff(np.log(R[ok]))
-            span = (f"; local slope {local.min():.2f}-{local.max():.2f} over "
-                    f"{R[ok][0]:.0e}-{R[ok][-1]:.0f} spacings" if local.size else "")
-            rows.append(row(self.name, f"d2 tau={c['tau']:g} r={r}", "d2 from C(R), fit on "
-                            f"{c['fit_range'][0]}-{c['fit_range'][1]} mean spacings", ref,
-                            "paper", d2.mean(), err, tol, abs(d2.mean() - ref) <= tol,
-                            "ring MD vs the paper" + span))
-            ax.loglog(C["R"], C["C"], label=f"r = {r}: d2 = {d2.mean():.2f}")
+            mid = np.sqrt(R[ok][1:] * R[ok][:-1])
+            inside = local[(mid >= fit[0]) & (mid <= fit[1])]
+            span = float(inside.max() - inside.min()) if inside.size else float("nan")
+            parts = {"sigmas": c["sigmas"], "uncertainty": err, "rounding": c["rounding"][k],
+                     "fit_range_half_span": 0.5 * span}
+            tol = c["sigmas"] * err + c["rounding"][k] + 0.5 * span
+            inputs = {"seeds": len(outs), "fit_range_spacings": fit,
+                      "local_slope_in_fit_range": [float(inside.min()), float(inside.max())],
+                      "local_slope_all": [float(local.min()), float(local.max())]}
+            evidence = ""
+            if k == 0:
+                deltas = [(sp["delta"], self.get(res, sp)) for sp in self._delta_specs()]
+                scan = {f"{d:g}": self._d2(o, fit)[0] for d, o in deltas if o is not None}
+                inputs["d2_by_delta"] = dict({"0.001": float(d2.mean())}, **scan)
+                evidence = "; delta scan " + ", ".join(f"{d}: {v:.3f}" for d, v in
+                                                       inputs["d2_by_delta"].items())
+            rows.append(row(self.name, f"d2 tau={c['tau']:g} r={r}", f"d2 from C(R), fit on "
+                            f"{fit[0]}-{fit[1]} mean spacings", ref, "paper", d2.mean(), err,
+                            tol, "within",
+                            f"ring MD vs the paper ({len(outs)} seed"
+                            f"{'s' if len(outs) > 1 else ''}); local slope "
+                            f"{inside.min():.2f}-{inside.max():.2f} inside the fit range, "
+                            f"{local.min():.2f}-{local.max():.2f} on {R[ok][0]:.0e}-"
+                            f"{R[ok][-1]:.0f} spacings" + evidence,
+                            kind="claim", tolerance_parts=parts, inputs=inputs))
+            ax.loglog(R, CC, label=f"r = {r}: d2 = {d2.mean():.2f}")
             # local slope d log C / d log R: how d2 depends on the fit range
-            ax_slope.semilogx(np.sqrt(R[ok][1:] * R[ok][:-1]), local, label=f"r = {r}")
+            ax_slope.semilogx(mid, local, label=f"r = {r}")
             ax_slope.axhline(ref, ls=":", lw=0.8)
-        ax.set_xlabel("R")
+        ax.set_xlabel("R (mean spacings)")
         ax.set_ylabel("C(R)")
         ax.legend(frameon=False)
-        lo, hi = c["fit_range"]
-        ax_slope.axvspan(lo, hi, alpha=0.1, label="fit range")
+        ax_slope.axvspan(fit[0], fit[1], alpha=0.1, label="fit range")
         ax_slope.set_xlabel("R (mean spacings)")
         ax_slope.set_ylabel("local slope of C(R)")
         ax_slope.set_ylim(0.3, 1.3)
         ax_slope.legend(frameon=False, fontsize=8)
         ax.set_title(f"tau = {c['tau']:g}, N = 200, L = 200")
+        fig.tight_layout()
         figs.append(_save(fig, figdir, "d2.png"))
         # density snapshot (paper Fig. 1) from the first r
         out = self.get(res, self._specs()[0][0])
@@ -156,10 +220,10 @@ class VelocityDistribution(Group):
         out = []
         for tau, r in c["cases"]:
             t_end = q["t_end"] if tau > 1 else q["t_end_short_tau"]
-            out.append({"kind": "ring", "r": r, "tau": tau, "t_end": t_end,
-                        "t_equil": min(q["t_equil"], 0.2 * t_end), "extras": True,
-                        "snapshot": 5.0 if tau > 1 else 0.5, "cost": t_end / 1e3 * (
-                            1 if tau > 1 else 100)})
+            out.append(seeded({"kind": "ring", "r": r, "tau": tau, "t_end": t_end,
+                               "t_equil": min(q["t_equil"], 0.2 * t_end), "extras": True,
+                               "snapshot": 5.0 if tau > 1 else 0.5, "cost": t_end / 1e3 * (
+                                   1 if tau > 1 else 100)}))
         return out
 
     def specs(self):
@@ -180,16 +244,19 @@ class VelocityDistribution(Group):
                 continue
             s = out["summary"]
             K, dK = s["kurtosis"], s["kurtosis_err"]
-            n = 200
+            k = self.case["velocity_distribution"]["sigmas"]
+            parts = {"sigmas": k, "uncertainty": dK}
+            how = ("pooled over snapshots about the known mean 0 (the bath): no O(1/N) bias")
             if spec["tau"] < 1:
-                ref = 3 * (n - 1) / (n + 1)
                 rows.append(row(self.name, f"kurtosis {label}", "kurtosis of v (Gaussian)",
-                                ref, "paper: Gaussian", K, dK, 4 * dK, abs(K - ref) <= 4 * dK,
-                                "ring MD vs the Gaussian"))
+                                3.0, "paper: Gaussian", K, dK, k * dK, "within",
+                                f"ring MD vs the Gaussian; {how}", kind="claim",
+                                tolerance_parts=parts))
             else:
                 rows.append(row(self.name, f"kurtosis {label}", "kurtosis of v (> 3: "
-                                "non-Gaussian)", 3.0, "paper: non-Gaussian", K, dK, 4 * dK,
-                                K - 3.0 > 4 * dK, "ring MD vs the Gaussian"))
+                                "non-Gaussian tails)", 3.0, "paper: non-Gaussian", K, dK,
+                                k * dK, "above", f"ring MD vs the Gaussian; {how}",
+                                kind="claim", tolerance_parts=parts))
                 bf = out["box_fit"]
                 ax.semilogy(u, toy_model_scaled(u, bf["alpha"], bf["beta"]), "--",
                             label=f"toy model (alpha={bf['alpha']:.2f}, beta={bf['beta']:.2f})")
@@ -214,11 +281,33 @@ class Boxes(Group):
     def spec(self):
         c = self.case["boxes"]
         q = self.size(c)
-        return {"kind": "ring", "r": c["r"], "tau": c["tau"], "t_end": q["t_end"],
-                "t_equil": q["t_equil"], "extras": True, "seed": 7, "cost": q["t_end"] / 1e3}
+        return seeded({"kind": "ring", "r": c["r"], "tau": c["tau"], "t_end": q["t_end"],
+                       "t_equil": q["t_equil"], "extras": True, "cost": q["t_end"] / 1e3})
 
     def specs(self):
         return [self.spec()]
+
+    @staticmethod
+    def _fits(out, c) -> list[dict]:
+        """The exponents fitted from each lower end m_min of the case (the fit-range
+        dependence), N_coll over the m >= m_min as well."""
+        from particles.observables import fit_box_exponents
+
+        b = {k: np.array(v, dtype=float) for k, v in out["boxes"].items()}
+        fits = []
+        for m_min in c["fit_m_min"]:
+            f = fit_box_exponents(b, m_min=m_min, min_boxes=c["min_boxes"])
+            rho, rate = np.array(out["ncoll"]["rho"]), np.array(out["ncoll"]["rate"])
+            m = np.arange(1, rho.size + 1)          # rho = m / (box length), m = 1, 2, ...
+            ok = np.isfinite(rate) & (rate > 0) & (m >= m_min)
+            if ok.sum() >= 3:
+                k, cov = np.polyfit(np.log(rho[ok]), np.log(rate[ok]), 1, cov=True)
+                f["ncoll_exponent"], f["ncoll_exponent_err"] = float(k[0]), \
+                    float(math.sqrt(cov[0, 0]))
+            else:
+                f["ncoll_exponent"] = f["ncoll_exponent_err"] = float("nan")
+            fits.append(f)
+        return fits
 
     def rows(self, res, figdir):
         c = self.case["boxes"]
@@ -228,15 +317,21 @@ class Boxes(Group):
         if out is None:
             return [self.failed_row(k, q, self.spec(), res) for k, q in names], []
         rows = []
-        fit = dict(out["box_fit"])
-        fit["ncoll_exponent"] = out["ncoll"]["exponent"]
-        fit["ncoll_exponent_err"] = out["ncoll"]["exponent_err"]
+        fits = self._fits(out, c)
         for key, quantity in names:
             ref = c[key]
-            m, e = fit[key], fit[f"{key}_err"]
-            tol = c["relative_tolerance"] * ref + 4 * e
-            rows.append(row(self.name, key, quantity, ref, "paper", m, e, tol,
-                            abs(m - ref) <= tol, "ring MD vs the paper"))
+            m, e = fits[0][key], fits[0][f"{key}_err"]
+            others = [f[key] for f in fits]
+            half_span = 0.5 * (max(others) - min(others))
+            parts = {"sigmas": c["sigmas"], "uncertainty": e, "rounding": c["rounding"][key],
+                     "fit_range_half_span": half_span}
+            tol = c["sigmas"] * e + c["rounding"][key] + half_span
+            rows.append(row(self.name, key, quantity, ref, "paper", m, e, tol, "within",
+                            "ring MD vs the paper; fits from m_min = " + ", ".join(
+                                f"{mm}: {v:.3f}" for mm, v in zip(c["fit_m_min"], others,
+                                                                   strict=True)),
+                            kind="claim", tolerance_parts=parts,
+                            inputs={"fit_m_min": c["fit_m_min"], "by_m_min": others}))
         b = out["boxes"]
         fig, axes = plt.subplots(2, 2, figsize=(8, 6))
         m = np.array(b["m"], dtype=float)
@@ -250,6 +345,7 @@ class Boxes(Group):
         axes[1, 1].set_title("N_coll(rho)")
         for ax in axes.flat:
             ax.grid(alpha=0.3)
+        fig.tight_layout()
         return rows, [_save(fig, figdir, "boxes.png")]
 
 
@@ -260,8 +356,8 @@ class EnergyBalance(Group):
     def _specs(self):
         c = self.case["energy_balance"]
         q = self.size(c)
-        return [{"kind": "ring", "r": r, "tau": tau, "t_end": q["t_end"],
-                 "t_equil": q["t_equil"], "seed": 3, "cost": q["t_end"] / 1e3}
+        return [seeded({"kind": "ring", "r": r, "tau": tau, "t_end": q["t_end"],
+                        "t_equil": q["t_equil"], "cost": q["t_end"] / 1e3})
                 for tau in c["tau"] for r in c["r"]]
 
     def specs(self):
@@ -278,8 +374,10 @@ class EnergyBalance(Group):
                 continue
             s = out["summary"]
             res_, err = s["energy_balance_residual"], s["energy_balance_residual_err"]
-            rows.append(row(self.name, name, "W / [(T_F - 2E)/tau] - 1", 0.0, "paper eq. 3",
-                            res_, err, k * err, abs(res_) <= k * err, "ring MD vs eq. 3"))
+            rows.append(row(self.name, name, "W / [(T_F - 2E)/tau] - 1", 0.0,
+                            "eq. 3 (energy conservation)", res_, err, k * err, "within",
+                            "ring MD vs the energy balance: an identity of the dynamics",
+                            tolerance_parts={"sigmas": k, "uncertainty": err}))
             pts.append(((1 - 2 * s["energy"]) / spec["tau"], s["dissipation"]))
         figs = []
         if pts:
@@ -301,14 +399,15 @@ class ThermodynamicLimit(Group):
     def _specs(self):
         c = self.case["thermodynamic_limit"]
         q = self.size(c)
-        ring = {r: [{"kind": "ring", "n": n, "length": float(n), "r": r, "tau": c["tau"],
-                     "t_end": q["t_end"], "t_equil": q["t_equil"], "seed": 5,
-                     "cost": q["t_end"] / 1e3 * n / 200} for n in c["n"]] for r in c["r"]}
+        ring = {r: [seeded({"kind": "ring", "n": n, "length": float(n), "r": r,
+                            "tau": c["tau"], "t_end": q["t_end"], "t_equil": q["t_equil"],
+                            "cost": q["t_end"] / 1e3 * n / 200}) for n in c["n"]]
+                for r in c["r"]}
         t_per_n = q["walls_t_per_n"]
-        walls = {delta: {n: [{"kind": "walls", "n": n, "length": float(n), "r": c["walls_r"],
-                              "delta": delta, "t_end": t_per_n * n,
-                              "t_equil": 0.2 * t_per_n * n, "seed": seed}
-                             for seed in range(c["walls_seeds"])]
+        walls = {delta: {n: [seeded({"kind": "walls", "n": n, "length": float(n),
+                                     "r": c["walls_r"], "delta": delta, "t_end": t_per_n * n,
+                                     "t_equil": 0.2 * t_per_n * n, "replica": replica})
+                             for replica in range(c["walls_seeds"])]
                          for n in (c["walls_n"] if delta == c["walls_delta"][0]
                                    else c["walls_n"][-1:])}
                  for delta in c["walls_delta"]}
@@ -344,12 +443,18 @@ class ThermodynamicLimit(Group):
             dE = np.array([o["summary"]["energy_err"] for o in outs])
             W = np.array([o["summary"]["dissipation"] for o in outs])
             data[f"ring r={r:g}"] = (np.array(c["n"]), E, dE, W)
-            diff = E[-1] - E[-2]
-            err = math.hypot(dE[-1], dE[-2])
+            # every N from n_min on against the largest: the worst standardised difference
+            z = np.abs(E[:-1] - E[-1]) / np.hypot(dE[:-1], dE[-1])
+            z[np.array(c["n"][:-1]) < c["n_min"]] = 0.0
+            j = int(np.argmax(z))
             rows.append(row(self.name, f"ring r={r:g}: E(N) independent of N",
-                            "E(N=max) - E(N=max/2)", 0.0, "paper: thermodynamic limit", diff,
-                            err, k * err, abs(diff) <= k * err,
-                            f"ring MD, tau = {c['tau']:g}, two largest N"))
+                            "max over N of |E(N) - E(N_max)| / sigma", 0.0,
+                            "paper: thermodynamic limit", float(z[j]), None, k, "within",
+                            f"ring MD, tau = {c['tau']:g}, N >= {c['n_min']} of {c['n']}: "
+                            f"worst N = "
+                            f"{c['n'][j]} (E = {E[j]:.4g} vs {E[-1]:.4g})", kind="claim",
+                            tolerance_parts={"sigmas": k},
+                            inputs={"N": c["n"], "E": E.tolist(), "E_err": dE.tolist()}))
         d0, d1 = c["walls_delta"]
         ws = [self._walls_energy(res, walls[d0][n]) for n in c["walls_n"]]
         if any(w is None for w in ws):
@@ -362,12 +467,22 @@ class ThermodynamicLimit(Group):
             # weighted fit of ln E = a - c N, with d ln E = dE / E
             coef, cov = np.polyfit(n, np.log(E), 1, w=E / dE, cov="unscaled")
             cdec, cerr = -coef[0], math.sqrt(cov[0, 0])
+            chi2 = float(np.sum(((np.log(E) - np.polyval(coef, n)) * E / dE) ** 2))
+            dof = len(n) - 2
             rows.append(row(self.name, f"walls r={c['walls_r']:g}: E(N) ~ exp(-cN)",
                             "decay constant c", 0.0, "paper: exp(-cN), c > 0", cdec, cerr,
-                            k * cerr, cdec > k * cerr,
+                            k * cerr, "above",
                             f"walls MD, N = {c['walls_n'][0]}..{c['walls_n'][-1]}, "
                             f"{c['walls_seeds']} seeds each; E falls "
-                            f"{E[0] / E[-1]:.3g}x"))
+                            f"{E[0] / E[-1]:.3g}x", kind="claim",
+                            tolerance_parts={"sigmas": k, "uncertainty": cerr}))
+            # the form, not only the sign: ln E linear in N within the seed errors
+            rows.append(row(self.name, f"walls r={c['walls_r']:g}: exponential in N",
+                            "chi^2 / dof of the fit ln E = a - c N", 1.0, "exp(-cN) exactly",
+                            chi2 / dof, None, c["max_reduced_chi2"] - 1.0, "within",
+                            f"{dof} degrees of freedom; errors from the seed spread",
+                            kind="claim", inputs={"N": n.tolist(), "E": E.tolist(),
+                                                  "E_err": dE.tolist()}))
             n_max = c["walls_n"][-1]
             other = self._walls_energy(res, walls[d1][n_max])
             if other is not None:
@@ -376,7 +491,8 @@ class ThermodynamicLimit(Group):
                 rows.append(row(self.name, f"walls: E independent of delta (N={n_max})",
                                 f"E(delta={d1:g}) / E(delta={d0:g}) - 1", 0.0,
                                 "regularisation must not matter", diff, err, k * err,
-                                abs(diff) <= k * err, "walls MD, same seeds"))
+                                "within", "walls MD, independent seeds",
+                                tolerance_parts={"sigmas": k, "uncertainty": err}))
         figs = []
         if data:
             fig, axes = plt.subplots(1, 2, figsize=(8, 3.5))
@@ -399,9 +515,10 @@ class DSMC2D(Group):
     def spec(self):
         c = self.case["dsmc_2d"]
         q = self.size(c)
-        return {"kind": "dsmc", "mode": "2d", "n": c["n"], "length": c["length"], "r": c["r"],
-                "tau": c["tau"], "t_end": q["t_end"], "t_equil": q["t_equil"], "snapshot": 2.0,
-                "cost": q["t_end"] / 100}
+        return seeded({"kind": "dsmc", "mode": "2d", "n": c["n"], "length": c["length"],
+                       "r": c["r"], "tau": c["tau"], "t_end": q["t_end"],
+                       "t_equil": q["t_equil"], "snapshot": 2.0, "l_fit": c["d2_fit_l"],
+                       "cost": q["t_end"] / 100})
 
     def specs(self):
         return [self.spec()]
@@ -410,16 +527,23 @@ class DSMC2D(Group):
         out = self.get(res, self.spec())
         if out is None:
             return [self.failed_row("d2 < 2", "d2", self.spec(), res)], []
+        c = self.case["dsmc_2d"]
+        k = c["sigmas"]
         s = out["summary"]
         K, dK = out["K"], out["K_err"]
-        lo, hi = s["d2_fit_range"]
-        return [row(self.name, "d2 < 2", f"d2 (2D, fit {lo:.3g}-{hi:.3g}: above the "
-                    "collision window l)", 2.0,
-                    "paper: below 2", s["d2"], s["d2_err"], 4 * s["d2_err"],
-                    s["d2"] + 4 * s["d2_err"] < 2.0, "2D DSMC vs the paper"),
+        d2, d2_err = out["d2"], out["d2_err"]
+        lo, hi = out["d2_fit_range"]
+        return [row(self.name, "d2 < 2", f"d2 (2D, fit {lo:.3g}-{hi:.3g}: l to 10 l, above "
+                    "the collision window l)", 2.0, "paper: below 2", d2, d2_err, k * d2_err,
+                    "below", "2D DSMC vs the paper; below l DSMC has no spatial structure "
+                    "(C ~ R^2 whatever the clustering)", kind="claim",
+                    tolerance_parts={"sigmas": k, "uncertainty": d2_err},
+                    inputs={"fit_range_in_l": c["d2_fit_l"],
+                            "g_max_exceeded_share": s.get("g_max_exceeded_share")}),
                 row(self.name, "non-Gaussian tails", "kurtosis per component", 3.0,
-                    "paper: non-Gaussian", K, dK, 4 * dK, K - 3 > 4 * dK,
-                    "2D DSMC vs the Gaussian")], []
+                    "paper: non-Gaussian", K, dK, k * dK, "above",
+                    "2D DSMC vs the Gaussian (pooled, about the known mean 0)", kind="claim",
+                    tolerance_parts={"sigmas": k, "uncertainty": dK})], []
 
 
 # -------------------------------------------------------------- kinetic against DSMC
@@ -451,11 +575,10 @@ class KineticDSMC(Group):
                     cost = q["n"] * t_end / dt / 1e7
                     # a seed of its own for every run: with one shared seed the rows' errors
                     # were correlated (the same random streams at neighbouring parameters)
-                    seed = 11 + 2 * len(pts)
                     pts.append({"kin": {"kind": "kinetic_steady", "r": r, "tau": tau,
                                         "kernel": kernel},
-                                "d1": dict(base, dt=dt, cost=cost, seed=seed),
-                                "d2": dict(base, dt=dt / 2, cost=2 * cost, seed=seed + 1)})
+                                "d1": seeded(dict(base, dt=dt, cost=cost)),
+                                "d2": seeded(dict(base, dt=dt / 2, cost=2 * cost))})
         return pts
 
     def dist_specs(self):
@@ -463,7 +586,7 @@ class KineticDSMC(Group):
         c = self.case["distribution"]
         q = self.size(c)
         out = []
-        for k, case in enumerate(c["cases"]):
+        for case in c["cases"]:
             base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"],
                     "length": float(q["n"]), "r": case["r"], "tau": case["tau"],
                     "kernel": case["kernel"], "t_end": q["t_end"], "t_equil": q["t_equil"],
@@ -471,8 +594,8 @@ class KineticDSMC(Group):
             cost = q["n"] * q["t_end"] / c["dt"] / 1e7
             out.append({"kin": {"kind": "kinetic_steady", "r": case["r"], "tau": case["tau"],
                                 "kernel": case["kernel"], "tails": True},
-                        "d1": dict(base, dt=c["dt"], seed=101 + 2 * k, cost=cost),
-                        "d2": dict(base, dt=c["dt"] / 2, seed=102 + 2 * k, cost=2 * cost)})
+                        "d1": seeded(dict(base, dt=c["dt"], cost=cost)),
+                        "d2": seeded(dict(base, dt=c["dt"] / 2, cost=2 * cost))})
         return out
 
     def specs(self):
@@ -499,7 +622,11 @@ class KineticDSMC(Group):
                 label = "temperature" if q == "T" else "kurtosis"
                 rows.append(row(self.name, f"{label} {name}", f"{label} (DSMC extrapolated "
                                 "to dt = 0)", kin[q], "kinetic steady state", extrap, err, tol,
-                                abs(extrap - kin[q]) <= tol, "kinetic vs DSMC (homogeneous)"))
+                                "within", "kinetic vs DSMC (homogeneous)",
+                                tolerance_parts={"sigmas": k, "uncertainty": err,
+                                                 "kinetic_grid_error": kin[disc]},
+                                inputs={"dsmc_dt": a[q], "dsmc_dt_half": b[q],
+                                        "dt": p["d1"]["dt"]}))
                 if q == "T":
                     devs.append((name, extrap / kin[q] - 1, err / kin[q]))
         figs = []
@@ -529,8 +656,11 @@ class KineticDSMC(Group):
                 rows.append(row(self.name, f"P(v) tail beyond {s} sigma {name}",
                                 f"mass beyond {s} sigma (DSMC extrapolated to dt = 0)",
                                 kin[f"tail{s}"], "kinetic steady state", extrap, err, tol,
-                                abs(extrap - kin[f"tail{s}"]) <= tol,
-                                "kinetic vs DSMC (homogeneous)"))
+                                "within", "kinetic vs DSMC (homogeneous)",
+                                tolerance_parts={"sigmas": k, "uncertainty": err,
+                                                 "kinetic_grid_error": kin[f"tail{s}_disc"]},
+                                inputs={"dsmc_dt": a[f"tail{s}"],
+                                        "dsmc_dt_half": b[f"tail{s}"]}))
             h = b["hist"]
             dens, herr = np.array(h["density"]), np.array(h["error"])
             ok = dens > 0
@@ -573,17 +703,17 @@ class DensityWave(Group):
                "t_end": q["t_end"], "nx": q["nx"], "nv": q["nv"], "interval": 2.0}
         ds = [{"kind": "dsmc", "mode": "1d", "n": q["n"], "length": c["length"], "r": c["r"],
                "tau": c["tau"], "Lambda": Lambda, "wave": c["amplitude"], "T0": T0,
-               "t_end": q["t_end"], "seed": s, "interval": 2.0,
+               "t_end": q["t_end"], "replica": s, "interval": 2.0,
                "cost": q["n"] * q["t_end"] / 0.05 / 4e6} for s in range(q["seeds"])]
-        return kin, ds
+        return kin, [seeded(s) for s in ds]
 
     def _small_n_specs(self, ds):
         """The same ensemble with N/10 particles (Lambda N fixed): DSMC's N dependence."""
         c = self.case["wave"]
         n = ds[0]["n"] // 10
         Lambda = c["Lambda_n"] / (n / c["length"])
-        return [dict(s, n=n, Lambda=Lambda, seed=s["seed"] + 1000, cost=s["cost"] / 10)
-                for s in ds]
+        return [seeded({k: v for k, v in dict(s, n=n, Lambda=Lambda, cost=s["cost"] / 10)
+                        .items() if k != "seed"}) for s in ds]
 
     def specs(self):
         kin, ds = self._specs()
@@ -605,16 +735,25 @@ class DensityWave(Group):
                                (axes[1], "energy_amplitude", "kinetic-energy density")):
             A = np.array([o[key] for o in outs])
             mean = A.mean(axis=0)
-            sem = A.std(axis=0, ddof=1) / math.sqrt(len(A))
+            # the seed spread of a few runs is itself uncertain (3 degrees of freedom for 4
+            # seeds); it is floored by the exact variance of the estimator for N uncorrelated
+            # positions, 2/N for the density mode and 2 <v^4>/<v^2>^2 / N = 2 K / N for the
+            # energy-weighted one
+            floor = math.sqrt((2.0 if key == "amplitude" else 2.0 * kin.get("K_steady", 3.0))
+                              / (ds_specs[0]["n"] * len(A)))
+            sem = np.maximum(A.std(axis=0, ddof=1) / math.sqrt(len(A)), floor)
             Ak = np.interp(t, kin["t"], kin[key])
             allowed = c["sigmas"] * sem + c["bias"] * c["amplitude"]
             worst = float(np.max(np.abs(mean - Ak) / allowed))
             j = int(np.argmax(np.abs(mean - Ak) / allowed))
             rows.append(row(self.name, f"{label} wave", f"mode-1 {label} amplitude, worst "
                             f"time t = {t[j]:g}", float(Ak[j]), "kinetic phase-space solver",
-                            float(mean[j]), float(sem[j]), float(allowed[j]), worst <= 1.0,
+                            float(mean[j]), float(sem[j]), float(allowed[j]), "within",
                             f"kinetic vs ensemble of {len(A)} DSMC runs; worst |diff|/tol = "
-                            f"{worst:.2f}"))
+                            f"{worst:.2f} (the time where the comparison is tightest)",
+                            tolerance_parts={"sigmas": c["sigmas"], "uncertainty": sem[j],
+                                             "dsmc_bias": c["bias"] * c["amplitude"]},
+                            inputs={"uncertainty_floor": floor, "seeds": len(A)}))
             ax.plot(kin["t"], kin[key], "-", label="kinetic")
             ax.errorbar(t, mean, yerr=4 * sem, fmt="o", ms=3,
                         label=f"DSMC, N = {ds_specs[0]['n']}, {len(A)} seeds")
@@ -647,93 +786,115 @@ class MDvsKinetic(Group):
     def _specs(self):
         c = self.case["md"]
         q = self.size(c)
-        return [({"kind": "ring", "r": c["r"], "tau": tau, "t_end": q["t_end"],
-                  "t_equil": q["t_equil"], "seed": 9, "snapshot": min(5.0, tau),
-                  "cost": q["t_end"] / 1e3 * max(1.0, 1.0 / tau)},
+        return [(seeded({"kind": "ring", "r": c["r"], "tau": tau, "t_end": q["t_end"],
+                         "t_equil": q["t_equil"], "snapshot": min(5.0, tau),
+                         "cost": q["t_end"] / 1e3 * max(1.0, 1.0 / tau)}),
                  {"kind": "kinetic_steady", "r": c["r"], "tau": tau, "kernel": "hard-rods"})
                 for tau in c["tau"]]
 
-    def _dsmc_specs(self):
-        """1D DSMC of the same ring (N = 200, L = 200): molecular chaos with positions."""
+    def _dsmc_specs(self, tau: float) -> list[dict]:
+        """1D DSMC of the same ring (N = 200, L = 200): molecular chaos with positions, at
+        every collision window l of the case (its result depends on l with no plateau)."""
         c = self.case["md"]
         q = self.size(c)
-        return [{"kind": "dsmc", "mode": "1d", "n": 200, "length": 200.0, "r": c["r"],
-                 "tau": tau, "t_end": q["t_end"], "t_equil": q["t_equil"], "seed": 19,
-                 "snapshot": min(5.0, tau),
-                 "cost": q["t_end"] / 1e3 * max(1.0, 1.0 / tau)} for tau in c["tau"]]
+        return [seeded({"kind": "dsmc", "mode": "1d", "n": 200, "length": 200.0, "r": c["r"],
+                        "tau": tau, "l": l, "t_end": q["t_end"], "t_equil": q["t_equil"],
+                        "snapshot": min(5.0, tau),
+                        "cost": q["t_end"] / 1e3 * max(1.0, 1.0 / tau)})
+                for l in c["dsmc_l"]]
 
     def specs(self):
-        return [s for pair in self._specs() for s in pair] + self._dsmc_specs()
+        out = [s for pair in self._specs() for s in pair]
+        for tau in self.case["md"]["tau"]:
+            out += self._dsmc_specs(tau)
+        return out
 
     def rows(self, res, figdir):
-        k = self.case["md"]["sigmas"]
-        allowance = self.case["md"]["allowance"]
+        c = self.case["md"]
+        k = c["sigmas"]
         rows, pts = [], []
         for md_spec, kin_spec in self._specs():
-            md, kin = self.get(res, md_spec), self.get(res, kin_spec)
             tau = md_spec["tau"]
-            if md is None or kin is None:
+            md, kin = self.get(res, md_spec), self.get(res, kin_spec)
+            ds = [self.get(res, sp) for sp in self._dsmc_specs(tau)]
+            if md is None or kin is None or any(d is None for d in ds):
                 rows.append(self.failed_row(f"T tau={tau:g}", "T", md_spec, res))
                 continue
             s = md["summary"]
-            dev = s["temperature"] / kin["T"] - 1
-            err = s["temperature_err"] / kin["T"]
-            pts.append((tau, dev, err, s["kurtosis"], kin["K"], s.get("d2")))
-        if pts:
-            small, large = pts[0], pts[-1]
-            rows.append(row(self.name, f"MD = Boltzmann at tau = {small[0]:g}",
-                            "T_MD / T_kinetic - 1", 0.0, "kinetic (molecular chaos)",
-                            small[1], small[2], k * small[2] + allowance,
-                            abs(small[1]) <= k * small[2] + allowance,
-                            "1D MD vs kinetic, bath-dominated regime"))
-            rows.append(row(self.name, f"MD departs at tau = {large[0]:g}",
-                            "T_MD / T_kinetic - 1", 0.0, "kinetic (molecular chaos)",
-                            large[1], large[2], k * large[2],
-                            abs(large[1]) > k * large[2],
-                            "1D MD vs kinetic, clustering regime (not molecularly chaotic)"))
-            for tau, _dev, _err, K_md, K_kin, d2 in pts:
-                rows.append(row(self.name, f"kurtosis tau = {tau:g}", "kurtosis MD (ref: "
-                                "kinetic)", K_kin, "kinetic steady state", K_md, None, None,
-                                "info", f"quantified departure; MD d2 = {d2:.3f}"
-                                if d2 is not None else "quantified departure"))
-            fig, ax = plt.subplots(figsize=(5, 3.5))
-            p = np.array([(a, b, c) for a, b, c, *_ in pts])
-            ax.errorbar(p[:, 0], p[:, 1], yerr=4 * p[:, 2], fmt="o-", label="MD")
-            dpts = []
-            for (md_spec, kin_spec), ds_spec in zip(self._specs(), self._dsmc_specs(),
-                                                    strict=True):
-                md, kin, ds = (self.get(res, s) for s in (md_spec, kin_spec, ds_spec))
-                if md is None or kin is None or ds is None:
-                    continue
-                s, d = md["summary"], ds["summary"]
-                dev = s["temperature"] / d["temperature"] - 1
-                err = (1 + dev) * math.hypot(s["temperature_err"] / s["temperature"],
-                                             d["temperature_err"] / d["temperature"])
-                dpts.append((ds_spec["tau"], d["temperature"] / kin["T"] - 1,
-                             d["temperature_err"] / kin["T"]))
-                rows.append(row(self.name, f"MD vs 1D DSMC tau = {ds_spec['tau']:g}",
-                                "T_MD / T_DSMC - 1 (same N, L)", 0.0, "1D DSMC (molecular "
-                                "chaos, with positions)", dev, err, None, "info",
-                                f"kurtosis MD {s['kurtosis']:.2f} / DSMC {d['kurtosis']:.2f}; "
-                                f"d2 on 2-20 spacings (above DSMC's window l = 2) MD "
-                                f"{s.get('d2_coarse', float('nan')):.3f} / DSMC "
-                                f"{d.get('d2_coarse', float('nan')):.3f}"))
-            if dpts:
-                q = np.array(dpts)
-                ax.errorbar(q[:, 0] * 1.1, q[:, 1], yerr=4 * q[:, 2], fmt="s--",
-                            label="1D DSMC (N = 200, L = 200)")
-                ax.legend(frameon=False)
-            ax.set_xscale("log")
-            ax.axhline(0, color="k", lw=0.8)
-            ax.set_xlabel("tau")
-            ax.set_ylabel("T / T_kinetic - 1")
-            return rows, [_save(fig, figdir, "md_vs_kinetic.png")]
-        return rows, []
+            near_boltzmann = tau in c["kinetic_rule_tau"]
+            for q, label, err_key in (("temperature", "T", "temperature_err"),
+                                      ("kurtosis", "kurtosis", "kurtosis_err")):
+                kin_q = kin["T"] if q == "temperature" else kin["K"]
+                d_vals = np.array([d["summary"][q] for d in ds])
+                d_errs = np.array([d["summary"][err_key] for d in ds])
+                ref_l = c["dsmc_l"].index(c["reference_l"])
+                d_ref, d_err = d_vals[ref_l], d_errs[ref_l]
+                # the window systematic: half the spread of DSMC over the windows l
+                window = 0.5 * float(d_vals.max() - d_vals.min())
+                by_l = {f"{l:g}": float(v) for l, v in zip(c["dsmc_l"], d_vals, strict=True)}
+                scale = kin_q if q == "temperature" else 1.0
+                # MD against the chaotic DSMC of the same ring (same N, L)
+                dev = (s[q] - d_ref) / scale
+                err = math.hypot(s[err_key], d_err) / scale
+                tol = k * err + window / scale
+                rows.append(row(self.name, f"MD vs 1D DSMC {label} tau={tau:g}",
+                                f"({label}_MD - {label}_DSMC)" + (" / T_kin" if q ==
+                                                                   "temperature" else ""),
+                                0.0, f"1D DSMC, same N, L, l = {c['reference_l']:g}", dev,
+                                err, tol, "within",
+                                "does a molecularly chaotic gas with positions (the DSMC "
+                                "family, within its window systematic) hold the MD value? "
+                                "DSMC by window l: " + ", ".join(
+                                    f"{lk}: {v:.4g}" for lk, v in by_l.items()),
+                                tolerance_parts={"sigmas": k, "uncertainty": err,
+                                                 "dsmc_window_half_spread": window / scale},
+                                inputs={"dsmc_by_l": by_l, "md": s[q]}))
+                # MD against the kinetic equation; where the gas is chaotic the allowance is
+                # what the chaotic DSMC of the same ring itself departs by (the finite number
+                # of particles per mean free path), measured, not assumed
+                dev_k = (s[q] - kin_q) / scale
+                err_k = s[err_key] / scale
+                dsmc_dep = float(np.max(np.abs(d_vals - kin_q))) / scale
+                err_both = math.hypot(err_k, d_err / scale)   # MD's and the allowance's error
+                tol_k = k * err_both + dsmc_dep
+                rows.append(row(self.name, f"MD vs kinetic {label} tau={tau:g}",
+                                f"({label}_MD - {label}_kin)" + (" / T_kin" if q ==
+                                                                  "temperature" else ""),
+                                0.0, "kinetic steady state (molecular chaos, N = inf)", dev_k,
+                                err_k, tol_k if near_boltzmann else None,
+                                "within" if near_boltzmann else "info",
+                                ("tau <= the collision time: Boltzmann expected, up to what "
+                                 if near_boltzmann else "clustering regime, no prediction "
+                                 "until the fluctuation theory; ") +
+                                f"the 1D DSMC of the same ring departs from the kinetic value "
+                                f"by up to {dsmc_dep:.3g} over its windows" + (
+                                    "" if near_boltzmann else "; MD d2 on 2-20 spacings "
+                                    f"{s.get('d2_coarse', float('nan')):.3f}"),
+                                tolerance_parts={"sigmas": k, "uncertainty": err_both,
+                                                 "dsmc_departure": dsmc_dep},
+                                inputs={"kinetic": kin_q, "md": s[q], "dsmc_by_l": by_l}))
+                if q == "temperature":
+                    pts.append((tau, dev_k, err_k, (d_vals - kin_q) / kin_q))
+        if not pts:
+            return rows, []
+        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        p = np.array([(a, b, e) for a, b, e, _ in pts])
+        ax.errorbar(p[:, 0], p[:, 1], yerr=4 * p[:, 2], fmt="o-", label="MD")
+        for j, l in enumerate(c["dsmc_l"]):
+            ax.plot(p[:, 0] * (1.05 + 0.05 * j), [x[3][j] for x in pts], "s--", ms=4,
+                    label=f"1D DSMC, l = {l:g}")
+        ax.set_xscale("log")
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xlabel("tau")
+        ax.set_ylabel("T / T_kinetic - 1")
+        ax.legend(frameon=False, fontsize=8)
+        fig.tight_layout()
+        return rows, [_save(fig, figdir, "md_vs_kinetic.png")]
 
 
 class Performance(Group):
     name = "performance"
-    title = "Performance on this machine"
+    title = "Performance on this machine (ratios to baseline loops of the same run)"
 
     def spec(self):
         quick = self.mode == "quick"
@@ -748,32 +909,59 @@ class Performance(Group):
         out = self.get(res, self.spec())
         if out is None:
             return [self.failed_row("benchmarks", "", self.spec(), res)], []
+        t = self.case["targets"]
+        g = self.name
         rows = []
         cpu = out.get("machine", {}).get("cpu", "unknown CPU")
+        base = out["baseline"]
+        stream, chain = base["stream_updates_per_s"], base["chain_steps_per_s"]
         c256 = next(r for r in out["kinetic_collision"] if r["nv"] == 256)
-        rows.append(row(self.name, "collision kernel nv=256", "ordered pair updates/s", 3e8,
-                        "target", c256["pair_updates_per_s"], None, None,
-                        c256["pair_updates_per_s"] >= 3e8, f"kinetic, one core of {cpu}"))
-        st = out["kinetic_steady"]
-        rows.append(row(self.name, "steady state nv=256", "Newton wall time [s]", 1.0,
-                        "target: well under 1 s", st["newton_wall_s"], None, None,
-                        st["newton_wall_s"] < 1.0, f"time stepping: {st['timestep_wall_s']:.2f}"
-                        " s to the same state"))
         ring200 = next(r for r in out["ring"] if r["N"] == 200 and "engine" in r["case"])
-        rows.append(row(self.name, "ring MD N=200 (event engine)", "collisions/s", 1e7,
-                        "target", ring200["collisions_per_s"], None, None,
-                        ring200["collisions_per_s"] >= 1e7, f"particles, one core of {cpu}"))
+        d1 = next(r for r in out["dsmc"] if r["mode"] == "1d" and r["N"] == 2000)
+        dh = next(r for r in out["dsmc"] if r["mode"] == "homogeneous" and r["N"] == 2000)
+        ratios = (
+            ("collision kernel nv=256", "pair updates per stream update",
+             c256["pair_updates_per_s"], stream, t["collision_pairs_per_stream_update"],
+             "kinetic"),
+            ("ring MD N=200 (event engine)", "collisions per dependent chain step",
+             ring200["collisions_per_s"], chain, t["ring_collisions_per_chain_step"],
+             "particles"),
+            ("DSMC 1D N=2000", "particle steps per stream update",
+             d1["particle_steps_per_s"], stream, t["dsmc_1d_steps_per_stream_update"],
+             "particles"),
+            ("DSMC mean field N=2000", "particle steps per stream update",
+             dh["particle_steps_per_s"], stream, t["dsmc_homogeneous_steps_per_stream_update"],
+             "particles"))
+        for name, quantity, rate, baseline, target, pkg in ratios:
+            rows.append(row(g, name, quantity, target, "target (performance.toml)",
+                            rate / baseline, None, 0.0, "above",
+                            f"{pkg}: {rate:.3g}/s against the baseline's {baseline:.3g}/s, "
+                            f"one core of {cpu}", inputs={"rate": rate, "baseline": baseline}))
         engine = {r["N"]: r["ns_per_collision"] for r in out["ring"] if "engine" in r["case"]}
         growth = engine[20000] / engine[200]
-        log_growth = math.log(20000) / math.log(200)
-        rows.append(row(self.name, "ring MD per-collision cost N=20000 / N=200", "ratio",
-                        log_growth, "target: log N growth", growth, None, None,
-                        growth <= log_growth * 1.1, "event engine; 10 % allowance for noise"))
-        for mode, label in (("1d", "DSMC 1D N=2000"), ("homogeneous", "DSMC mean field N=2000")):
-            d = next(r for r in out["dsmc"] if r["mode"] == mode and r["N"] == 2000)
-            rows.append(row(self.name, label, "particle steps/s", 5e7, "target",
-                            d["particle_steps_per_s"], None, None,
-                            d["particle_steps_per_s"] >= 5e7, f"particles, one core of {cpu}"))
+        bound = t["ring_growth_factor"] * math.log(20000) / math.log(200)
+        rows.append(row(g, "ring MD per-collision cost N=20000 / N=200", "ratio", bound,
+                        f"{t['ring_growth_factor']:g} x the log N growth", growth, None, 0.0,
+                        "below", "event engine, the same run",
+                        inputs={"ns_per_collision": engine}))
+        st = out["kinetic_steady"]
+        rows.append(row(g, "steady state nv=256: Newton against time stepping",
+                        "speedup (wall time ratio)", t["newton_speedup_over_time_stepping"],
+                        "target (performance.toml)", st["speedup"], None, 0.0, "above",
+                        f"Newton {st['newton_wall_s'] * 1e3:.1f} ms, time stepping "
+                        f"{st['timestep_wall_s']:.2f} s to the same state (difference "
+                        f"{st['max_rel_difference']:.1e})"))
+        for name, rate, unit in (("collision kernel nv=256", c256["pair_updates_per_s"],
+                                  "pair updates/s"),
+                                 ("ring MD N=200 (event engine)", ring200["collisions_per_s"],
+                                  "collisions/s"),
+                                 ("DSMC 1D N=2000", d1["particle_steps_per_s"], "steps/s"),
+                                 ("DSMC mean field N=2000", dh["particle_steps_per_s"],
+                                  "steps/s"),
+                                 ("baseline stream", stream, "updates/s"),
+                                 ("baseline chain", chain, "steps/s")):
+            rows.append(row(g, f"{name} (absolute)", unit, None, "", rate, None, None, "info",
+                            f"one core of {cpu}"))
         return rows, []
 
 
@@ -813,7 +1001,6 @@ class Cooling(Group):
     def rod_specs(self, r: float) -> dict:
         c = self.case["hard_rods"]
         q = self.size(c)
-        k = c["r"].index(r)
         base = {"kind": "dsmc", "mode": "homogeneous", "n": q["n"], "length": float(q["n"]),
                 "r": r, "tau": math.inf, "rescale": True, "t_end": q["t_end"],
                 "t_equil": q["t_equil"], "snapshot": 1.0}
@@ -821,8 +1008,8 @@ class Cooling(Group):
         return {"hcs": {"kind": "kinetic_hcs", "r": r, "cost": 3.0},
                 "run": {"kind": "kinetic_cooling_run", "r": r, "t_end": c["run_t_end"],
                         "interval": c["run_t_end"] / 10, "cost": 10.0},
-                "d1": dict(base, dt=c["dt"], seed=101 + 2 * k, cost=cost),
-                "d2": dict(base, dt=c["dt"] / 2, seed=102 + 2 * k, cost=2 * cost)}
+                "d1": seeded(dict(base, dt=c["dt"], cost=cost)),
+                "d2": seeded(dict(base, dt=c["dt"] / 2, cost=2 * cost))}
 
     def specs(self):
         out = list(self.maxwell_specs())
@@ -855,18 +1042,15 @@ class Cooling(Group):
         src = "exact moment equations"
         rows = [
             row(g, f"Maxwell r={r}: T(t), defaults", "max |T/T_exact - 1| over the records",
-                0.0, src, dT, None, m["temperature_tolerance"],
-                dT <= m["temperature_tolerance"], "kinetic free cooling vs exact (for "
-                "Maxwell molecules W = (1-r^2)/2 T for any shape: T is exact by "
-                "construction)", rule="below"),
+                0.0, src, dT, None, m["temperature_tolerance"], "within",
+                "kinetic free cooling vs exact (for Maxwell molecules W = (1-r^2)/2 T for any "
+                "shape: T is exact by construction)"),
             row(g, f"Maxwell r={r}: kurtosis, defaults", "max |K/K_exact - 1| while K_exact < "
                 f"{m['kurtosis_limit']:g}", 0.0, src, dK, None, m["kurtosis_tolerance"],
-                dK <= m["kurtosis_tolerance"], f"kinetic free cooling vs exact, t <= "
-                f"{t[sel][-1]:g}, nv {run['nv'][0]:.0f} -> {run['nv'][-1]:.0f} as the range "
-                "followed the tail", rule="below"),
+                "within", f"kinetic free cooling vs exact, t <= {t[sel][-1]:g}, nv "
+                f"{run['nv'][0]:.0f} -> {run['nv'][-1]:.0f} as the range followed the tail"),
             row(g, f"Maxwell r={r}: mass", "max |n(t) - n(0)| / n(0)", 0.0, "conservation",
-                dn, None, m["mass_tolerance"], dn <= m["mass_tolerance"],
-                "kinetic free cooling", rule="below"),
+                dn, None, m["mass_tolerance"], "within", "kinetic free cooling"),
         ]
         # no silent loss: the outer band held less than the tolerance, or a warning says so
         frac = float(np.max(run["tail_fraction"]))
@@ -874,9 +1058,9 @@ class Cooling(Group):
         warned = len(run["warnings"])
         rows.append(row(g, f"Maxwell r={r}: no silent tail loss", "max share of the mass, "
                         "energy or fourth moment in the outer tenth of the range", tol,
-                        "tail_tol (or a warning)", frac, None, tol, frac <= tol or warned > 0,
+                        "tail_tol (or a warning)", frac, None, tol, "within_or_warned",
                         f"{warned} warnings: " + (run["warnings"][0][:160] if warned else
-                                                  "none needed"), rule="below or warned"))
+                                                  "none needed"), inputs={"warnings": warned}))
         figs = []
         if ref is None:
             rows.append(self.failed_row("Maxwell P(c, t) vs Fourier", "", ref_spec, res))
@@ -896,16 +1080,17 @@ class Cooling(Group):
             dev = float(np.max(np.abs(f[core] / ref_at[core] - 1)))
             rows.append(row(g, f"Maxwell P(c, t={prof['t']:g})", f"max |f/f_ref - 1| on |c| <= "
                             f"{m['profile_range']:g}", 0.0, "Fourier-space solution", dev,
-                            None, m["profile_tolerance"], dev <= m["profile_tolerance"],
-                            "kinetic vs exact finite-time solution", rule="below"))
+                            None, m["profile_tolerance"], "within",
+                            "kinetic vs exact finite-time solution"))
             for a in (3.0, 4.0):
                 kin = _mass_beyond_cells(c, f, a)
                 exact = _mass_beyond_points(c_ref, f_ref, a)
                 d = kin / exact - 1
                 rows.append(row(g, f"Maxwell tail mass beyond {a:g} sigma, t={prof['t']:g}",
                                 "relative deviation", 0.0, "Fourier-space solution", d, None,
-                                m["tail_tolerance"], abs(d) <= m["tail_tolerance"],
-                                f"kinetic {kin:.5g} vs exact {exact:.5g}", rule="within"))
+                                m["tail_tolerance"], "within",
+                                f"kinetic {kin:.5g} vs exact {exact:.5g}",
+                                inputs={"kinetic": kin, "exact": exact}))
             pos = c > 0
             line, = ax.loglog(c[pos], f[pos], "-", lw=1, label=f"kinetic, t = {prof['t']:g}")
             ax.loglog(c_ref[c_ref > 0], f_ref[c_ref > 0], ":", color=line.get_color(), lw=2,
@@ -960,31 +1145,37 @@ class Cooling(Group):
                 rows.append(row(g, f"hard rods r={r}: HCS {label}", f"DSMC {label}, "
                                 f"Richardson from dt = {c['dt']:g}, {c['dt'] / 2:g}",
                                 hcs[kkey], "kinetic cooling state (Newton)", X, dX, tol,
-                                abs(X - hcs[kkey]) <= tol,
+                                "within",
                                 f"kinetic vs DSMC (DSMC at dt: {a:.5g}, dt/2: {b:.5g}; "
-                                f"kinetic error estimate {hcs[kerr]:.2g})", rule="within"))
+                                f"kinetic error estimate {hcs[kerr]:.2g})",
+                                tolerance_parts={"sigmas": k, "uncertainty": dX,
+                                                 "kinetic_error": hcs[kerr]},
+                                inputs={"dsmc_dt": a, "dsmc_dt_half": b,
+                                        "resolution": resolution}))
             if run is not None:
                 X, dX, _, _ = extrapolated("kurtosis", "kurtosis_err")
                 K_run = run["kurtosis"][-1]
                 tol = k * dX + hcs["kurtosis_error"]
                 rows.append(row(g, f"hard rods r={r}: kurtosis at t = {run['t'][-1]:.0e}",
                                 "DSMC kurtosis (as above)", K_run,
-                                "kinetic free-cooling run, defaults", X, dX, tol,
-                                abs(X - K_run) <= tol, f"kinetic run vs DSMC; the run ends "
+                                "kinetic free-cooling run, defaults", X, dX, tol, "within",
+                                f"kinetic run vs DSMC; the run ends "
                                 f"{abs(K_run - hcs['kurtosis']):.1e} from the Newton state",
-                                rule="within"))
+                                tolerance_parts={"sigmas": k, "uncertainty": dX,
+                                                 "kinetic_error": hcs["kurtosis_error"]}))
             conv = hcs["convergence"]
             K = np.array([x["kurtosis"] for x in conv])
             dKs = np.diff(K)
             monotone = bool(np.all(dKs > 0) or np.all(dKs < 0))
             order = float(np.log2(abs(dKs[0] / dKs[1]))) if dKs[1] != 0 else float("inf")
             rows.append(row(g, f"hard rods r={r}: HCS kurtosis converges in dc",
-                            "observed order from dc = " + ", ".join(f"{x['dc']:.3g}"
-                                                                    for x in conv),
-                            c["min_order"], "second-order scheme", order, None,
-                            c["min_order"], monotone and order >= c["min_order"],
+                            "observed order (0 if not monotone) from dc = " + ", ".join(
+                                f"{x['dc']:.3g}" for x in conv),
+                            c["min_order"], "second-order scheme", order if monotone else 0.0,
+                            None, 0.0, "above",
                             f"kurtosis {', '.join(f'{x:.6f}' for x in K)} "
-                            f"({'monotone' if monotone else 'NOT monotone'})", rule="above"))
+                            f"({'monotone' if monotone else 'NOT monotone'})",
+                            inputs={"kurtosis": K.tolist(), "monotone": monotone}))
             table.append((r, hcs, 2 * s2["kurtosis"] - s1["kurtosis"],
                           math.hypot(2 * s2["kurtosis_err"], s1["kurtosis_err"])))
         figs = []

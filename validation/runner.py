@@ -3,7 +3,8 @@
 A run's key is the hash of its spec and of the code that runs it; a finished run is read back
 from ``DIR/runs/KEY.json`` instead of being run again, so a killed sweep resumes where it
 stopped. A failing run is stored as a failure for the report (and retried next time); it does
-not sink the others.
+not sink the others. A run whose worker dies is submitted again once, then stored as failed:
+no run is ever dropped silently.
 """
 
 from __future__ import annotations
@@ -18,6 +19,9 @@ import time
 from pathlib import Path
 
 from .tasks import TASK_VERSION, run_task
+
+#: a run whose worker is lost is submitted again this many times, then stored as failed
+RETRIES = 1
 
 
 @functools.lru_cache(maxsize=1)
@@ -99,22 +103,31 @@ def run_all(specs: list[dict], out: Path, scheduler: str | None = None,
     done = 0
     try:
         for batch in batches:
-            futures = [client.submit(run_task, s, pure=False, key=f"run-{spec_key(s)}")
-                       for s in batch]
-            for fut in as_completed(futures):
-                done += 1
+            futures = {client.submit(run_task, s, pure=False, key=f"run-{spec_key(s)}"): (s, 0)
+                       for s in batch}
+            pending = as_completed(list(futures))
+            for fut in pending:
+                spec, attempt = futures.pop(fut)
                 try:
                     rec = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a worker died: report, go on
-                    rec = {"spec": None, "ok": False,
-                           "error": f"{type(exc).__name__}: {exc}"}
-                if rec.get("spec") is None:
-                    continue
-                key = spec_key(rec["spec"])
+                except Exception as exc:  # noqa: BLE001 - the worker died (or was lost)
+                    if attempt < RETRIES:
+                        log(f"  a worker was lost running {spec['kind']} "
+                            f"({type(exc).__name__}: {exc}); running it again")
+                        again = client.submit(run_task, spec, pure=False,
+                                              key=f"run-{spec_key(spec)}-{attempt + 1}")
+                        futures[again] = (spec, attempt + 1)
+                        pending.add(again)
+                        continue
+                    rec = {"spec": spec, "ok": False,
+                           "error": f"worker lost {attempt + 1} times: "
+                                    f"{type(exc).__name__}: {exc}"}
+                done += 1
+                key = spec_key(spec)
                 _write_json(runs / f"{key}.json", rec)
                 results[key] = rec
                 status = "ok" if rec["ok"] else f"FAILED ({rec['error']})"
-                log(f"  [{done}/{len(todo)}] {rec['spec']['kind']} {status} "
+                log(f"  [{done}/{len(todo)}] {spec['kind']} {status} "
                     f"({time.perf_counter() - t0:.0f} s)")
     finally:
         client.close()

@@ -23,7 +23,7 @@ def _hist(vs, scale: bool, bins: int = 61, vrange=None, mean=None) -> dict:
 
 def ring(spec: dict) -> dict:
     p = RingParameters(n=spec.get("n", 200), length=spec.get("length", 200.0), r=spec["r"],
-                       tau=spec["tau"])
+                       tau=spec["tau"], delta=spec.get("delta", 1e-3))
     sim = RingMD(p, seed=spec.get("seed", 0))
     sim.run(spec["t_end"], 1.0, snapshot_interval=spec.get("snapshot", 5.0), progress=False)
     s = summarize(sim, spec["t_equil"])
@@ -33,8 +33,8 @@ def ring(spec: dict) -> dict:
     out = {"summary": s}
     if spec.get("extras"):
         radii, fit = d2_radii(p.length, p.n)
-        out["C"] = {"R": radii.tolist(),
-                    "C": obs.correlation_integral(xs, p.length, radii).tolist(), "fit": fit}
+        out["C"] = {"R": radii.tolist(), "spacing": p.length / p.n,
+                    "C": obs.correlation_integral(xs, p.length, radii).tolist()}
         out["hist_scaled"] = _hist(vs, True, vrange=(-6, 6), mean=0.0)
         st = obs.box_statistics(xs, vs, p.length, p.n_boxes)
         out["boxes"] = {k: np.asarray(v).tolist() for k, v in st.items()}
@@ -104,8 +104,17 @@ def dsmc(spec: dict) -> dict:
     # (no O(1/N) ratio bias); errors from the per-snapshot series
     summary = summarize(sim, spec["t_equil"])
     mean = known_mean(sim)
+    d2_extra = {}
+    if "l_fit" in spec:                      # d2 on a fit range given in units of l
+        xs = [sim.records.snap_x[k] for k in keep]
+        lo, hi = (a * p.l for a in spec["l_fit"])
+        radii = np.geomspace(lo, hi, 21)
+        C = obs.correlation_integral(xs, p.length, radii)
+        d2, d2_err = obs.correlation_dimension(radii, C, (lo, hi))
+        d2_extra = {"d2": d2, "d2_err": d2_err, "d2_fit_range": [lo, hi]}
     out = {"T": summary["temperature"], "T_err": summary["temperature_err"],
-           "K": summary["kurtosis"], "K_err": summary["kurtosis_err"], "summary": summary}
+           "K": summary["kurtosis"], "K_err": summary["kurtosis_err"], "summary": summary,
+           **d2_extra}
     if spec.get("histogram"):
         out["hist"] = _hist([np.asarray(v)[:, 0] for v in vs], False, bins=81, mean=mean)
     if spec.get("tails"):
@@ -180,7 +189,7 @@ def kinetic_wave(spec: dict) -> dict:
     e = n * (s["temperature"] + s["velocity"] ** 2)      # kinetic-energy density (x 2)
     eamp = 2 * (e * sin).sum(axis=1) / e.sum(axis=1)
     return {"t": s["t"].tolist(), "amplitude": amp.tolist(), "energy_amplitude": eamp.tolist(),
-            "T0": p.expected_temperature(),
+            "T0": p.expected_temperature(), "K_steady": kinetic.steady_state(p, vg).kurtosis,
             "T_steady": float(np.mean(s["temperature"][0]))}
 
 
@@ -241,18 +250,32 @@ def maxwell_fourier(spec: dict) -> dict:
 
 
 def benchmarks(spec: dict) -> dict:
-    from validation import bench_kinetic, bench_particles
+    from validation import bench_baseline, bench_kinetic, bench_particles
     from validation.machine import machine_info
 
     quick = spec.get("quick", True)
-    return {"machine": machine_info(), "kinetic_collision": bench_kinetic.bench_collision(quick),
-            "kinetic_steady": bench_kinetic.bench_steady(quick),
-            "ring": bench_particles.bench_ring(quick),
-            "dsmc": bench_particles.bench_dsmc(quick)}
+    before = bench_baseline.bench_baseline(quick)
+    out = {"machine": machine_info(), "kinetic_collision": bench_kinetic.bench_collision(quick),
+           "kinetic_steady": bench_kinetic.bench_steady(quick),
+           "ring": bench_particles.bench_ring(quick),
+           "dsmc": bench_particles.bench_dsmc(quick)}
+    after = bench_baseline.bench_baseline(quick)
+    # the baseline before and after the code's benchmarks (geometric mean): a change of the
+    # machine's speed during the run shows in both
+    out["baseline"] = {k: math.sqrt(before[k] * after[k]) for k in before}
+    out["baseline_before"], out["baseline_after"] = before, after
+    return out
 
 
-KINDS = {"ring": ring, "walls": walls, "dsmc": dsmc, "kinetic_steady": kinetic_steady,
-         "kinetic_wave": kinetic_wave, "kinetic_hcs": kinetic_hcs,
+def exit_worker(spec: dict) -> dict:
+    """Ends the worker process at once (tests of the runner's handling of a lost worker)."""
+    import os
+
+    os._exit(int(spec.get("code", 1)))
+
+
+KINDS = {"exit": exit_worker, "ring": ring, "walls": walls, "dsmc": dsmc,
+         "kinetic_steady": kinetic_steady, "kinetic_wave": kinetic_wave, "kinetic_hcs": kinetic_hcs,
          "kinetic_cooling_run": kinetic_cooling_run, "maxwell_fourier": maxwell_fourier,
          "benchmarks": benchmarks}
 

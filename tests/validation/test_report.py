@@ -1,10 +1,11 @@
-"""The quick validation report: every row present, rows compare what they claim, verdicts
-computed, resumable, failures reported without sinking the sweep."""
+"""The quick validation report (built by the installed package, see conftest.py): every row
+present with its rule, every verdict recomputable from its row, the code checks passing,
+resumable, failures reported without sinking the sweep or going silent."""
 
-import json
+import tomllib
+from pathlib import Path
 
-import pytest
-
+import validation
 from particles import __version__ as particles_version
 from validation.__main__ import build
 from validation.checks import GROUPS
@@ -12,69 +13,89 @@ from validation.runner import code_fingerprint, run_all, source_fingerprint
 
 EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
-    "paper_thermo_limit": 4, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
-    "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 10, "kinetic_cooling": 43,
-    "performance": 6,
+    "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
+    "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
+    "performance": 12,
 }
+#: groups that check the code (exact results, independent methods, conservation): every row
+#: must pass. The others hold the paper's values (reproduced or not), physics without a
+#: prediction yet, and the machine's speed; their verdicts must follow their rules.
+CODE_CHECKS = ("kinetic_vs_dsmc", "kinetic_cooling", "kinetic_vs_spatial_dsmc",
+               "paper_energy_balance")
 
 
-@pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    summary = build(out, quick=True, log=lambda m: None)
-    return out, summary
+def recompute(r: dict) -> str:
+    """A verdict from the row alone (an implementation of the README's rules independent of
+    validation.rules)."""
+    if r["rule"] == "info":
+        return "info"
+    m, ref, tol = r["measured"], r["reference"], r["tolerance"]
+    if m is None or ref is None or tol is None:
+        return "error"
+    ok = {"within": abs(m - ref) <= tol, "above": m - ref >= tol, "below": ref - m >= tol,
+          "within_or_warned": abs(m - ref) <= tol or r["inputs"].get("warnings", 0) > 0
+          }[r["rule"]]
+    if r["kind"] == "claim":
+        return "reproduced" if ok else "not reproduced"
+    return "pass" if ok else "fail"
 
 
-def test_every_row_is_there_and_well_formed(report):
+def test_every_verdict_is_recomputable_from_its_row(report):
     out, s = report
-    assert json.loads((out / "summary.json").read_text()) == json.loads(json.dumps(s))
     assert (out / "index.html").exists()
     groups = {}
     for r in s["rows"]:
         groups[r["group"]] = groups.get(r["group"], 0) + 1
-        assert r["verdict"] in ("pass", "fail", "info"), r       # no errored check or run
         for key in ("name", "quantity", "reference", "reference_source", "measured",
-                    "tolerance", "comparison"):
-            assert key in r
-        if r["verdict"] in ("pass", "fail") and r["uncertainty"] is not None:
-            # the verdict is the stated comparison of the numbers
-            assert r["tolerance"] is not None and r["measured"] is not None
+                    "uncertainty", "tolerance", "rule", "kind", "tolerance_parts", "inputs",
+                    "verdict", "comparison"):
+            assert key in r, (key, r["name"])
+        assert r["verdict"] != "error", r
+        assert recompute(r) == r["verdict"], r
+        parts = r["tolerance_parts"]
+        if "sigmas" in parts and parts.get("uncertainty") is not None and \
+                r["tolerance"] is not None:
+            # the tolerance is its k-sigma part and the allowances it names, no more
+            named = parts["sigmas"] * parts["uncertainty"] + sum(
+                v for k, v in parts.items() if k not in ("sigmas", "uncertainty"))
+            assert abs(r["tolerance"] - named) <= 1e-9 * max(1.0, abs(named)), r
+        if r["group"].startswith("paper_") and r["group"] != "paper_energy_balance":
+            assert r["kind"] == "claim" or r["name"].startswith("walls: E independent"), r
     assert groups == EXPECTED
     assert s["code"] == code_fingerprint() and s["machine"]["particles"] == particles_version
     assert {g.name for g in GROUPS} == set(EXPECTED)
     assert s["failed_runs"] == []
     for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png",
-                "maxwell_cooling.png", "hcs_kurtosis.png"):
+                "maxwell_cooling.png", "hcs_kurtosis.png", "md_vs_kinetic.png"):
         assert (out / "figures" / fig).exists()
 
 
-def test_rows_compare_what_they_claim(report):
+def test_code_checks_pass_and_rows_compare_what_they_claim(report):
     _, s = report
     for r in s["rows"]:
+        if r["group"] in CODE_CHECKS and r["rule"] != "info":
+            assert r["verdict"] == "pass", r
         if r["group"] == "kinetic_vs_dsmc":
             assert r["reference_source"] == "kinetic steady state"
             assert "DSMC" in r["quantity"] and "kinetic vs DSMC" in r["comparison"]
-            assert (abs(r["measured"] - r["reference"]) <= r["tolerance"]) == \
-                (r["verdict"] == "pass")
         if r["group"] == "md_vs_kinetic":
-            assert "MD" in r["comparison"] or "MD" in r["name"]
-            assert r["reference_source"].startswith(("kinetic", "1D DSMC"))
+            assert r["name"].startswith(("MD vs 1D DSMC", "MD vs kinetic"))
+            if r["rule"] != "info":
+                parts = r["tolerance_parts"]
+                assert "dsmc_window_half_spread" in parts or "dsmc_departure" in parts
         if r["group"] == "kinetic_vs_spatial_dsmc":
             assert "DSMC" in r["comparison"]
-        if r["group"].startswith("paper_") and r["group"] != "paper_dsmc_2d":
-            assert "MD" in r["comparison"] or "walls" in r["comparison"]
-    kd = [r for r in s["rows"] if r["group"] == "kinetic_vs_dsmc"]
-    # where the Boltzmann equation is exact the kinetic solver must agree with DSMC
-    assert all(r["verdict"] == "pass" for r in kd)
-    # free cooling: exact Maxwell results and DSMC of the cooling state; every row states
-    # its rule and is recomputable from its numbers
-    cool = [r for r in s["rows"] if r["group"] == "kinetic_cooling"]
-    assert all(r["verdict"] == "pass" for r in cool), [r for r in cool if r["verdict"] != "pass"]
-    for r in cool:
-        m, ref, tol = r["measured"], r["reference"], r["tolerance"]
-        expect = {"within": abs(m - ref) <= tol, "below": m <= tol, "above": m >= tol,
-                  "below or warned": m <= tol or not r["comparison"].startswith("0 warnings")}
-        assert expect[r["rule"]] == (r["verdict"] == "pass"), r
+    # the paper's d2 at r = 0.6 is robustly not reproduced (0.70 against 0.59), and the row
+    # shows the evidence: the fit-range dependence and the delta scan
+    d2 = next(r for r in s["rows"] if r["name"] == "d2 tau=100 r=0.6")
+    assert d2["verdict"] == "not reproduced"
+    assert len(d2["inputs"]["d2_by_delta"]) == 3 and "local_slope_in_fit_range" in d2["inputs"]
+    # the package that built the report is the installed one, not this checkout's sources
+    # (unless the project is installed in editable mode, as during development)
+    installed = Path(s["installed_at"])
+    checkout = Path(__file__).resolve().parents[2]
+    editable = Path(validation.__file__).resolve().parent == installed
+    assert editable or checkout not in installed.parents
 
 
 def test_stored_runs_are_reused(report):
@@ -94,36 +115,57 @@ def test_a_failing_run_is_reported_not_fatal(tmp_path):
     assert "ParameterError" in bad["error"]
 
 
-def test_performance_verdicts_follow_the_targets(tmp_path):
-    """The performance rows judge the measured rates against the stated targets (1e7
-    collisions/s at N = 200, growth no faster than log N, 5e7 DSMC steps/s, 3e8 pair
-    updates/s) and name the CPU they ran on."""
+def test_a_lost_worker_is_retried_then_reported(tmp_path):
+    """A run whose worker process dies is submitted again, then stored as failed: it is
+    never dropped."""
+    specs = [{"kind": "exit", "code": 3},
+             {"kind": "kinetic_steady", "r": 0.7, "tau": 10.0, "kernel": "hard-rods"}]
+    messages = []
+    res = run_all(specs, tmp_path, log=messages.append)
+    assert len(res) == 2
+    lost = next(rec for rec in res.values() if rec["spec"]["kind"] == "exit")
+    assert not lost["ok"] and "worker lost" in lost["error"]
+    assert any("running it again" in m for m in messages)
+
+
+def test_performance_verdicts_are_ratios_to_the_baseline(tmp_path):
+    """The same code on a machine twice as slow (baseline and code both halved) keeps its
+    verdicts; a code slower than its targets, on the same machine, fails."""
     from validation.checks import Performance
     from validation.runner import spec_key
 
-    def result(ring200_ns, ring20000_ns, dsmc_1d):
+    case = tomllib.loads((Path(validation.__file__).parent / "cases" / "performance.toml")
+                         .read_text())
+
+    def result(speed, ring200_ns=62.0, ring20000_ns=106.0, dsmc_1d=9e7):
         return {
             "machine": {"cpu": "Test CPU (model 1)"},
-            "kinetic_collision": [{"nv": 256, "pair_updates_per_s": 4e8}],
-            "kinetic_steady": {"newton_wall_s": 0.01, "timestep_wall_s": 0.4},
-            "ring": [{"N": n, "case": "event engine", "ns_per_collision": ns,
-                      "collisions_per_s": 1e9 / ns}
+            "baseline": {"stream_updates_per_s": 3.6e9 * speed,
+                         "chain_steps_per_s": 5.6e8 * speed},
+            "kinetic_collision": [{"nv": 256, "pair_updates_per_s": 6e8 * speed}],
+            "kinetic_steady": {"newton_wall_s": 0.01 / speed, "timestep_wall_s": 0.8 / speed,
+                               "speedup": 80.0, "max_rel_difference": 1e-9},
+            "ring": [{"N": n, "case": "event engine", "ns_per_collision": ns / speed,
+                      "collisions_per_s": 1e9 * speed / ns}
                      for n, ns in ((200, ring200_ns), (2000, 80.0), (20000, ring20000_ns))],
-            "dsmc": [{"mode": "1d", "N": 2000, "particle_steps_per_s": dsmc_1d},
-                     {"mode": "homogeneous", "N": 2000, "particle_steps_per_s": 1e8}]}
+            "dsmc": [{"mode": "1d", "N": 2000, "particle_steps_per_s": dsmc_1d * speed},
+                     {"mode": "homogeneous", "N": 2000, "particle_steps_per_s": 1.4e8 * speed}]}
 
-    group = Performance({}, "quick")
+    group = Performance(case, "quick")
     key = spec_key(group.spec())
     verdicts = {}
-    for label, res in (("fast", result(62.0, 106.0, 7.5e7)),
-                       ("slow", result(135.0, 300.0, 4.3e7))):
+    for label, res in (("fast", result(1.0)), ("slow machine", result(0.5)),
+                       ("slow code", result(1.0, ring200_ns=150.0, ring20000_ns=400.0,
+                                            dsmc_1d=4e7))):
         rows, _ = group.rows({key: {"ok": True, "result": res}}, tmp_path)
-        verdicts[label] = {r["name"]: r["verdict"] for r in rows}
+        verdicts[label] = {r["name"]: r["verdict"] for r in rows if r["rule"] != "info"}
         assert all("Test CPU (model 1)" in r["comparison"] for r in rows
                    if "one core" in r["comparison"])
     assert set(verdicts["fast"].values()) == {"pass"}
-    slow = verdicts["slow"]
-    # 135 ns: 7.4e6/s; 300/135 = 2.2 > 1.1 x log(20000)/log(200) = 2.06; 4.3e7 < 5e7
+    assert verdicts["slow machine"] == verdicts["fast"]
+    slow = verdicts["slow code"]
+    # 150 ns: 6.7e6/s = 0.012 per chain step < 0.018; 400/150 = 2.7 > 1.1 ln(2e4)/ln(200);
+    # 4e7 / 3.6e9 = 0.011 < 0.014
     assert slow["ring MD N=200 (event engine)"] == "fail"
     assert slow["ring MD per-collision cost N=20000 / N=200"] == "fail"
     assert slow["DSMC 1D N=2000"] == "fail"
