@@ -196,7 +196,9 @@ def test_bucket_sort_wraps_and_sorts_like_numpy():
     _bucket_sort(x, v, length, np.empty(n), np.empty(n), np.empty(n + 1, dtype=np.int64))
     assert np.all(np.diff(x) >= 0) and x[0] >= 0 and x[-1] < length
     assert np.allclose(x, [p[0] for p in pairs], rtol=0, atol=0)
-    assert sorted(v) == sorted(p[1] for p in pairs)
+    # every particle keeps its own velocity: the (x, v) pairs are those before the sort (a
+    # check of sorted(v) alone would pass for any permutation of the velocities)
+    assert sorted(zip(x.tolist(), v.tolist(), strict=True)) == sorted(pairs)
 
 
 def _reference_ring_step(x, v, length, l, dt, r, rng):
