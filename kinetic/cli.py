@@ -1,4 +1,5 @@
-"""Command line: ``kinetic steady`` and ``kinetic run`` (a thin layer over the public API).
+"""Command line: ``kinetic steady``, ``kinetic modes`` and ``kinetic run`` (a thin layer over
+the public API).
 
 Bad input exits with status 2 and a one-line message on stderr; nothing is written then. A run
 that fails numerically (a step that cannot keep P non-negative) exits with status 3 and one
@@ -34,6 +35,17 @@ def _float(text: str) -> float:
         return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def _float_list(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of "
+                                         "numbers") from None
+    if not values:
+        raise argparse.ArgumentTypeError("an empty list")
+    return values
 
 
 def _int(text: str) -> int:
@@ -72,6 +84,19 @@ def build_parser() -> argparse.ArgumentParser:
                     help="HDF5 output (a PNG of P(v) is written beside it)")
     st.add_argument("--no-plot", action="store_true", help="skip the PNG")
     st.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    md = sub.add_parser("modes", help="linearised operator: modes, stability, response")
+    for a in st._actions:
+        if a.dest in ("r", "tau", "tf", "density", "Lambda", "kernel", "nv", "vmax"):
+            md._add_action(a)
+    md.add_argument("--k", required=True, type=_float_list,
+                    help="wavenumbers, comma separated")
+    md.add_argument("--times", type=_float_list, default=None,
+                    help="times for the density response n_k(t)/n_k(0), comma separated")
+    md.add_argument("--count", type=_int, default=8, help="eigenvalues per k (>= 8)")
+    md.add_argument("--out", default="kinetic-modes.h5",
+                    help="HDF5 output (a PNG of the dispersion relation is written beside it)")
+    md.add_argument("--no-plot", action="store_true", help="skip the PNG")
+    md.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     rn = sub.add_parser("run", help="time-dependent run from a TOML configuration")
     rn.add_argument("config", help="TOML file ([physics], [grid], [initial], [run], [output])")
     rn.add_argument("--out", default=None, help="HDF5 output (overrides [output] file)")
@@ -180,6 +205,76 @@ def params_grid_check(params: Parameters, grid: VelocityGrid) -> None:
     BathOperator(params, grid)
 
 
+def _cmd_modes(args: argparse.Namespace) -> int:
+    from .io import check_writable, save_modes
+    from .linear import LinearizedFPB, closure_diffusion
+    from .plotting import plot_dispersion
+    from .steady import check_memory, steady_state
+
+    params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
+                        Lambda=args.Lambda, kernel=args.kernel)
+    if params.free_cooling:
+        raise ParameterError("tau = inf has no steady state to linearise around")
+    if any(not math.isfinite(k) for k in args.k):
+        raise ParameterError("k must be finite")
+    if args.times is not None and any(not (t >= 0 and math.isfinite(t)) for t in args.times):
+        raise ParameterError("times must be finite and non-negative")
+    if args.count < 8:
+        raise ParameterError(f"count = {args.count} is invalid; valid: integer >= 8")
+    grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
+    check_memory(grid.nv)
+    params_grid_check(params, grid)
+    out = check_writable(args.out)
+    png = out.with_suffix(".png")
+    if not args.no_plot:
+        check_writable(png)
+    steady = steady_state(params, grid, error_estimate=False)
+    count = min(args.count, grid.nv)
+    eigenvalues, labels, responses = [], [], []
+    for k in args.k:
+        op = LinearizedFPB(params, k, steady=steady)
+        ms = op.modes(count)
+        eigenvalues.append([m.eigenvalue for m in ms])
+        labels.append([m.label for m in ms])
+        if args.times is not None:
+            responses.append(op.density_response(args.times))
+    # stable: every eigenvalue decays, but the conserved density mode at k = 0
+    worst = -math.inf
+    for k, ws in zip(args.k, eigenvalues, strict=True):
+        re = sorted((w.real for w in ws), reverse=True)
+        if k == 0.0:
+            re = re[1:]
+        worst = max(worst, re[0] if re else -math.inf)
+    D = LinearizedFPB(params, 0.0, steady=steady).diffusion_coefficient()
+    summary = {
+        "k": list(args.k),
+        "eigenvalues": [[[w.real, w.imag] for w in ws] for ws in eigenvalues],
+        "labels": labels,
+        "stable": bool(worst < 0.0), "max_growth_rate": worst,
+        "temperature": steady.temperature, "kurtosis": steady.kurtosis,
+        "diffusion_coefficient": D,
+        "closure_diffusion_coefficient": closure_diffusion(params, grid),
+        "nv": grid.nv, "vmax": grid.vmax, **params.to_dict()}
+    if args.times is not None:
+        summary["times"] = list(args.times)
+        summary["density_response"] = [[[z.real, z.imag] for z in resp] for resp in responses]
+    save_modes(summary, steady, out)
+    if not args.no_plot:
+        plot_dispersion(args.k, eigenvalues, labels, png,
+                        title=f"r = {params.r:g}, tau = {params.tau:g}: T = "
+                        f"{steady.temperature:.4g}, D = {D:.4g}")
+    summary = _clean(summary)
+    summary["output"] = str(out)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"linear modes at {len(args.k)} k (steady T = {steady.temperature:.6g}): "
+              f"{'stable' if summary['stable'] else 'UNSTABLE'}, largest growth rate "
+              f"{worst:.4g}; D = {D:.6g} (moment closure "
+              f"{summary['closure_diffusion_coefficient']:.6g}); wrote {out}")
+    return 0
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .homogeneous import HomogeneousSolver
     from .io import check_writable, load, save_run
@@ -273,6 +368,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         if args.command == "steady":
             return _cmd_steady(args)
+        if args.command == "modes":
+            return _cmd_modes(args)
         return _cmd_run(args)
     except UsageError as exc:
         print(f"kinetic: error: {exc}", file=sys.stderr)

@@ -252,3 +252,25 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
         res.extra["config"] = str(f.attrs.get("config", ""))
         res.extra["version"] = str(f.attrs["version"])
         return res
+
+
+def save_modes(summary: dict, steady, path: str | os.PathLike) -> Path:
+    """Write the linear modes (``kinetic modes``): k, eigenvalues (real and imaginary parts,
+    sorted by decreasing real part), their labels, the density response, the steady state."""
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        _write_common(f, "modes", steady.params, steady.grid)
+        f.create_dataset("k", data=np.asarray(summary["k"], dtype=float))
+        ev = np.asarray(summary["eigenvalues"], dtype=float)       # (nk, count, 2)
+        d = f.create_dataset("eigenvalues", data=ev[..., 0] + 1j * ev[..., 1])
+        d.attrs["description"] = "eigenvalues of L_k per k, by decreasing real part"
+        f.create_dataset("labels", data=np.asarray(summary["labels"], dtype="S"))
+        if "density_response" in summary:
+            resp = np.asarray(summary["density_response"], dtype=float)
+            f.create_dataset("times", data=np.asarray(summary["times"], dtype=float))
+            f.create_dataset("density_response", data=resp[..., 0] + 1j * resp[..., 1])
+        f.create_dataset("P0", data=steady.P).attrs["description"] = "the steady state"
+        _write_results(f, {k: v for k, v in summary.items()
+                           if k not in ("eigenvalues", "labels", "density_response", "k",
+                                        "times")})
+    return Path(path)
+

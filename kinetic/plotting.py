@@ -71,3 +71,28 @@ def plot_series(series: dict[str, np.ndarray], path: str | os.PathLike, title: s
     for ax in axes:
         ax.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def plot_dispersion(ks, eigenvalues, labels, path: str | os.PathLike, title: str = "",
+                    branches: int = 6) -> Path:
+    """Re and Im of the least damped eigenvalues of L_k against k, coloured by the mode each
+    is labelled with (density, momentum, energy, kinetic)."""
+    colours = {"density": "C0", "momentum": "C1", "energy": "C2", "kinetic": "0.5"}
+    fig, (ax_re, ax_im) = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
+    seen = set()
+    for k, ws, ls in zip(ks, eigenvalues, labels, strict=True):
+        for w, lab in list(zip(ws, ls, strict=True))[:branches]:
+            kw = {"label": lab} if lab not in seen else {}
+            seen.add(lab)
+            ax_re.plot(k, w.real, "o", color=colours[lab], ms=4, **kw)
+            ax_im.plot(k, w.imag, "o", color=colours[lab], ms=4)
+    ax_re.set_ylabel("Re lambda")
+    ax_im.set_ylabel("Im lambda")
+    ax_im.set_xlabel("k")
+    ax_re.axhline(0.0, color="k", lw=0.6)
+    ax_re.legend(frameon=False, fontsize=8)
+    ax_re.set_title(title)
+    for ax in (ax_re, ax_im):
+        ax.grid(alpha=0.3)
+    return _save(fig, path)
+
