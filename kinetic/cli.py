@@ -207,7 +207,7 @@ def params_grid_check(params: Parameters, grid: VelocityGrid) -> None:
 
 def _cmd_modes(args: argparse.Namespace) -> int:
     from .io import check_writable, save_modes
-    from .linear import LinearizedFPB, closure_diffusion
+    from .linear import LinearizedFPB, closure_diffusion, linear_base
     from .plotting import plot_dispersion
     from .steady import check_memory, steady_state
 
@@ -231,8 +231,9 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     steady = steady_state(params, grid, error_estimate=False)
     count = min(args.count, grid.nv)
     eigenvalues, labels, responses = [], [], []
+    base = linear_base(params, grid, steady.P)
     for k in args.k:
-        op = LinearizedFPB(params, k, steady=steady)
+        op = LinearizedFPB(params, k, steady=steady, base=base)
         ms = op.modes(count)
         eigenvalues.append([m.eigenvalue for m in ms])
         labels.append([m.label for m in ms])
@@ -245,7 +246,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         if k == 0.0:
             re = re[1:]
         worst = max(worst, re[0] if re else -math.inf)
-    D = LinearizedFPB(params, 0.0, steady=steady).diffusion_coefficient()
+    D = LinearizedFPB(params, 0.0, steady=steady, base=base).diffusion_coefficient()
     summary = {
         "k": list(args.k),
         "eigenvalues": [[[w.real, w.imag] for w in ws] for ws in eigenvalues],

@@ -69,10 +69,11 @@ class LinearizedFPB:
     k : wavenumber (any real; L_{-k} is the complex conjugate of L_k).
     grid : velocity grid (default :meth:`VelocityGrid.for_parameters`).
     steady : a steady state already solved on that grid (it is reused, not recomputed).
+    base : B + J(P0) of that steady state (:func:`linear_base`), to share between many k.
     """
 
     def __init__(self, params: Parameters, k: float, grid: VelocityGrid | None = None,
-                 steady=None):
+                 steady=None, base: np.ndarray | None = None):
         if params.free_cooling:
             raise ParameterError("linear modes are around a driven steady state; tau = inf "
                                  "has none")
@@ -87,7 +88,7 @@ class LinearizedFPB:
         self.steady = steady
         self.grid = steady.grid
         self.P0 = steady.P
-        self.base = linear_base(params, self.grid, self.P0)
+        self.base = linear_base(params, self.grid, self.P0) if base is None else base
 
     @property
     def matrix(self) -> np.ndarray:
@@ -96,7 +97,7 @@ class LinearizedFPB:
 
     def eigenvalues(self) -> np.ndarray:
         """All eigenvalues, sorted by decreasing real part."""
-        w = scipy.linalg.eigvals(self.matrix, check_finite=False)
+        w = scipy.linalg.eigvals(self.matrix, check_finite=False, overwrite_a=True)
         return w[np.argsort(-w.real, kind="stable")]
 
     def modes(self, count: int | None = None) -> list[Mode]:

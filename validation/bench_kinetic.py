@@ -90,6 +90,29 @@ def bench_steady(quick: bool) -> dict:
             "speedup": wall_t / statistics.median(walls)}
 
 
+def bench_modes(quick: bool) -> dict:
+    """Eigenvalues of L_k at nv = 256 for 64 values of k (the paper's parameters), one steady
+    state shared; the median of repeats."""
+    from kinetic.linear import LinearizedFPB, linear_base
+
+    p = Parameters()
+    grid = VelocityGrid(256, p.expected_vmax())
+    steady = steady_state(p, grid, error_estimate=False)
+    ks = np.geomspace(1e-3, 10.0, 64)
+
+    def spectrum():
+        base = linear_base(p, grid, steady.P)
+        for k in ks:
+            LinearizedFPB(p, float(k), steady=steady, base=base).eigenvalues()
+
+    walls = []
+    for _ in range(1 if quick else 3):
+        t0 = time.perf_counter()
+        spectrum()
+        walls.append(time.perf_counter() - t0)
+    return {"nv": 256, "n_k": len(ks), "wall_s": statistics.median(walls)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")

@@ -64,11 +64,12 @@ def dsmc(spec: dict) -> dict:
     sim = DSMC(p, seed=spec.get("seed", 0))
     if "wave" in spec:                       # density wave initial condition (1D)
         A = spec["wave"]
+        m = spec.get("wave_mode", 1)
         rng = np.random.default_rng(spec.get("seed", 0) + 10 ** 6)
         u = rng.uniform(0, 1, p.n)
         x = u * p.length
-        for _ in range(60):                  # invert the CDF of 1 + A sin(2 pi x / L)
-            k = 2 * np.pi / p.length
+        for _ in range(60):                  # invert the CDF of 1 + A sin(2 pi m x / L)
+            k = 2 * np.pi * m / p.length
             F = x + A / k * (1 - np.cos(k * x)) - u * p.length
             x -= F / (1 + A * np.sin(k * x))
         sim.x[:, 0] = np.mod(x, p.length)
@@ -77,23 +78,25 @@ def dsmc(spec: dict) -> dict:
     times, amps, eamps = [], [], []
     interval = spec.get("interval", 1.0)
 
+    wave_k = 2 * np.pi * spec.get("wave_mode", 1) / p.length
+
     def energy_mode() -> float:
-        # mode-1 amplitude of the kinetic-energy density e(x) = sum_i v_i^2 delta(x - x_i)
+        # the wave's amplitude in the kinetic-energy density e(x) = sum_i v_i^2 delta(x - x_i)
         e = sim.v[:, 0] ** 2
-        return float(2 * (e * np.sin(2 * np.pi * sim.x[:, 0] / p.length)).sum() / e.sum())
+        return float(2 * (e * np.sin(wave_k * sim.x[:, 0])).sum() / e.sum())
 
     snap = spec.get("snapshot", 1.0)
     t = 0.0
     if "wave" in spec:
         while t < spec["t_end"] - 1e-9:
             xs = sim.x[:, 0]
-            amps.append(float(2 * np.sin(2 * np.pi * xs / p.length).mean()))
+            amps.append(float(2 * np.sin(wave_k * xs).mean()))
             eamps.append(energy_mode())
             times.append(t)
             t = min(spec["t_end"], t + interval)
             sim.run(t, interval, progress=False)
         xs = sim.x[:, 0]
-        amps.append(float(2 * np.sin(2 * np.pi * xs / p.length).mean()))
+        amps.append(float(2 * np.sin(wave_k * xs).mean()))
         eamps.append(energy_mode())
         times.append(t)
         return {"t": times, "amplitude": amps, "energy_amplitude": eamps}
@@ -177,14 +180,15 @@ def kinetic_wave(spec: dict) -> dict:
                            Lambda=spec["Lambda"])
     vg = kinetic.VelocityGrid(spec["nv"], p.expected_vmax())
     grid = phase_space_grid(spec["length"], spec["nx"], vg)
-    state = homogeneous_initial_state(p, grid, mode=1, amplitude=spec["wave"])
+    state = homogeneous_initial_state(p, grid, mode=spec.get("wave_mode", 1),
+                                      amplitude=spec["wave"])
     tr = MomentsTracker(p, interrupts=spec.get("interval", 1.0))
     solve(p, state, spec["t_end"], trackers=[tr])
     s = tr.series()
     n = s["density"]
     # projection on the initial mode, as for DSMC (no noise bias, keeps the sign)
     x = grid.axes_coords[0]
-    sin = np.sin(2 * np.pi * x / spec["length"])
+    sin = np.sin(2 * np.pi * spec.get("wave_mode", 1) * x / spec["length"])
     amp = 2 * (n * sin).sum(axis=1) / n.sum(axis=1)
     e = n * (s["temperature"] + s["velocity"] ** 2)      # kinetic-energy density (x 2)
     eamp = 2 * (e * sin).sum(axis=1) / e.sum(axis=1)
@@ -257,6 +261,7 @@ def benchmarks(spec: dict) -> dict:
     before = bench_baseline.bench_baseline(quick)
     out = {"machine": machine_info(), "kinetic_collision": bench_kinetic.bench_collision(quick),
            "kinetic_steady": bench_kinetic.bench_steady(quick),
+           "kinetic_modes": bench_kinetic.bench_modes(quick),
            "ring": bench_particles.bench_ring(quick),
            "dsmc": bench_particles.bench_dsmc(quick)}
     after = bench_baseline.bench_baseline(quick)
@@ -265,6 +270,67 @@ def benchmarks(spec: dict) -> dict:
     out["baseline"] = {k: math.sqrt(before[k] * after[k]) for k in before}
     out["baseline_before"], out["baseline_after"] = before, after
     return out
+
+
+def linear_kramers(spec: dict) -> dict:
+    """The leading eigenvalues of L_k at r = 1 on grids of nv cells (same range)."""
+    import kinetic
+    from kinetic.linear import LinearizedFPB
+
+    p = kinetic.Parameters(r=1.0, tau=spec["tau"], T_F=spec["T_F"])
+    vmax = kinetic.VelocityGrid.for_parameters(p).vmax
+    out = {}
+    for nv in spec["nv"]:
+        w = LinearizedFPB(p, spec["k"], kinetic.VelocityGrid(nv, vmax)).eigenvalues()
+        out[str(nv)] = [[z.real, z.imag] for z in w[:spec["count"]]]
+    return {"eigenvalues": out}
+
+
+def linear_response(spec: dict) -> dict:
+    """n_k(t)/n_k(0) of L_k for a density perturbation, D from perturbation and closure."""
+    import kinetic
+    from kinetic.linear import LinearizedFPB, closure_diffusion
+
+    p = kinetic.Parameters(r=spec["r"], tau=spec["tau"], density=spec.get("density", 1.0),
+                           Lambda=spec.get("Lambda", 1.0),
+                           kernel=spec.get("kernel", "hard-rods"))
+    grid = kinetic.VelocityGrid.for_parameters(p, spec.get("nv"))
+    steady = kinetic.steady_state(p, grid, error_estimate=False)
+    out = {"T": steady.temperature, "nv": grid.nv}
+    if "k" in spec:
+        op = LinearizedFPB(p, spec["k"], steady=steady)
+        z = op.density_response(spec["times"])
+        out.update(times=list(spec["times"]), response_re=z.real.tolist(),
+                   response_im=z.imag.tolist())
+    op0 = LinearizedFPB(p, 0.0, steady=steady)
+    out["D"] = op0.diffusion_coefficient()
+    out["D_closure"] = closure_diffusion(p, grid)
+    return out
+
+
+def linear_map(spec: dict) -> dict:
+    """The largest growth rate of L_k over k for every (r, tau), the conserved density mode at
+    k = 0 excluded, and the slowest decay at k = 0 besides it."""
+    import kinetic
+    from kinetic.linear import LinearizedFPB, linear_base
+
+    rates = []
+    for r in spec["r"]:
+        row = []
+        for tau in spec["tau"]:
+            p = kinetic.Parameters(r=r, tau=tau)
+            steady = kinetic.steady_state(p, error_estimate=False)
+            base = linear_base(p, steady.grid, steady.P)
+            worst, at = -math.inf, None
+            for k in [0.0] + list(spec["k"]):
+                w = LinearizedFPB(p, k, steady=steady, base=base).eigenvalues()
+                top = float(w[1].real if k == 0.0 else w[0].real)
+                if top > worst:
+                    worst, at = top, k
+            row.append({"max_growth": worst, "at_k": at, "T": steady.temperature})
+        rates.append(row)
+    return {"r": list(spec["r"]), "tau": list(spec["tau"]), "k": list(spec["k"]),
+            "map": rates}
 
 
 def exit_worker(spec: dict) -> dict:
@@ -277,6 +343,8 @@ def exit_worker(spec: dict) -> dict:
 KINDS = {"exit": exit_worker, "ring": ring, "walls": walls, "dsmc": dsmc,
          "kinetic_steady": kinetic_steady, "kinetic_wave": kinetic_wave, "kinetic_hcs": kinetic_hcs,
          "kinetic_cooling_run": kinetic_cooling_run, "maxwell_fourier": maxwell_fourier,
+         "linear_kramers": linear_kramers, "linear_response": linear_response,
+         "linear_map": linear_map,
          "benchmarks": benchmarks}
 
 

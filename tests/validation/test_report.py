@@ -15,13 +15,13 @@ EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
-    "performance": 12,
+    "linear_modes": 11, "performance": 13,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
 #: must pass. The others hold the paper's values (reproduced or not), physics without a
 #: prediction yet, and the machine's speed; their verdicts must follow their rules.
 CODE_CHECKS = ("kinetic_vs_dsmc", "kinetic_cooling", "kinetic_vs_spatial_dsmc",
-               "paper_energy_balance")
+               "paper_energy_balance", "linear_modes")
 
 
 def recompute(r: dict) -> str:
@@ -66,7 +66,8 @@ def test_every_verdict_is_recomputable_from_its_row(report):
     assert {g.name for g in GROUPS} == set(EXPECTED)
     assert s["failed_runs"] == []
     for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png",
-                "maxwell_cooling.png", "hcs_kurtosis.png", "md_vs_kinetic.png"):
+                "maxwell_cooling.png", "hcs_kurtosis.png", "md_vs_kinetic.png",
+                "linear_dsmc.png", "stability_map.png"):
         assert (out / "figures" / fig).exists()
 
 
@@ -145,6 +146,7 @@ def test_performance_verdicts_are_ratios_to_the_baseline(tmp_path):
             "kinetic_collision": [{"nv": 256, "pair_updates_per_s": 6e8 * speed}],
             "kinetic_steady": {"newton_wall_s": 0.01 / speed, "timestep_wall_s": 0.8 / speed,
                                "speedup": 80.0, "max_rel_difference": 1e-9},
+            "kinetic_modes": {"nv": 256, "n_k": 64, "wall_s": 3.0 / speed},
             "ring": [{"N": n, "case": "event engine", "ns_per_collision": ns / speed,
                       "collisions_per_s": 1e9 * speed / ns}
                      for n, ns in ((200, ring200_ns), (2000, 80.0), (20000, ring20000_ns))],
