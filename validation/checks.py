@@ -1256,6 +1256,25 @@ class LinearModes(Group):
             out.append((case, lin, ds))
         return out
 
+    def _md(self):
+        c = self.case["md"]
+        q = self.size(c)
+        out = []
+        for case in c["cases"]:
+            base = {"r": case["r"], "tau": case["tau"], "density": c["n"] / c["length"],
+                    "Lambda": 1.0}
+            times = np.arange(0.0, q["t_end"] + 1e-9, 2.0).tolist()
+            k = 2 * math.pi * c["wave_mode"] / c["length"]
+            lin = {"kind": "linear_response", **base, "k": k, "times": times, "cost": 1.0}
+            T0 = self._steady_temperature(base)
+            runs = [seeded({"kind": "ring_wave", "n": c["n"], "length": c["length"],
+                            "r": case["r"], "tau": case["tau"], "wave": c["amplitude"],
+                            "wave_mode": c["wave_mode"], "T0": T0, "t_end": q["t_end"],
+                            "interval": 2.0, "replica": s, "cost": q["t_end"] / 20})
+                    for s in range(q["seeds"])]
+            out.append((case, lin, runs))
+        return out
+
     @staticmethod
     def _steady_temperature(base: dict) -> float:
         import kinetic
@@ -1274,6 +1293,8 @@ class LinearModes(Group):
         out += [lin, *runs]
         for _case, lin, ds in self._particles():
             out += [lin, *ds]
+        for _case, lin, runs in self._md():
+            out += [lin, *runs]
         return out
 
     def rows(self, res, figdir):
@@ -1382,6 +1403,38 @@ class LinearModes(Group):
         axes[0][0].set_ylabel("density amplitude")
         fig.tight_layout()
         figs.append(_save(fig, figdir, "linear_dsmc.png"))
+        # MD waves: expected to agree where tau <= the collision time
+        cm = self.case["md"]
+        for case, lin, runs in self._md():
+            lin_out = self.get(res, lin)
+            outs = [self.get(res, r_) for r_ in runs]
+            name = f"MD wave r={case['r']} tau={case['tau']:g}"
+            if lin_out is None or any(o is None for o in outs):
+                bad = lin if lin_out is None else runs[[o is None for o in outs].index(True)]
+                rows.append(self.failed_row(name, "", bad, res))
+                continue
+            t = np.array(outs[0]["t"])
+            A = np.array([o["amplitude"] for o in outs])
+            mean = A.mean(axis=0)
+            floor = math.sqrt(2.0 / (cm["n"] * len(A)))
+            sem = np.maximum(A.std(axis=0, ddof=1) / math.sqrt(len(A)), floor)
+            pred = cm["amplitude"] * np.interp(t, lin_out["times"], lin_out["response_re"])
+            allowed = cm["sigmas"] * sem + cm["amplitude"] ** 3
+            j = int(np.argmax(np.abs(mean - pred) / allowed))
+            agree = case["expect"] == "agree"
+            rows.append(row(g, name, f"mode-{cm['wave_mode']} density amplitude, worst time "
+                            f"t = {t[j]:g}", float(pred[j]), "linear response of L_k",
+                            float(mean[j]), float(sem[j]), float(allowed[j]) if agree else None,
+                            "within" if agree else "info",
+                            ("tau <= the collision time: Boltzmann expected" if agree else
+                             "tau >> the collision time: no prediction (not molecularly "
+                             "chaotic)") + f"; {len(A)} MD runs of N = {cm['n']}, L = "
+                            f"{cm['length']:g}; worst |diff| = "
+                            f"{abs(mean[j] - pred[j]) / sem[j]:.1f} sigma",
+                            kind="check",
+                            tolerance_parts={"sigmas": cm["sigmas"], "uncertainty": sem[j],
+                                             "nonlinear": cm["amplitude"] ** 3}
+                            if agree else None, inputs={"uncertainty_floor": floor}))
         # stability map
         mp = self.get(res, self._map())
         if mp is None:

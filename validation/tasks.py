@@ -49,6 +49,32 @@ def ring(spec: dict) -> dict:
     return out
 
 
+def ring_wave(spec: dict) -> dict:
+    """Ring MD started from a density wave 1 + A sin(k x), k = 2 pi m / L (positions from the
+    inverse CDF of the sorted uniforms, so they are in ring order; velocities Gaussian at T0):
+    the wave's amplitude 2 <sin(k x)> every interval."""
+    p = RingParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"])
+    sim = RingMD(p, seed=spec["seed"])
+    rng = np.random.default_rng(spec["seed"] + 10 ** 6)
+    k = 2 * np.pi * spec["wave_mode"] / p.length
+    A = spec["wave"]
+    u = np.sort(rng.uniform(0, 1, p.n))
+    x = u * p.length
+    for _ in range(60):
+        x -= (x + A / k * (1 - np.cos(k * x)) - u * p.length) / (1 + A * np.sin(k * x))
+    sim.x[:] = x
+    sim.v[:] = rng.normal(0, math.sqrt(spec["T0"]), p.n)
+    sim.v -= sim.v.mean()
+    times, amps = [0.0], [float(2 * np.sin(k * sim.x).mean())]
+    t = 0.0
+    while t < spec["t_end"] - 1e-9:
+        t = min(spec["t_end"], t + spec["interval"])
+        sim.run(t, spec["interval"], progress=False)
+        times.append(t)
+        amps.append(float(2 * np.sin(k * sim.x).mean()))
+    return {"t": times, "amplitude": amps}
+
+
 def walls(spec: dict) -> dict:
     p = WallsParameters(n=spec["n"], length=spec["length"], r=spec["r"], T=1.0,
                         delta=spec.get("delta", 1e-3))
@@ -340,7 +366,7 @@ def exit_worker(spec: dict) -> dict:
     os._exit(int(spec.get("code", 1)))
 
 
-KINDS = {"exit": exit_worker, "ring": ring, "walls": walls, "dsmc": dsmc,
+KINDS = {"exit": exit_worker, "ring": ring, "ring_wave": ring_wave, "walls": walls, "dsmc": dsmc,
          "kinetic_steady": kinetic_steady, "kinetic_wave": kinetic_wave, "kinetic_hcs": kinetic_hcs,
          "kinetic_cooling_run": kinetic_cooling_run, "maxwell_fourier": maxwell_fourier,
          "linear_kramers": linear_kramers, "linear_response": linear_response,
