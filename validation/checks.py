@@ -1206,6 +1206,23 @@ class Cooling(Group):
 
 
 # ------------------------------------------------------------------- linear modes
+def _ensemble_vs_linear(outs: list, lin_out: dict, n: int, amplitude: float, sigmas: float,
+                        allowance: float):
+    """An ensemble of wave runs against amplitude x Re n_k(t)/n_k(0): the times, the ensemble
+    mean, its standard error (floored by the exact sqrt(2 / (N runs)) of the estimator for
+    uncorrelated positions: a few runs' spread is itself uncertain), the prediction, the
+    tolerance sigmas x error + allowance, the worst time and the floor."""
+    t = np.array(outs[0]["t"])
+    A = np.array([o["amplitude"] for o in outs])
+    mean = A.mean(axis=0)
+    floor = math.sqrt(2.0 / (n * len(A)))
+    sem = np.maximum(A.std(axis=0, ddof=1) / math.sqrt(len(A)), floor)
+    pred = amplitude * np.interp(t, lin_out["times"], lin_out["response_re"])
+    allowed = sigmas * sem + allowance
+    j = int(np.argmax(np.abs(mean - pred) / allowed))
+    return t, mean, sem, pred, allowed, j, floor
+
+
 class LinearModes(Group):
     name = "linear_modes"
     title = "Linearised kinetic theory: exact spectrum, the phase-space solver, DSMC"
@@ -1375,15 +1392,10 @@ class LinearModes(Group):
                 bad = lin if lin_out is None else ds[[o is None for o in outs].index(True)]
                 rows.append(self.failed_row(name, "", bad, res))
                 continue
-            t = np.array(outs[0]["t"])
+            t, mean, sem, pred, allowed, j, floor = _ensemble_vs_linear(
+                outs, lin_out, q["n"], cp["amplitude"], cp["sigmas"],
+                (cp["bias"] + cp["amplitude"] ** 2) * cp["amplitude"])
             A = np.array([o["amplitude"] for o in outs])
-            mean = A.mean(axis=0)
-            floor = math.sqrt(2.0 / (q["n"] * len(A)))
-            sem = np.maximum(A.std(axis=0, ddof=1) / math.sqrt(len(A)), floor)
-            pred = cp["amplitude"] * np.interp(t, lin_out["times"], lin_out["response_re"])
-            allowed = cp["sigmas"] * sem + (cp["bias"] + cp["amplitude"] ** 2) * \
-                cp["amplitude"]
-            j = int(np.argmax(np.abs(mean - pred) / allowed))
             rows.append(row(g, name, f"mode-{case['mode']} density amplitude, worst time t = "
                             f"{t[j]:g}", float(pred[j]), "linear response of L_k",
                             float(mean[j]), float(sem[j]), float(allowed[j]), "within",
@@ -1413,14 +1425,9 @@ class LinearModes(Group):
                 bad = lin if lin_out is None else runs[[o is None for o in outs].index(True)]
                 rows.append(self.failed_row(name, "", bad, res))
                 continue
-            t = np.array(outs[0]["t"])
+            t, mean, sem, pred, allowed, j, floor = _ensemble_vs_linear(
+                outs, lin_out, cm["n"], cm["amplitude"], cm["sigmas"], cm["amplitude"] ** 3)
             A = np.array([o["amplitude"] for o in outs])
-            mean = A.mean(axis=0)
-            floor = math.sqrt(2.0 / (cm["n"] * len(A)))
-            sem = np.maximum(A.std(axis=0, ddof=1) / math.sqrt(len(A)), floor)
-            pred = cm["amplitude"] * np.interp(t, lin_out["times"], lin_out["response_re"])
-            allowed = cm["sigmas"] * sem + cm["amplitude"] ** 3
-            j = int(np.argmax(np.abs(mean - pred) / allowed))
             agree = case["expect"] == "agree"
             rows.append(row(g, name, f"mode-{cm['wave_mode']} density amplitude, worst time "
                             f"t = {t[j]:g}", float(pred[j]), "linear response of L_k",
