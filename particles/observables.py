@@ -294,3 +294,38 @@ def toy_model_scaled(u: np.ndarray, alpha: float, beta: float) -> np.ndarray:
     var = (w * m ** -beta).sum() / w.sum()
     sigma = math.sqrt(var)
     return sigma * toy_model_distribution(np.asarray(u) * sigma, alpha, beta)
+
+
+def density_modes(snapshots_x: Sequence[np.ndarray], length: float,
+                  modes: Sequence[int]) -> np.ndarray:
+    """n_k(t) = sum_i exp(-i k x_i) for k = 2 pi m / L, one row per snapshot (complex)."""
+    ks = 2.0 * np.pi * np.asarray(modes, dtype=np.float64) / length
+    out = np.empty((len(snapshots_x), ks.size), dtype=np.complex128)
+    for s, x in enumerate(snapshots_x):
+        xs = np.asarray(x, dtype=np.float64).ravel()
+        out[s] = np.exp(-1j * np.outer(ks, xs)).sum(axis=1)
+    return out
+
+
+def structure_factor(snapshots_x: Sequence[np.ndarray], length: float,
+                     modes: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """S(k) = <|n_k|^2> / N over the snapshots of a stationary run, for k = 2 pi m / L, with
+    the error of the time average (:func:`blocking_error`, snapshots are correlated)."""
+    n = np.asarray(snapshots_x[0]).size
+    power = np.abs(density_modes(snapshots_x, length, modes)) ** 2 / n
+    S, dS = zip(*(blocking_error(power[:, j]) for j in range(power.shape[1])), strict=True)
+    return np.array(S), np.array(dS)
+
+
+def intermediate_scattering(snapshots_x: Sequence[np.ndarray], length: float,
+                            modes: Sequence[int], lags: Sequence[int]) -> np.ndarray:
+    """F(k, t) = <Re n_k(t0 + t) n_k(t0)^*> / N over the time origins t0 of equally spaced
+    snapshots, at the lags given in snapshot intervals; one row per mode."""
+    n = np.asarray(snapshots_x[0]).size
+    nk = density_modes(snapshots_x, length, modes)
+    out = np.empty((nk.shape[1], len(lags)))
+    for j in range(nk.shape[1]):
+        z = nk[:, j]
+        for i, lag in enumerate(lags):
+            out[j, i] = float(np.mean((z[lag:] * np.conj(z[:z.size - lag])).real)) / n
+    return out

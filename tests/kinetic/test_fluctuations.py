@@ -1,0 +1,129 @@
+"""The linear noise approximation: the ideal gas, the noise matrices against a long stochastic
+simulation of the jump process itself, and the collision window."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+from numba import njit
+
+from kinetic import Parameters, VelocityGrid, steady_state
+from kinetic.fluctuations import FluctuatingFPB
+from kinetic.operators import BathOperator, CollisionOperator
+
+
+def test_ideal_gas_structure_factor_is_one():
+    """r = 1: collisions only exchange velocities (nothing jumps), the bath is in detailed
+    balance with the Gaussian: S(k) = 1 at every k and window."""
+    for window in (0.0, 3.0):
+        f = FluctuatingFPB(Parameters(r=1.0, tau=0.7, T_F=1.3), VelocityGrid(96, 7.0),
+                           window=window)
+        for k in (0.05, 0.5, 5.0):
+            assert abs(f.structure_factor(k) - 1.0) < 1e-8
+
+
+@njit
+def _gillespie(counts, hop_rate, coll_rate, active, hi_t, hi_w, lo_t, lo_w, t_end, dt_sample,
+               seed, samples):
+    """Exact simulation of the cell-count process: hops k -> k +- 1 at hop_rate[k, dir] per
+    particle, pair collisions (cells j, j + d) at coll_rate[d] N_j N_{j+d}, the upper particle
+    to hi_t[d] + j (+1 with probability hi_w[d]), the lower to lo_t[d] + j (+1 w.p. lo_w[d]).
+    Writes the counts at every dt_sample into samples."""
+    np.random.seed(seed)
+    nv = counts.shape[0]
+    t = 0.0
+    next_sample = dt_sample
+    s = 0
+    props = np.zeros(2 * nv + nv * nv)       # the slots of no channel stay 0
+    while s < samples.shape[0]:
+        total = 0.0
+        for k in range(nv):
+            props[2 * k] = hop_rate[k, 0] * counts[k]
+            props[2 * k + 1] = hop_rate[k, 1] * counts[k]
+            total += props[2 * k] + props[2 * k + 1]
+        base = 2 * nv
+        for d in range(1, nv):
+            for j in range(nv - d):
+                p = coll_rate[d] * counts[j] * counts[j + d] if active[d] else 0.0
+                props[base + d * nv + j] = p
+                total += p
+        dt = -math.log(1.0 - np.random.random()) / total
+        while t + dt >= next_sample and s < samples.shape[0]:
+            samples[s] = counts
+            s += 1
+            next_sample += dt_sample
+        t += dt
+        u = np.random.random() * total
+        acc = 0.0
+        chosen = -1
+        for c in range(props.shape[0]):
+            acc += props[c]
+            if acc > u:
+                chosen = c
+                break
+        if chosen < 0:
+            continue
+        if chosen < 2 * nv:
+            k = chosen // 2
+            counts[k] -= 1
+            counts[k - 1 if chosen % 2 == 0 else k + 1] += 1
+        else:
+            d = (chosen - base) // nv
+            j = (chosen - base) % nv
+            i = j + d
+            counts[i] -= 1
+            counts[j] -= 1
+            counts[j + hi_t[d] + (1 if np.random.random() < hi_w[d] else 0)] += 1
+            counts[j + lo_t[d] + (1 if np.random.random() < lo_w[d] else 0)] += 1
+    return t
+
+
+@pytest.mark.parametrize("kernel", ["hard-rods", "maxwell"])
+def test_noise_matrices_against_a_simulation_of_the_jump_process(kernel):
+    """N = 600 particles on 16 velocity cells, homogeneous (the mass is fixed): the covariance
+    of the cell counts from a long exact simulation of the process the kinetic equation is the
+    mean of, against the Lyapunov solution restricted to the mass-conserving subspace, for the
+    momentum, energy and fourth-moment fluctuations."""
+    p = Parameters(r=0.5, tau=5.0, kernel=kernel)
+    grid = VelocityGrid(16, 2.4)
+    N = 600
+    st = steady_state(p, grid, error_estimate=False)
+    f = FluctuatingFPB(p, grid, steady=st)
+    L = f.operator(0.0).real
+    B = f.noise(0.0) * N                         # length N at density 1: counts
+    # the subspace sum(dN) = 0, on which L is invertible
+    U = scipy.linalg.null_space(np.ones((1, grid.nv)))
+    X = scipy.linalg.solve_continuous_lyapunov(U.T @ L @ U, -(U.T @ B @ U))
+    C = U @ X @ U.T
+    # the process: hop rates from the bath generator, pair rates rate_d / (L dv) = rate_d/(N dv)
+    Lb = BathOperator(p, grid).dense()
+    hop = np.zeros((grid.nv, 2))
+    for k in range(grid.nv):
+        if k > 0:
+            hop[k, 0] = Lb[k - 1, k]
+        if k < grid.nv - 1:
+            hop[k, 1] = Lb[k + 1, k]
+    coll = CollisionOperator(p, grid)
+    rate, active, hi_o, hi_w, lo_o, lo_w = coll.tables
+    d = np.arange(grid.nv)
+    hi_t = (d // 2 + hi_o).astype(np.int64)
+    lo_t = (d // 2 + lo_o).astype(np.int64)
+    counts = np.rint(st.P * grid.dv * N).astype(np.int64)
+    counts[np.argmax(counts)] += N - counts.sum()
+    samples = np.zeros((40000, grid.nv), dtype=np.int64)
+    # a pair of cells (j, j + d) collides at L dv rate_d P_j P_{j+d} = rate_d N_j N_{j+d}/(N dv)
+    _gillespie(counts, hop, rate / (N * grid.dv), active, hi_t, hi_w, lo_t, lo_w, 0.0, 0.25, 7,
+               samples)
+    S = samples[2000:].astype(float)
+    v = grid.v
+    for name, w in (("momentum", v), ("energy", v * v), ("fourth", v ** 4)):
+        series = S @ w
+        x = series - series.mean()
+        # the error of a correlated time average of x^2: blocks of 400 samples (100 times
+        # the slowest relaxation time, 1/|lambda| < 2.5)
+        blocks = (x[: x.size // 400 * 400] ** 2).reshape(-1, 400).mean(axis=1)
+        var, err = blocks.mean(), blocks.std(ddof=1) / math.sqrt(blocks.size)
+        lna = w @ C @ w
+        # tolerance: 4 standard errors plus the LNA's O(1/N) (1/600)
+        assert abs(var / lna - 1) < 4 * err / lna + 2.0 / N, (name, var, lna, err)
