@@ -93,6 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
     md.add_argument("--times", type=_float_list, default=None,
                     help="times for the density response n_k(t)/n_k(0), comma separated")
     md.add_argument("--count", type=_int, default=8, help="eigenvalues per k (>= 8)")
+    md.add_argument("--structure-factor", action="store_true",
+                    help="also S(k) and the decay time of F(k, t)/S(k) of the particle process "
+                    "(linear noise approximation; k > 0)")
+    md.add_argument("--window", type=_float, default=0.0,
+                    help="DSMC's collision window l for --structure-factor (0: local)")
     md.add_argument("--out", default="kinetic-modes.h5",
                     help="HDF5 output (a PNG of the dispersion relation is written beside it)")
     md.add_argument("--no-plot", action="store_true", help="skip the PNG")
@@ -221,6 +226,8 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         raise ParameterError("times must be finite and non-negative")
     if args.count < 8:
         raise ParameterError(f"count = {args.count} is invalid; valid: integer >= 8")
+    if not (args.window >= 0 and math.isfinite(args.window)):
+        raise ParameterError(f"window = {args.window!r} is invalid; valid range [0, inf)")
     grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
     check_memory(grid.nv)
     params_grid_check(params, grid)
@@ -259,6 +266,17 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     if args.times is not None:
         summary["times"] = list(args.times)
         summary["density_response"] = [[[z.real, z.imag] for z in resp] for resp in responses]
+    if args.structure_factor:
+        from .fluctuations import FluctuatingFPB
+
+        if any(k == 0.0 for k in args.k):
+            raise ParameterError("--structure-factor needs k > 0 (at k = 0 the mass is "
+                                 "conserved)")
+        fl = FluctuatingFPB(params, grid, window=args.window, steady=steady)
+        summary["window"] = args.window
+        summary["structure_factor"] = [fl.structure_factor(k) for k in args.k]
+        summary["decay_time"] = [fl.decay_time(k) for k in args.k]
+        summary["structure_factor_k0"] = params.T_F * params.tau / D
     save_modes(summary, steady, out)
     if not args.no_plot:
         plot_dispersion(args.k, eigenvalues, labels, png,

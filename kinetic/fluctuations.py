@@ -22,6 +22,17 @@ the Jacobian and of the noise carry the window's Fourier factor w(k) = sin(k l)/
 local collisions (w = 1). For r = 1 the collisions only exchange velocities, nothing jumps, and
 the gas is ideal: S(k) = 1 (the bath's noise and its drift satisfy detailed balance).
 
+At k -> 0 the fluctuating hydrodynamics of the overdamped density mode gives the limit: the
+current j relaxes at 1/tau, so d_t n = tau d_x^2 (c^2 n) - tau d_x xi_j with c^2 = d(n T_s)/dn and
+the bath's momentum noise <xi_j xi_j> = 2 n T_F / tau (collisions conserve momentum and add
+none; the pressure's fluctuations enter at order k^4), hence
+
+    S(0) = T_F / c^2 = tau T_F / D,
+
+with D the density branch's diffusion coefficient (:meth:`kinetic.linear.LinearizedFPB.
+diffusion_coefficient`): 1 for the ideal gas, above 1 where the granular temperature falls with
+the density (:func:`structure_factor_k0`).
+
 The size parameter is the number of particles per mean free path (the Boltzmann-Grad limit), not
 N: S(k) and F(k, t) are of order one, and their corrections to the mean (the next order of the
 expansion) are of relative order one over the particles per mean free path.
@@ -175,3 +186,13 @@ class FluctuatingFPB:
         e = v * v - T
         return {"momentum": float((v @ C @ v).real / self.density),
                 "energy": float((e @ C @ e).real / (self.density * T * T))}
+
+
+def structure_factor_k0(params: Parameters, grid: VelocityGrid | None = None,
+                        steady=None) -> float:
+    """The fluctuating-hydrodynamics limit S(0) = tau T_F / D (module docstring)."""
+    from .linear import LinearizedFPB
+
+    D = LinearizedFPB(params, 0.0, grid, steady=steady).diffusion_coefficient()
+    return params.tau * params.T_F / D
+

@@ -127,3 +127,43 @@ def test_noise_matrices_against_a_simulation_of_the_jump_process(kernel):
         lna = w @ C @ w
         # tolerance: 4 standard errors plus the LNA's O(1/N) (1/600)
         assert abs(var / lna - 1) < 4 * err / lna + 2.0 / N, (name, var, lna, err)
+
+
+@pytest.mark.parametrize("params", [Parameters(r=0.7, tau=10.0), Parameters(r=0.5, tau=1.0),
+                                    Parameters(r=0.6, tau=5.0, kernel="maxwell")])
+def test_long_wavelength_limit_is_fluctuating_hydrodynamics(params):
+    """S(k -> 0) = tau T_F / D = T_F / (d(n T_s)/dn): the overdamped density mode driven by the
+    bath's momentum noise (collisions conserve momentum); above 1 for a granular gas."""
+    from kinetic.fluctuations import structure_factor_k0
+
+    f = FluctuatingFPB(params)
+    S0 = structure_factor_k0(params, steady=f.steady)
+    assert S0 > 1.0
+    assert abs(f.structure_factor(0.01) / S0 - 1) < 2e-3
+
+
+def test_window_reduces_the_cross_correlations_and_cli(tmp_path):
+    """A wide window spreads the partner over many wavelengths (w(k) -> 0): the cross parts
+    vanish from L_k and B_k. The CLI reports S(k) and the decay time."""
+    import json
+    import subprocess
+    import sys
+
+    p = Parameters(r=0.7, tau=10.0)
+    local = FluctuatingFPB(p)
+    wide = FluctuatingFPB(p, window=1e4, steady=local.steady)
+    k = 0.3
+    assert abs(wide.window_factor(k)) < 1e-3
+    assert np.max(np.abs(wide.operator(k) - (local.operator(k) - local.J_cross))) < \
+        1e-3 * np.abs(local.J_cross).max()
+    out = subprocess.run([sys.executable, "-m", "kinetic", "modes", "--r", "0.7", "--tau", "10",
+                          "--k", "0.1,0.5", "--structure-factor", "--window", "2", "--json",
+                          "--out", "m.h5"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert len(d["structure_factor"]) == 2 and all(s > 1 for s in d["structure_factor"])
+    assert all(0 < t < math.inf for t in d["decay_time"])
+    bad = subprocess.run([sys.executable, "-m", "kinetic", "modes", "--k", "0", "--structure-"
+                          "factor"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
