@@ -96,7 +96,8 @@ def test_code_checks_pass_and_rows_compare_what_they_claim(report):
     installed = Path(s["installed_at"])
     checkout = Path(__file__).resolve().parents[2]
     editable = Path(validation.__file__).resolve().parent == installed
-    assert editable or checkout not in installed.parents
+    # (a virtual environment inside the checkout, as CI makes, is still an installation)
+    assert editable or installed.resolve() != (checkout / "validation").resolve()
 
 
 def test_stored_runs_are_reused(report):
