@@ -4,7 +4,12 @@ by who is perturbed, and its noise.
 The discrete collision integral (:mod:`kinetic.kernels.collision`) is the mean of a jump process
 on the velocity cells: a pair of particles in cells (i, j), i = j + d, collides at the rate
 ``rate_d P_i P_j`` per unit length and unit cell width, each particle then moving to one of two
-target cells with the tabulated linear weights (independently). These kernels give
+target cells with the tabulated linear weights (independently). The velocities cross, as in a
+1D collision (v_i' - v_j' = -r (v_i - v_j)): the particle from the upper cell i goes to the
+lower targets, its partner to the upper ones. For the collision integral, and for local
+collisions, which particle goes where does not matter (both sit at the same x: only the pair's
+total jump enters); with a collision window it does, since the particles keep their positions
+(at r = 1 a windowed collision swaps the two velocities between x and x'). These kernels give
 
 * ``collision_jacobian_parts_row``: J = J_self + J_cross, where J_self holds the changes of the
   particle whose density is perturbed and J_cross those of its partner. With a collision window
@@ -43,23 +48,25 @@ def collision_jacobian_parts_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, J_
         wb = lo_w[d]
         for j in range(nv - d):
             i = j + d
-            # perturb the upper particle's density (column i): it is the one that moves in
-            # J_self (source i, targets j + a, j + a + 1); its partner j moves in J_cross
+            # the velocities cross (v_i' - v_j' = -r (v_i - v_j)): the upper particle, in
+            # cell i, goes to the lower targets (j + b, j + b + 1), its partner to the upper
+            # ones. Perturb the upper particle's density (column i): it is the one that moves
+            # in J_self, its partner j moves in J_cross
             g = c * P[j]
             J_self[i, i] -= g
-            J_self[j + a, i] += (1.0 - wa) * g
-            J_self[j + a + 1, i] += wa * g
+            J_self[j + b, i] += (1.0 - wb) * g
+            J_self[j + b + 1, i] += wb * g
             J_cross[j, i] -= g
-            J_cross[j + b, i] += (1.0 - wb) * g
-            J_cross[j + b + 1, i] += wb * g
+            J_cross[j + a, i] += (1.0 - wa) * g
+            J_cross[j + a + 1, i] += wa * g
             # perturb the lower particle's density (column j)
             g = c * P[i]
             J_self[j, j] -= g
-            J_self[j + b, j] += (1.0 - wb) * g
-            J_self[j + b + 1, j] += wb * g
+            J_self[j + a, j] += (1.0 - wa) * g
+            J_self[j + a + 1, j] += wa * g
             J_cross[i, j] -= g
-            J_cross[j + a, j] += (1.0 - wa) * g
-            J_cross[j + a + 1, j] += wa * g
+            J_cross[j + b, j] += (1.0 - wb) * g
+            J_cross[j + b + 1, j] += wb * g
 
 
 @njit(cache=True, fastmath=False)
@@ -113,6 +120,6 @@ def collision_noise_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, dv, B_self,
             R = c * P[i] * P[j]
             if R == 0.0:
                 continue
-            _add_self_jump(B_self, i, j + a, wa, R)
-            _add_self_jump(B_self, j, j + b, wb, R)
-            _add_cross_jumps(B_cross, i, j + a, wa, j, j + b, wb, R)
+            _add_self_jump(B_self, i, j + b, wb, R)      # the velocities cross
+            _add_self_jump(B_self, j, j + a, wa, R)
+            _add_cross_jumps(B_cross, i, j + b, wb, j, j + a, wa, R)
