@@ -322,7 +322,12 @@ def intermediate_scattering(snapshots_x: Sequence[np.ndarray], length: float,
     """F(k, t) = <Re n_k(t0 + t) n_k(t0)^*> / N over the time origins t0 of equally spaced
     snapshots, at the lags given in snapshot intervals; one row per mode."""
     n = np.asarray(snapshots_x[0]).size
-    nk = density_modes(snapshots_x, length, modes)
+    return mode_correlation(density_modes(snapshots_x, length, modes), n, lags)
+
+
+def mode_correlation(nk: np.ndarray, n: int, lags: Sequence[int]) -> np.ndarray:
+    """F(k, t) = <Re n_k(t0 + t) n_k(t0)^*> / N from the density modes n_k(t) of
+    :func:`density_modes` (one row per snapshot), at the lags given; one row per mode."""
     out = np.empty((nk.shape[1], len(lags)))
     for j in range(nk.shape[1]):
         z = nk[:, j]

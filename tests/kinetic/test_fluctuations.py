@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.optimize
 from numba import njit
 
 from kinetic import Parameters, VelocityGrid, steady_state
@@ -167,3 +168,87 @@ def test_window_reduces_the_cross_correlations_and_cli(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "kinetic", "modes", "--k", "0", "--structure-"
                           "factor"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_relaxation_of_the_ideal_gas_is_ornstein_uhlenbeck():
+    """r = 1: collisions exchange velocities and leave the density of an ideal gas of
+    Ornstein-Uhlenbeck particles, F(k, t)/S(k) = exp(-k^2 T tau^2 (t/tau - 1 + e^{-t/tau}))
+    exactly; the velocity grid's error on it is that of the Kramers modes (1e-4 at nv = 256).
+    The decay time is the root of that function."""
+    p = Parameters(r=1.0, tau=2.0)
+    fl = FluctuatingFPB(p)
+    for k in (0.05, 0.3, 1.0):
+        def exact(t, k=k):
+            return math.exp(-k * k * p.T_F * p.tau ** 2 * (t / p.tau - 1 + math.exp(-t / p.tau)))
+
+        times = np.array([0.0, 0.1, 1.0, 3.0, 10.0, 30.0])
+        F = fl.intermediate(k, times)
+        assert np.abs(F - [exact(t) for t in times]).max() < 5e-4
+        root = scipy.optimize.brentq(lambda t, e=exact: e(t) - math.exp(-1), 1e-8, 1e8)
+        assert abs(fl.decay_time(k) / root - 1) < 1e-3
+
+
+@pytest.mark.parametrize("kernel", ["hard-rods", "maxwell"])
+def test_mean_shift_against_a_simulation_of_the_jump_process(kernel):
+    """The next order of the expansion: N = 10 particles on 16 cells, homogeneous. The pairs
+    are correlated (covariance C at fixed N, per unit length), so the mean collision rate of
+    cells (i, j) carries C_ij / N besides the product of the means: the mean shift
+    (B + J) dP = -Q[C / N] (FluctuatingFPB.shift_from_pairs). The simulated <T> (60000 time
+    units) against T_kin (1 + dT/T): tolerance 4 standard errors plus the next order, taken as
+    (dT/T)^2 (relative order 1/N to the first)."""
+    p = Parameters(r=0.5, tau=5.0, kernel=kernel)
+    grid = VelocityGrid(16, 2.4)
+    N = 10
+    st = steady_state(p, grid, error_estimate=False)
+    f = FluctuatingFPB(p, grid, steady=st)
+    L = f.operator(0.0).real
+    U = scipy.linalg.null_space(np.ones((1, grid.nv)))
+    X = scipy.linalg.solve_continuous_lyapunov(U.T @ L @ U, -(U.T @ f.noise(0.0) @ U))
+    _, dT, _ = f.shift_from_pairs(U @ X @ U.T / N)
+    predicted = dT / st.temperature
+    assert predicted > 0.05                       # correlated pairs dissipate less
+    Lb = BathOperator(p, grid).dense()
+    hop = np.zeros((grid.nv, 2))
+    for k in range(grid.nv):
+        if k > 0:
+            hop[k, 0] = Lb[k - 1, k]
+        if k < grid.nv - 1:
+            hop[k, 1] = Lb[k + 1, k]
+    rate, active, hi_o, hi_w, lo_o, lo_w = CollisionOperator(p, grid).tables
+    d = np.arange(grid.nv)
+    hi_t = (d // 2 + hi_o).astype(np.int64)
+    lo_t = (d // 2 + lo_o).astype(np.int64)
+    counts = np.rint(st.P * grid.dv * N).astype(np.int64)
+    counts[np.argmax(counts)] += N - counts.sum()
+    samples = np.zeros((240000, grid.nv), dtype=np.int64)
+    _gillespie(counts, hop, rate / (N * grid.dv), active, hi_t, hi_w, lo_t, lo_w, 0.0, 0.25, 11,
+               samples)
+    T = samples[2000:].astype(float) @ grid.v ** 2 / N
+    # blocks of 400 samples: 100 times the slowest relaxation time
+    blocks = T[: T.size // 400 * 400].reshape(-1, 400).mean(axis=1)
+    measured = blocks.mean() / st.temperature - 1
+    err = blocks.std(ddof=1) / math.sqrt(blocks.size) / st.temperature
+    assert abs(measured - predicted) < 4 * err + predicted ** 2, (measured, predicted, err)
+
+
+def test_mean_shift_scales_with_the_particles_per_mean_free_path_and_ring_to_line():
+    """At fixed Lambda n the relative shift is c / n (C is of order n, Q[G] of order Lambda n);
+    a long ring's mode sum tends to the line's integral (its k = 0 gap is of order one over
+    L times the hydrodynamic width); r = 1 has none (the collisions only swap velocities)."""
+    grid = VelocityGrid(64, 4.0)
+    shifts = {}
+    for n in (1.0, 4.0):
+        p = Parameters(r=0.5, tau=1.0, density=n, Lambda=1.0 / n)
+        f = FluctuatingFPB(p, grid, window=0.5)
+        shifts[n] = f.mean_shift(length=200.0)
+    c1 = shifts[1.0].relative_temperature_shift
+    assert c1 > 0.01
+    assert abs(4.0 * shifts[4.0].relative_temperature_shift / c1 - 1) < 1e-6
+    f = FluctuatingFPB(Parameters(r=0.5, tau=1.0), grid, window=0.5)
+    line = f.mean_shift()
+    ring = f.mean_shift(length=5000.0)
+    tol = line.quadrature_error["temperature"] + ring.quadrature_error["temperature"]
+    assert abs(ring.temperature_shift / line.temperature_shift - 1) < 2e-3 + tol / \
+        line.temperature_shift
+    ideal = FluctuatingFPB(Parameters(r=1.0, tau=1.0), grid, window=0.5).mean_shift(200.0)
+    assert abs(ideal.relative_temperature_shift) < 1e-10
