@@ -15,7 +15,7 @@ EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
-    "linear_modes": 13, "performance": 13,
+    "linear_modes": 13, "performance": 13, "fluctuations": 24,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
 #: must pass. The others hold the paper's values (reproduced or not), physics without a
@@ -67,7 +67,8 @@ def test_every_verdict_is_recomputable_from_its_row(report):
     assert s["failed_runs"] == []
     for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png",
                 "maxwell_cooling.png", "hcs_kurtosis.png", "md_vs_kinetic.png",
-                "linear_dsmc.png", "stability_map.png"):
+                "linear_dsmc.png", "stability_map.png", "structure_factor.png",
+                "boltzmann_grad.png"):
         assert (out / "figures" / fig).exists()
 
 
