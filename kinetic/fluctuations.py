@@ -179,15 +179,36 @@ class FluctuatingFPB:
         """B_k per unit length: the bath's and the collisions' (cross part times w(k))."""
         return self.B_bath + self.B_self + self.window_factor(k) * self.B_cross
 
+    def _eigen(self, k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """L_k and its eigendecomposition L_k = V diag(lambda) V^{-1} (cached, the last k)."""
+        key = float(k)
+        if getattr(self, "_eigen_key", None) != key:
+            L = self.operator(k)
+            lam, V = np.linalg.eig(L)
+            self._eigen_cache = (L, lam, V, np.linalg.inv(V))
+            self._eigen_key = key
+        return self._eigen_cache
+
     def covariance(self, k: float) -> np.ndarray:
         """C per unit length from L_k C + C L_k^H + B_k = 0 (k != 0: at k = 0 the mass is
-        conserved and its fluctuation does not relax). Cached per k."""
+        conserved and its fluctuation does not relax). Cached per k.
+
+        Solved in the eigenbasis of L_k, C = V [(V^{-1} B V^{-H})_ab / -(lambda_a +
+        conj(lambda_b))] V^H (one eigendecomposition, shared with F(k, t)); the residual of
+        the Lyapunov equation is checked (relative 1e-9 of B), and where the eigenvectors are
+        too ill-conditioned for it the Schur method (Bartels-Stewart) is used instead."""
         if k == 0.0:
             raise ParameterError("k = 0: the total mass is conserved, its fluctuation is fixed "
                                  "by the ensemble, not by the dynamics")
         key = float(k)
         if key not in self._covariances:
-            C = scipy.linalg.solve_continuous_lyapunov(self.operator(k), -self.noise(k))
+            L, lam, V, Vi = self._eigen(k)
+            B = self.noise(k)
+            inner = (Vi @ B @ Vi.conj().T) / -(lam[:, None] + lam.conj()[None, :])
+            C = V @ inner @ V.conj().T
+            residual = L @ C + C @ L.conj().T + B
+            if not np.abs(residual).max() <= 1e-9 * np.abs(B).max():
+                C = scipy.linalg.solve_continuous_lyapunov(L, -B)
             self._covariances = {key: 0.5 * (C + C.conj().T)}     # the last k only
         return self._covariances[key]
 
@@ -199,16 +220,17 @@ class FluctuatingFPB:
     def _relaxation(self, k: float):
         """t -> F(k, t)/S(k) = 1^T exp(L_k t) C 1 / 1^T C 1 from one eigendecomposition of L_k
         (sum_j (1^T v_j) e^{lambda_j t} a_j, a = V^{-1} C 1), checked against expm at the
-        slowest and the fastest time scales; where the eigenvectors are too ill-conditioned
-        for that check (relative 1e-8) the function falls back to expm at each t."""
+        slowest and the fastest time scales and two between (absolute 1e-5 of F/S, three
+        orders below the statistical error of any measurement of it); where the eigenvectors
+        are too ill-conditioned for that (at k v_max >> the collision rate) the function falls
+        back to expm at each t."""
         key = float(k)
         if key in self._relaxations:
             return self._relaxations[key]
-        L = self.operator(k)
         x0 = self.covariance(k).sum(axis=1)
+        L, lam, V, Vi = self._eigen(k)
         total = x0.sum()
-        lam, V = np.linalg.eig(L)
-        a = np.linalg.solve(V, x0)
+        a = Vi @ x0
         w = V.sum(axis=0) * a / total
 
         def by_modes(t: float) -> float:
@@ -219,7 +241,8 @@ class FluctuatingFPB:
 
         slow = 1.0 / max(np.abs(lam.real).min(), 1e-12)
         fast = 1.0 / max(np.abs(lam).max(), 1e-12)
-        ok = all(abs(by_modes(t) - by_expm(t)) <= 1e-8 for t in (fast, slow))
+        checks = (fast, math.sqrt(fast * slow), 0.1 * slow, slow)
+        ok = all(abs(by_modes(t) - by_expm(t)) <= 1e-5 for t in checks)
         self._relaxations = {key: (by_modes if ok else by_expm, slow)}   # the last k only
         return self._relaxations[key]
 
@@ -307,8 +330,8 @@ class FluctuatingFPB:
         if not (length > 0 and math.isfinite(length)):
             raise ParameterError(f"length = {length!r} is invalid; valid range (0, inf)")
         spacing = 2 * math.pi / length
-        summed = sum(self.connected_pairs(m * spacing) for m in range(1, modes + 1))
-        explicit = 2.0 * summed / length
+        by_mode = [self.connected_pairs(m * spacing) for m in range(1, modes + 1)]
+        explicit = 2.0 * sum(by_mode) / length
         start = (modes + 0.5) * spacing
         if start >= k_hi:
             return explicit, [], modes, modes
@@ -317,8 +340,7 @@ class FluctuatingFPB:
         # the integral over their cells
         half = modes // 2
         over_cells, _, _ = self._integral((half + 0.5) * spacing, start, per_decade)
-        by_modes = 2.0 * sum(self.connected_pairs(m * spacing)
-                             for m in range(half + 1, modes + 1)) / length
+        by_modes = 2.0 * sum(by_mode[half:]) / length
         G = explicit + fine
         return G, [explicit + coarse, G + over_cells - by_modes], modes, modes + 2 * len(ks)
 

@@ -359,6 +359,101 @@ def linear_map(spec: dict) -> dict:
             "map": rates}
 
 
+def fluct_run(spec: dict) -> dict:
+    """A stationary 1D DSMC (``model = "dsmc"``) or ring MD (``"ring"``) run: S(k) at the modes
+    given, F(k, t) at the lags given (in snapshot intervals), T (about the known mean 0) and
+    the kurtosis, with errors."""
+    if spec["model"] == "dsmc":
+        p = DSMCParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"],
+                           Lambda=spec["Lambda"], mode="1d", l=spec.get("l"),
+                           dt=spec.get("dt"))
+        sim = DSMC(p, seed=spec["seed"])
+    else:
+        p = RingParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"])
+        sim = RingMD(p, seed=spec["seed"])
+    sim.run(spec["t_end"], 1.0, snapshot_interval=spec["snapshot"], progress=False)
+    keep = [k for k, t in enumerate(sim.records.snap_t) if t >= spec["t_equil"]]
+    xs = [np.asarray(sim.records.snap_x[k]).ravel() for k in keep]
+    n = xs[0].size
+    nk = obs.density_modes(xs, p.length, spec["modes"])
+    del xs
+    power = np.abs(nk) ** 2 / n
+    S, dS = (np.array(a) for a in zip(*(obs.blocking_error(power[:, j])
+                                        for j in range(power.shape[1])), strict=True))
+    # F at each lag: the mean of the products over the time origins, its error that of a
+    # correlated series (blocking_error, as for S)
+    m = nk.shape[0]
+    F = np.empty((nk.shape[1], len(spec["lags"])))
+    dF = np.empty_like(F)
+    for j in range(nk.shape[1]):
+        z = nk[:, j]
+        for i, lag in enumerate(spec["lags"]):
+            F[j, i], dF[j, i] = obs.blocking_error((z[lag:] * np.conj(z[:m - lag])).real / n)
+    s = summarize(sim, spec["t_equil"])
+    return {"S": S.tolist(), "S_err": dS.tolist(), "F": F.tolist(), "F_err": dF.tolist(),
+            "T": s["temperature"], "T_err": s["temperature_err"], "K": s["kurtosis"],
+            "K_err": s["kurtosis_err"], "l": getattr(p, "l", 0.0), "dt": getattr(p, "dt", None),
+            "snapshots": m}
+
+
+def _fluctuating(spec: dict, coarse: bool = False):
+    import kinetic
+    from kinetic.fluctuations import FluctuatingFPB
+
+    p = kinetic.Parameters(r=spec["r"], tau=spec["tau"], density=spec.get("density", 1.0),
+                           Lambda=spec.get("Lambda", 1.0))
+    grid = kinetic.VelocityGrid.for_parameters(p)
+    if coarse:                                  # the grid-error estimate: nv / 2, same range
+        grid = kinetic.VelocityGrid(grid.nv // 2, grid.vmax)
+    return p, FluctuatingFPB(p, grid, window=spec.get("l", 0.0))
+
+
+def fluct_theory(spec: dict) -> dict:
+    """S(k), F(k, t)/S(k) at the times given and the decay times of the linear noise
+    approximation with the collision window l, each with its grid error |X(nv) - X(nv/2)|; the
+    kinetic T; S(0) of fluctuating hydrodynamics."""
+    from kinetic.fluctuations import structure_factor_k0
+
+    p, f = _fluctuating(spec)
+    _, fc = _fluctuating(spec, coarse=True)
+    ks = [2 * math.pi * m / spec["length"] for m in spec["modes"]]
+    out = {"S": [], "S_grid": [], "F": [], "decay_time": [], "decay_time_grid": []}
+    relaxing = set(spec.get("F_modes", spec["modes"]))    # F and the decay time only there
+    for m, k in zip(spec["modes"], ks, strict=True):
+        S = f.structure_factor(k)
+        out["S"].append(S)
+        out["S_grid"].append(abs(S - fc.structure_factor(k)))
+        if m not in relaxing:
+            for key in ("F", "decay_time", "decay_time_grid"):
+                out[key].append(None)
+            continue
+        out["F"].append(f.intermediate(k, spec["times"]).tolist())
+        td = f.decay_time(k)
+        out["decay_time"].append(td)
+        out["decay_time_grid"].append(abs(td - fc.decay_time(k)))
+    out.update(modes=list(spec["modes"]), T=f.steady.temperature, K=f.steady.kurtosis,
+               nv=f.grid.nv,
+               S0=structure_factor_k0(p, steady=f.steady))
+    return out
+
+
+def fluct_shift(spec: dict) -> dict:
+    """The mean shift of the particle process at the next order (kinetic.fluctuations,
+    MeanShift) on a ring of the given length, at density 1 and Lambda = 1: dT/T and the
+    kurtosis shift, with the quadrature's and the grid's error estimates."""
+    _, f = _fluctuating(spec)
+    _, fc = _fluctuating(spec, coarse=True)
+    quadrature = (spec.get("per_decade", 8), spec.get("explicit_modes", 32))
+    m = f.mean_shift(spec.get("length"), *quadrature)
+    mc = fc.mean_shift(spec.get("length"), *quadrature)
+    return {"T": m.temperature, "K": m.kurtosis, "dT_rel": m.relative_temperature_shift,
+            "dK": m.kurtosis_shift,
+            "dT_rel_err": abs(m.relative_temperature_shift - mc.relative_temperature_shift)
+            + m.quadrature_error["temperature"] / m.temperature,
+            "dK_err": abs(m.kurtosis_shift - mc.kurtosis_shift) + m.quadrature_error["kurtosis"],
+            "modes": m.modes, "wavenumbers": m.wavenumbers, "nv": f.grid.nv}
+
+
 def exit_worker(spec: dict) -> dict:
     """Ends the worker process at once (tests of the runner's handling of a lost worker)."""
     import os
@@ -370,7 +465,8 @@ KINDS = {"exit": exit_worker, "ring": ring, "ring_wave": ring_wave, "walls": wal
          "kinetic_steady": kinetic_steady, "kinetic_wave": kinetic_wave, "kinetic_hcs": kinetic_hcs,
          "kinetic_cooling_run": kinetic_cooling_run, "maxwell_fourier": maxwell_fourier,
          "linear_kramers": linear_kramers, "linear_response": linear_response,
-         "linear_map": linear_map,
+         "linear_map": linear_map, "fluct_run": fluct_run, "fluct_theory": fluct_theory,
+         "fluct_shift": fluct_shift,
          "benchmarks": benchmarks}
 
 
