@@ -97,7 +97,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also S(k) and the decay time of F(k, t)/S(k) of the particle process "
                     "(linear noise approximation; k > 0)")
     md.add_argument("--window", type=_float, default=0.0,
-                    help="DSMC's collision window l for --structure-factor (0: local)")
+                    help="DSMC's collision window l for --structure-factor and --mean-shift "
+                    "(0: local)")
+    md.add_argument("--mean-shift", action="store_true",
+                    help="also the particle process's first-order shift of T and the kurtosis "
+                    "from the kinetic values (the pair correlations through the collision "
+                    "integral)")
+    md.add_argument("--length", type=_float, default=None,
+                    help="ring length for --mean-shift (default: the infinite line)")
     md.add_argument("--out", default="kinetic-modes.h5",
                     help="HDF5 output (a PNG of the dispersion relation is written beside it)")
     md.add_argument("--no-plot", action="store_true", help="skip the PNG")
@@ -228,6 +235,8 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         raise ParameterError(f"count = {args.count} is invalid; valid: integer >= 8")
     if not (args.window >= 0 and math.isfinite(args.window)):
         raise ParameterError(f"window = {args.window!r} is invalid; valid range [0, inf)")
+    if args.length is not None and not (args.length > 0 and math.isfinite(args.length)):
+        raise ParameterError(f"length = {args.length!r} is invalid; valid range (0, inf)")
     grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
     check_memory(grid.nv)
     params_grid_check(params, grid)
@@ -277,6 +286,13 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         summary["structure_factor"] = [fl.structure_factor(k) for k in args.k]
         summary["decay_time"] = [fl.decay_time(k) for k in args.k]
         summary["structure_factor_k0"] = params.T_F * params.tau / D
+        summary["velocity_structure"] = [fl.velocity_structure(k) for k in args.k]
+    if args.mean_shift:
+        from .fluctuations import FluctuatingFPB
+
+        fl = FluctuatingFPB(params, grid, window=args.window, steady=steady)
+        summary["window"] = args.window
+        summary["mean_shift"] = fl.mean_shift(args.length).summary()
     save_modes(summary, steady, out)
     if not args.no_plot:
         plot_dispersion(args.k, eigenvalues, labels, png,

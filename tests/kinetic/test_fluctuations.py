@@ -165,8 +165,24 @@ def test_window_reduces_the_cross_correlations_and_cli(tmp_path):
     d = json.loads(out.stdout)
     assert len(d["structure_factor"]) == 2 and all(s > 1 for s in d["structure_factor"])
     assert all(0 < t < math.inf for t in d["decay_time"])
+    assert len(d["velocity_structure"]) == 2
     bad = subprocess.run([sys.executable, "-m", "kinetic", "modes", "--k", "0", "--structure-"
                           "factor"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    # the mean shift on a ring, as the API gives it on the same grid
+    args = ["--r", "0.7", "--tau", "100", "--nv", "64", "--k", "0.1", "--mean-shift",
+            "--window", "0.5", "--length", "200"]
+    out = subprocess.run([sys.executable, "-m", "kinetic", "modes", *args, "--json", "--out",
+                          "s.h5"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    shift = json.loads(out.stdout)["mean_shift"]
+    p = Parameters(r=0.7, tau=100.0)
+    api = FluctuatingFPB(p, VelocityGrid.for_parameters(p, 64), window=0.5).mean_shift(200.0)
+    assert shift["relative_temperature_shift"] == pytest.approx(
+        api.relative_temperature_shift, rel=1e-12)
+    assert shift["relative_temperature_shift"] > 0 and shift["length"] == 200.0
+    bad = subprocess.run([sys.executable, "-m", "kinetic", "modes", *args[:-1], "-1"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
 
 
