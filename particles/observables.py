@@ -307,30 +307,38 @@ def density_modes(snapshots_x: Sequence[np.ndarray], length: float,
     return out
 
 
+def mode_statistics(nk: np.ndarray, n: int, lags: Sequence[int]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """S(k) = <|n_k|^2>/N and F(k, t) = <Re n_k(t0 + t) n_k(t0)^*>/N from the density modes
+    n_k(t) of :func:`density_modes` (one row per equally spaced snapshot of a stationary run),
+    at the lags given in snapshot intervals: (S, its error, F, its error), F one row per mode.
+    Each is a time average over a correlated series, its error :func:`blocking_error`'s."""
+    m, n_modes = nk.shape
+    S, dS = np.empty(n_modes), np.empty(n_modes)
+    F, dF = np.empty((n_modes, len(lags))), np.empty((n_modes, len(lags)))
+    for j in range(n_modes):
+        z = nk[:, j]
+        S[j], dS[j] = blocking_error(np.abs(z) ** 2 / n)
+        for i, lag in enumerate(lags):
+            F[j, i], dF[j, i] = blocking_error((z[lag:] * np.conj(z[:m - lag])).real / n)
+    return S, dS, F, dF
+
+
 def structure_factor(snapshots_x: Sequence[np.ndarray], length: float,
                      modes: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
-    """S(k) = <|n_k|^2> / N over the snapshots of a stationary run, for k = 2 pi m / L, with
-    the error of the time average (:func:`blocking_error`, snapshots are correlated)."""
+    """S(k) = <|n_k|^2> / N over the snapshots of a stationary run, for k = 2 pi m / L, and its
+    error (:func:`mode_statistics`)."""
     n = np.asarray(snapshots_x[0]).size
-    power = np.abs(density_modes(snapshots_x, length, modes)) ** 2 / n
-    S, dS = zip(*(blocking_error(power[:, j]) for j in range(power.shape[1])), strict=True)
-    return np.array(S), np.array(dS)
+    S, dS, _, _ = mode_statistics(density_modes(snapshots_x, length, modes), n, [])
+    return S, dS
 
 
 def intermediate_scattering(snapshots_x: Sequence[np.ndarray], length: float,
-                            modes: Sequence[int], lags: Sequence[int]) -> np.ndarray:
+                            modes: Sequence[int], lags: Sequence[int]
+                            ) -> tuple[np.ndarray, np.ndarray]:
     """F(k, t) = <Re n_k(t0 + t) n_k(t0)^*> / N over the time origins t0 of equally spaced
-    snapshots, at the lags given in snapshot intervals; one row per mode."""
+    snapshots, at the lags given in snapshot intervals, one row per mode, and its error
+    (:func:`mode_statistics`)."""
     n = np.asarray(snapshots_x[0]).size
-    return mode_correlation(density_modes(snapshots_x, length, modes), n, lags)
-
-
-def mode_correlation(nk: np.ndarray, n: int, lags: Sequence[int]) -> np.ndarray:
-    """F(k, t) = <Re n_k(t0 + t) n_k(t0)^*> / N from the density modes n_k(t) of
-    :func:`density_modes` (one row per snapshot), at the lags given; one row per mode."""
-    out = np.empty((nk.shape[1], len(lags)))
-    for j in range(nk.shape[1]):
-        z = nk[:, j]
-        for i, lag in enumerate(lags):
-            out[j, i] = float(np.mean((z[lag:] * np.conj(z[:z.size - lag])).real)) / n
-    return out
+    _, _, F, dF = mode_statistics(density_modes(snapshots_x, length, modes), n, lags)
+    return F, dF

@@ -377,23 +377,12 @@ def fluct_run(spec: dict) -> dict:
     n = xs[0].size
     nk = obs.density_modes(xs, p.length, spec["modes"])
     del xs
-    power = np.abs(nk) ** 2 / n
-    S, dS = (np.array(a) for a in zip(*(obs.blocking_error(power[:, j])
-                                        for j in range(power.shape[1])), strict=True))
-    # F at each lag: the mean of the products over the time origins, its error that of a
-    # correlated series (blocking_error, as for S)
-    m = nk.shape[0]
-    F = np.empty((nk.shape[1], len(spec["lags"])))
-    dF = np.empty_like(F)
-    for j in range(nk.shape[1]):
-        z = nk[:, j]
-        for i, lag in enumerate(spec["lags"]):
-            F[j, i], dF[j, i] = obs.blocking_error((z[lag:] * np.conj(z[:m - lag])).real / n)
+    S, dS, F, dF = obs.mode_statistics(nk, n, spec["lags"])
     s = summarize(sim, spec["t_equil"])
     return {"S": S.tolist(), "S_err": dS.tolist(), "F": F.tolist(), "F_err": dF.tolist(),
             "T": s["temperature"], "T_err": s["temperature_err"], "K": s["kurtosis"],
             "K_err": s["kurtosis_err"], "l": getattr(p, "l", 0.0), "dt": getattr(p, "dt", None),
-            "snapshots": m}
+            "snapshots": nk.shape[0]}
 
 
 def _fluctuating(spec: dict, coarse: bool = False):

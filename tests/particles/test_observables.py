@@ -150,3 +150,46 @@ def test_pooled_kurtosis_equals_the_kurtosis_of_the_pooled_sample():
     assert obs.pooled_kurtosis(gauss) == pytest.approx(3.0, abs=3.5 * 0.011)
     with pytest.raises(ValueError):
         obs.pooled_kurtosis([])
+
+
+def test_structure_factor_of_the_ideal_gas_is_one():
+    """Independent uniform positions: <|n_k|^2> = N exactly at every k != 0; the error of the
+    time average is that of an exponential variable (mean 1, sd 1) over M samples."""
+    rng = np.random.default_rng(11)
+    m, n, length = 3000, 200, 50.0
+    snaps = [rng.uniform(0, length, n) for _ in range(m)]
+    S, dS = obs.structure_factor(snaps, length, [1, 3, 17])
+    assert np.all(np.abs(S - 1) < 4 * dS)
+    assert np.all(np.abs(dS * math.sqrt(m) - 1) < 0.3)
+
+
+def test_intermediate_scattering_of_ornstein_uhlenbeck_particles():
+    """Free OU particles (tau = 1, T = 1): F(k, t)/S(k) = exp(-k^2 T tau^2 (t/tau - 1 +
+    e^{-t/tau})) exactly; the velocities by the exact OU step, positions by the trapezoid rule
+    (O(dt^2), far below the statistical error)."""
+    rng = np.random.default_rng(5)
+    n, length, dt, every, m = 200, 50.0, 0.05, 10, 4000
+    x = rng.uniform(0, length, n)
+    v = rng.normal(size=n)
+    decay = math.exp(-dt)
+    kick = math.sqrt(1 - decay * decay)
+    snaps = []
+    for step in range(m * every):
+        v_new = v * decay + kick * rng.normal(size=n)
+        x = (x + 0.5 * (v + v_new) * dt) % length
+        v = v_new
+        if step % every == every - 1:
+            snaps.append(x.copy())
+    modes, lags = [1, 2, 4], [0, 2, 4, 8, 12, 20]
+    F, dF = obs.intermediate_scattering(snaps, length, modes, lags)
+    for j, mode in enumerate(modes):
+        k = 2 * math.pi * mode / length
+        t = np.array(lags) * dt * every
+        exact = np.exp(-k * k * (t - 1 + np.exp(-t)))
+        assert np.all(np.abs(F[j] - exact) < 4 * dF[j] + 1e-3), (mode, F[j], exact, dF[j])
+        # the error of the time average of |n_k|^2/N (an exponential variable whose
+        # autocorrelation is F^2 for Gaussian n_k): sqrt(2 int_0^inf F^2 dt / T)
+        s = np.linspace(0, 40 / (k * k) ** 0.5 + 40, 200001)
+        corr = np.exp(-2 * k * k * (s - 1 + np.exp(-s)))
+        expected = math.sqrt(2 * np.sum(corr) * (s[1] - s[0]) / (m * every * dt))
+        assert 0.6 < dF[j][0] / expected < 1.5, (mode, dF[j][0], expected)
