@@ -67,6 +67,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.integrate
 import scipy.linalg
+import scipy.optimize
 
 from .grid import VelocityGrid
 from .kernels.collision import collide_row
@@ -252,8 +253,8 @@ class FluctuatingFPB:
         return np.array([f(float(t)) if t > 0 else 1.0 for t in np.asarray(times, float)])
 
     def decay_time(self, k: float, t_max: float | None = None) -> float:
-        """The first time at which F(k, t)/S(k) falls to 1/e (bisection on a doubling bracket
-        from the slowest relaxation time down; inf if it has not fallen by t_max)."""
+        """The first time at which F(k, t)/S(k) falls to 1/e (Brent's method on a doubling
+        bracket from the slowest relaxation time down; inf if it has not fallen by t_max)."""
         F, slow = self._relaxation(k)
 
         def f(t: float) -> float:
@@ -266,15 +267,7 @@ class FluctuatingFPB:
             lo, hi = hi, 2 * hi
             if hi > t_max:
                 return math.inf
-        for _ in range(200):
-            mid = 0.5 * (lo + hi)
-            if f(mid) > 0:
-                lo = mid
-            else:
-                hi = mid
-            if hi - lo < 1e-10 * hi:
-                break
-        return 0.5 * (lo + hi)
+        return float(scipy.optimize.brentq(f, lo, hi, xtol=1e-12 * hi, rtol=1e-10))
 
     # ---------------------------------------------------------------- the mean shift
     def connected_pairs(self, k: float) -> np.ndarray:

@@ -72,6 +72,10 @@ class Group:
             return None
         return rec["result"]
 
+    def missing(self, res: dict, specs: list[dict]) -> dict | None:
+        """The first of ``specs`` without a result (None when every one ran)."""
+        return next((s for s in specs if self.get(res, s) is None), None)
+
     def failed_row(self, name: str, quantity: str, spec: dict, res: dict) -> dict:
         rec = res.get(spec_key(spec), {})
         out = row(self.name, name, quantity, None, "", None, None, None, "within",
@@ -724,8 +728,8 @@ class DensityWave(Group):
         kin_spec, ds_specs = self._specs()
         kin = self.get(res, kin_spec)
         outs = [self.get(res, s) for s in ds_specs]
-        if kin is None or any(o is None for o in outs):
-            bad = kin_spec if kin is None else ds_specs[[o is None for o in outs].index(True)]
+        bad = self.missing(res, [kin_spec, *ds_specs])
+        if bad is not None:
             return [self.failed_row(f"{w} wave", "mode-1 amplitude", bad, res)
                     for w in ("density", "kinetic-energy density")], []
         t = np.array(outs[0]["t"])
@@ -1358,8 +1362,8 @@ class LinearModes(Group):
         lin, runs = self._solver()
         lin_out = self.get(res, lin)
         outs = [self.get(res, r_) for r_ in runs]
-        if lin_out is None or any(o is None for o in outs):
-            bad = lin if lin_out is None else runs[[o is None for o in outs].index(True)]
+        bad = self.missing(res, [lin, *runs])
+        if bad is not None:
             rows.append(self.failed_row("phase-space solver vs L_k", "", bad, res))
         else:
             ref = np.array(lin_out["response_re"])
@@ -1388,8 +1392,8 @@ class LinearModes(Group):
             lin_out = self.get(res, lin)
             outs = [self.get(res, d) for d in ds]
             name = f"DSMC wave r={case['r']} tau={case['tau']:g} mode {case['mode']}"
-            if lin_out is None or any(o is None for o in outs):
-                bad = lin if lin_out is None else ds[[o is None for o in outs].index(True)]
+            bad = self.missing(res, [lin, *ds])
+            if bad is not None:
                 rows.append(self.failed_row(name, "", bad, res))
                 continue
             t, mean, sem, pred, allowed, j, floor = _ensemble_vs_linear(
@@ -1421,8 +1425,8 @@ class LinearModes(Group):
             lin_out = self.get(res, lin)
             outs = [self.get(res, r_) for r_ in runs]
             name = f"MD wave r={case['r']} tau={case['tau']:g}"
-            if lin_out is None or any(o is None for o in outs):
-                bad = lin if lin_out is None else runs[[o is None for o in outs].index(True)]
+            bad = self.missing(res, [lin, *runs])
+            if bad is not None:
                 rows.append(self.failed_row(name, "", bad, res))
                 continue
             t, mean, sem, pred, allowed, j, floor = _ensemble_vs_linear(
@@ -1607,8 +1611,8 @@ class Fluctuations(Group):
         for col, (name, runs, th_spec) in enumerate(cases):
             outs = [self.get(res, r_) for r_ in runs]
             th_all = self.get(res, th_spec)
-            if th_all is None or any(o is None for o in outs):
-                bad = th_spec if th_all is None else runs[[o is None for o in outs].index(True)]
+            bad = self.missing(res, [th_spec, *runs])
+            if bad is not None:
                 rows.append(self.failed_row(f"DSMC S(k) {name}", "", bad, res))
                 continue
             th = self._at(th_all, c["modes"])
@@ -1691,11 +1695,9 @@ class Fluctuations(Group):
             ds = [self.get(res, s_) for s_ in ds_specs]
             th0, thl = self.get(res, th0_s), self.get(res, thl_s)
             sh0, shl = self.get(res, sh0_s), self.get(res, shl_s)
-            needed = [md_spec, *ds_specs, th0_s, thl_s, sh0_s, shl_s]
-            got = [md, *ds, th0, thl, sh0, shl]
-            if any(o is None for o in got):
-                rows.append(self.failed_row(f"MD tau={tau:g}", "",
-                                            needed[[o is None for o in got].index(True)], res))
+            bad = self.missing(res, [md_spec, *ds_specs, th0_s, thl_s, sh0_s, shl_s])
+            if bad is not None:
+                rows.append(self.failed_row(f"MD tau={tau:g}", "", bad, res))
                 continue
             t0, tl = self._at(th0, m["modes"]), self._at(thl, m["modes"])
             S_ds, dS_ds, _, _ = self._pooled(ds)
@@ -1734,11 +1736,9 @@ class Fluctuations(Group):
         runs, half_dt, kin_spec, shift_spec = self._grad()
         kin, sh, hd = self.get(res, kin_spec), self.get(res, shift_spec), self.get(res, half_dt)
         outs = [self.get(res, r_) for _n, r_ in runs]
-        if kin is None or sh is None or hd is None or any(o is None for o in outs):
-            specs = [kin_spec, shift_spec, half_dt] + [r_ for _n, r_ in runs]
-            got = [kin, sh, hd, *outs]
-            rows.append(self.failed_row("Boltzmann-Grad", "",
-                                        specs[[o is None for o in got].index(True)], res))
+        bad = self.missing(res, [kin_spec, shift_spec, half_dt, *(r_ for _n, r_ in runs)])
+        if bad is not None:
+            rows.append(self.failed_row("Boltzmann-Grad", "", bad, res))
             return
         dens = np.array([n for n, _ in runs])
         T_kin, K_kin = kin["T"], kin["K"]

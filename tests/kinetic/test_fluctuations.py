@@ -80,6 +80,29 @@ def _gillespie(counts, hop_rate, coll_rate, active, hi_t, hi_w, lo_t, lo_w, t_en
     return t
 
 
+def _simulate_jump_process(p, grid, st, N, n_samples, seed):
+    """Cell counts of the homogeneous jump process of N particles, started at the steady
+    state, sampled every 0.25: hops at the bath generator's rates, a pair of cells (j, j + d)
+    colliding at L dv rate_d P_j P_{j+d} = rate_d N_j N_{j+d} / (N dv) (L = N: unit density)."""
+    Lb = BathOperator(p, grid).dense()
+    hop = np.zeros((grid.nv, 2))
+    for k in range(grid.nv):
+        if k > 0:
+            hop[k, 0] = Lb[k - 1, k]
+        if k < grid.nv - 1:
+            hop[k, 1] = Lb[k + 1, k]
+    rate, active, hi_o, hi_w, lo_o, lo_w = CollisionOperator(p, grid).tables
+    d = np.arange(grid.nv)
+    hi_t = (d // 2 + hi_o).astype(np.int64)
+    lo_t = (d // 2 + lo_o).astype(np.int64)
+    counts = np.rint(st.P * grid.dv * N).astype(np.int64)
+    counts[np.argmax(counts)] += N - counts.sum()
+    samples = np.zeros((n_samples, grid.nv), dtype=np.int64)
+    _gillespie(counts, hop, rate / (N * grid.dv), active, hi_t, hi_w, lo_t, lo_w, 0.0, 0.25, seed,
+               samples)
+    return samples
+
+
 @pytest.mark.parametrize("kernel", ["hard-rods", "maxwell"])
 def test_noise_matrices_against_a_simulation_of_the_jump_process(kernel):
     """N = 600 particles on 16 velocity cells, homogeneous (the mass is fixed): the covariance
@@ -98,24 +121,7 @@ def test_noise_matrices_against_a_simulation_of_the_jump_process(kernel):
     X = scipy.linalg.solve_continuous_lyapunov(U.T @ L @ U, -(U.T @ B @ U))
     C = U @ X @ U.T
     # the process: hop rates from the bath generator, pair rates rate_d / (L dv) = rate_d/(N dv)
-    Lb = BathOperator(p, grid).dense()
-    hop = np.zeros((grid.nv, 2))
-    for k in range(grid.nv):
-        if k > 0:
-            hop[k, 0] = Lb[k - 1, k]
-        if k < grid.nv - 1:
-            hop[k, 1] = Lb[k + 1, k]
-    coll = CollisionOperator(p, grid)
-    rate, active, hi_o, hi_w, lo_o, lo_w = coll.tables
-    d = np.arange(grid.nv)
-    hi_t = (d // 2 + hi_o).astype(np.int64)
-    lo_t = (d // 2 + lo_o).astype(np.int64)
-    counts = np.rint(st.P * grid.dv * N).astype(np.int64)
-    counts[np.argmax(counts)] += N - counts.sum()
-    samples = np.zeros((40000, grid.nv), dtype=np.int64)
-    # a pair of cells (j, j + d) collides at L dv rate_d P_j P_{j+d} = rate_d N_j N_{j+d}/(N dv)
-    _gillespie(counts, hop, rate / (N * grid.dv), active, hi_t, hi_w, lo_t, lo_w, 0.0, 0.25, 7,
-               samples)
+    samples = _simulate_jump_process(p, grid, st, N, 40000, 7)
     S = samples[2000:].astype(float)
     v = grid.v
     for name, w in (("momentum", v), ("energy", v * v), ("fourth", v ** 4)):
@@ -223,22 +229,7 @@ def test_mean_shift_against_a_simulation_of_the_jump_process(kernel):
     _, dT, _ = f.shift_from_pairs(U @ X @ U.T / N)
     predicted = dT / st.temperature
     assert predicted > 0.05                       # correlated pairs dissipate less
-    Lb = BathOperator(p, grid).dense()
-    hop = np.zeros((grid.nv, 2))
-    for k in range(grid.nv):
-        if k > 0:
-            hop[k, 0] = Lb[k - 1, k]
-        if k < grid.nv - 1:
-            hop[k, 1] = Lb[k + 1, k]
-    rate, active, hi_o, hi_w, lo_o, lo_w = CollisionOperator(p, grid).tables
-    d = np.arange(grid.nv)
-    hi_t = (d // 2 + hi_o).astype(np.int64)
-    lo_t = (d // 2 + lo_o).astype(np.int64)
-    counts = np.rint(st.P * grid.dv * N).astype(np.int64)
-    counts[np.argmax(counts)] += N - counts.sum()
-    samples = np.zeros((240000, grid.nv), dtype=np.int64)
-    _gillespie(counts, hop, rate / (N * grid.dv), active, hi_t, hi_w, lo_t, lo_w, 0.0, 0.25, 11,
-               samples)
+    samples = _simulate_jump_process(p, grid, st, N, 240000, 11)
     T = samples[2000:].astype(float) @ grid.v ** 2 / N
     # blocks of 400 samples: 100 times the slowest relaxation time
     blocks = T[: T.size // 400 * 400].reshape(-1, 400).mean(axis=1)
