@@ -31,7 +31,7 @@ CASE_OF = {"paper_d2": "paper", "paper_pv": "paper", "paper_boxes": "paper",
            "paper_dsmc_2d": "paper", "kinetic_vs_dsmc": "kinetic_dsmc",
            "kinetic_vs_spatial_dsmc": "spatial", "md_vs_kinetic": "spatial",
            "kinetic_cooling": "cooling", "linear_modes": "linear",
-           "fluctuations": "fluctuations",
+           "fluctuations": "fluctuations", "md_bath_step": "md_bath",
            "performance": "performance"}
 
 

@@ -8,6 +8,12 @@ Ring MD: collisions per second for N = 200, 2000, 20000
 - for the event engine alone: no bath, elastic (r = 1), n = 10 from T = 1, a stationary state
   with the same collision rate per particle at every N, so the per-collision cost of the
   tournament tree (O(log N)) is compared like with like.
+Ring MD bath step (``--bath``): where the time of one bath step goes, per particle, at the
+paper's parameters and N = 200, 2000, 20000, for dt_bath = 0.02 (the default) and 0.1: the
+whole step (from a run), the normals (``fill_standard_normal``), the tree rebuild
+(``tree_build``, with keys finite only for the pairs that collide within the step, as in
+the run), the collisions (the event engine's cost per collision times the collisions per
+step); the rest is the kick and pair-time pass and the positions' update at the step's end.
 DSMC: particle steps per second, 1D ring and mean field, at the default dt of the paper's
 parameters. Medians over 3 repeats of about 0.3-1 s each (ring: half, DSMC: a quarter with
 --quick).
@@ -21,6 +27,11 @@ import math
 import statistics
 import time
 
+import numpy as np
+from numba import njit
+
+from particles.kernels.rng import fill_standard_normal, seed_state
+from particles.kernels.tournament import tree_build, tree_leaves
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters
 from validation.machine import machine_info
 
@@ -58,6 +69,69 @@ def bench_ring(quick: bool) -> list[dict]:
     return rows
 
 
+@njit(cache=True)
+def _normals(n, repeats):
+    state = seed_state(1)
+    out = np.empty(n)
+    acc = 0.0
+    for _ in range(repeats):
+        fill_standard_normal(state, out)
+        acc += out[0]
+    return acc
+
+
+@njit(cache=True)
+def _rebuilds(keys, repeats):
+    n = keys.shape[0]
+    m = tree_leaves(n)
+    node_key = np.empty(2 * m)
+    node_item = np.empty(2 * m, dtype=np.int64)
+    acc = 0.0
+    for _ in range(repeats):
+        tree_build(keys, n, node_key, node_item)
+        acc += node_key[1]
+    return acc
+
+
+def _ns_per_item(fn, n: int, repeats: int) -> float:
+    fn(n, 2)                                              # compile / warm up
+    walls = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        fn(n, repeats)
+        walls.append(time.perf_counter() - t0)
+    return 1e9 * statistics.median(walls) / (n * repeats)
+
+
+def bench_bath_step(quick: bool) -> list[dict]:
+    rows = []
+    rng = np.random.default_rng(0)
+    for n in (200, 2000, 20000):
+        reps = max(20, int(2e7 / n) // (4 if quick else 1))
+        normal_ns = _ns_per_item(_normals, n, reps)
+        engine = RingParameters(n=n, r=1.0, tau=math.inf, length=n / 10.0, dt_bath=0.05)
+        engine_rate, _ = _median_rate(lambda s, p=engine: RingMD(p, seed=s),
+                                      5000.0 * 200 / n / (2 if quick else 1), 3, "collisions")
+        for dt in (0.02, 0.1):
+            p = RingParameters(n=n, r=0.7, tau=100.0, length=float(n), dt_bath=dt)
+            dur = 4000.0 * 200 / n / (2 if quick else 1)
+            rate, wall = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3, "collisions")
+            steps = dur / dt
+            # the rebuild with keys like the run's: finite only for the pairs that collide
+            # within the step (a few per step), inf elsewhere
+            finite = min(1.0, 2.0 * rate * wall / steps / n)
+            tree_ns = _ns_per_item(lambda m, k, f=finite: _rebuilds(
+                np.where(rng.random(m) < f, rng.random(m), np.inf), k), n, reps)
+            step_ns = 1e9 * wall / (steps * n)
+            coll_ns = 1e9 * (rate * wall / steps) / engine_rate / n
+            rows.append({"N": n, "dt_bath": dt, "collisions_per_s": rate,
+                         "collisions_per_step": rate * wall / steps,
+                         "ns_per_particle_step": step_ns, "normals_ns": normal_ns,
+                         "tree_rebuild_ns": tree_ns, "collisions_ns": coll_ns,
+                         "kick_pass_and_rest_ns": step_ns - normal_ns - tree_ns - coll_ns})
+    return rows
+
+
 def bench_dsmc(quick: bool) -> list[dict]:
     rows = []
     for mode in ("1d", "homogeneous"):
@@ -73,7 +147,23 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--bath", action="store_true", help="only the ring's bath-step profile")
     a = ap.parse_args(argv)
+    if a.bath:
+        res = {"machine": machine_info(), "bath_step": bench_bath_step(a.quick)}
+        print(f"CPU: {res['machine']['cpu']}")
+        print("| N | dt_bath | collisions/s | collisions/step | ns per particle-step | normals "
+              "| tree rebuild | collisions | kick pass and rest |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for r in res["bath_step"]:
+            print(f"| {r['N']} | {r['dt_bath']:g} | {r['collisions_per_s']:.3g} | "
+                  f"{r['collisions_per_step']:.3g} | {r['ns_per_particle_step']:.1f} | "
+                  f"{r['normals_ns']:.1f} | {r['tree_rebuild_ns']:.1f} | "
+                  f"{r['collisions_ns']:.1f} | {r['kick_pass_and_rest_ns']:.1f} |")
+        if a.json:
+            with open(a.json, "w") as f:
+                json.dump(res, f, indent=1)
+        return 0
     res = {"machine": machine_info(), "ring": bench_ring(a.quick), "dsmc": bench_dsmc(a.quick)}
     print(f"CPU: {res['machine']['cpu']}")
     print("| N | ring case | collisions/s | ns/collision |")

@@ -1804,6 +1804,100 @@ class Fluctuations(Group):
         return rows, figs
 
 
+def quadratic_fit(dt: np.ndarray, y: np.ndarray, err: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted least squares of y = X0 + c1 dt + c2 dt^2 (as many parameters as points at
+    most): the coefficients and their standard errors."""
+    deg = min(2, len(dt) - 1)
+    A = np.vander(dt, deg + 1, increasing=True) / err[:, None]
+    cov = np.linalg.inv(A.T @ A)
+    coef = cov @ A.T @ (y / err)
+    return coef, np.sqrt(np.diag(cov))
+
+
+class MDBathStep(Group):
+    name = "md_bath_step"
+    title = "Ring MD: the bath splitting's error against dt_bath, sampled at three points"
+
+    ESTIMATORS = (("T_pre", "T, end of flight (the run's snapshots)"),
+                  ("T_sym", "T, symmetric point"), ("T_flight", "T, flight average"),
+                  ("K_pre", "kurtosis, end of flight"), ("K_sym", "kurtosis, symmetric point"))
+
+    def _cases(self):
+        c = self.case
+        q = self.size(c)
+        dts = q.get("dt_bath", c["dt_bath"])
+        out = []
+        for case in q.get("cases", c["cases"]):
+            runs = [[seeded({"kind": "md_bath", "n": c["n"], "length": c["length"],
+                             "r": case["r"], "tau": case["tau"], "dt_bath": dt,
+                             "snapshot": c["snapshot"], "t_end": q["t_end"],
+                             "t_equil": q["t_equil"], "replica": s,
+                             "cost": c["n"] * q["t_end"] / dt / 4e8})
+                     for s in range(q["seeds"])] for dt in dts]
+            out.append((case, dts, runs))
+        return out
+
+    def specs(self):
+        return [r_ for _c, _d, runs in self._cases() for per_dt in runs for r_ in per_dt]
+
+    def rows(self, res, figdir):
+        c, g = self.case, self.name
+        rows = []
+        cases = self._cases()
+        fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.6), squeeze=False)
+        for ax, (case, dts, runs) in zip(axes[0], cases, strict=True):
+            label = f"tau={case['tau']:g} r={case['r']}"
+            bad = self.missing(res, [r_ for per_dt in runs for r_ in per_dt])
+            if bad is not None:
+                rows.append(self.failed_row(f"bath step {label}", "", bad, res))
+                continue
+            dt = np.array(dts)
+            fits = {}
+            for key, what in self.ESTIMATORS:
+                outs = [[self.get(res, r_) for r_ in per_dt] for per_dt in runs]
+                y = np.array([np.mean([o[key] for o in os_]) for os_ in outs])
+                e = np.array([np.sqrt(sum(o[key + "_err"] ** 2 for o in os_)) / len(os_)
+                              for os_ in outs])
+                coef, cerr = quadratic_fit(dt, y, e)
+                fits[key] = (y, e, coef, cerr)
+                rel = (y - coef[0]) / coef[0]
+                ax.errorbar(dt, rel, yerr=e / coef[0], fmt="o-", ms=3, label=what)
+                c1, dc1 = coef[1] / coef[0], cerr[1] / coef[0]
+                at_default = float(np.interp(c["default_dt"], dt, rel))
+                symmetric = key.endswith("_sym")
+                tol = c["sigmas"] * dc1 if symmetric else None
+                rows.append(row(g, f"bath step {label} {key} first order",
+                                f"c1 / X0 of {what} (per unit dt_bath)", 0.0 if symmetric
+                                else None, "a symmetric splitting: O(dt^2)" if symmetric else
+                                "", c1, dc1, tol, "within" if symmetric else "info",
+                                f"fit X0 + c1 dt + c2 dt^2 over dt_bath = {dts}: X0 = "
+                                f"{coef[0]:.5g} ± {cerr[0]:.2g}; at the default dt_bath = "
+                                f"{c['default_dt']:g} the error is {100 * at_default:+.2f} %",
+                                tolerance_parts={"sigmas": c["sigmas"], "uncertainty": dc1}
+                                if symmetric else {},
+                                inputs={"dt_bath": dts, "values": y.tolist(),
+                                        "errors": e.tolist(), "coefficients": coef.tolist(),
+                                        "coefficient_errors": cerr.tolist()}))
+            ok = [d for j, d in enumerate(dts)
+                  if all(abs(fits[k][0][i] / fits[k][2][0] - 1) <= c["target"]
+                         for k in ("T_sym", "K_sym") for i in range(j + 1))]
+            rows.append(row(g, f"bath step {label} largest accurate dt_bath",
+                            f"largest dt_bath with T and the kurtosis at the symmetric point "
+                            f"within {100 * c['target']:g} % of their dt -> 0 fits (and every "
+                            f"smaller step too)", None, "", max(ok) if ok else None, None,
+                            None, "info", "the input of the default step (issue: a bath step "
+                            "set by accuracy)"))
+            ax.axhline(0, color="k", lw=0.5)
+            ax.set_xscale("log")
+            ax.set_xlabel("dt_bath")
+            ax.set_title(label, fontsize=9)
+        axes[0][0].set_ylabel("X(dt) / X0 - 1")
+        axes[0][0].legend(frameon=False, fontsize=6)
+        fig.tight_layout()
+        return rows, [_save(fig, figdir, "md_bath_step.png")]
+
+
 GROUPS = [PaperD2, VelocityDistribution, Boxes, EnergyBalance, ThermodynamicLimit, DSMC2D,
           KineticDSMC, DensityWave, MDvsKinetic, Cooling, LinearModes, Fluctuations,
-          Performance]
+          MDBathStep, Performance]

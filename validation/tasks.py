@@ -49,6 +49,33 @@ def ring(spec: dict) -> dict:
     return out
 
 
+def md_bath(spec: dict) -> dict:
+    """Ring MD at one bath step dt_bath: T and the kurtosis sampled where the run takes its
+    snapshots (the end of a flight, before the next kick), at the symmetric point of the
+    splitting (half a kick later, in expectation over the kick: no event changes) and after the
+    kick; T from the flight-averaged E; the energy-balance residual; collisions per second."""
+    p = RingParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"],
+                       dt_bath=spec["dt_bath"])
+    sim = RingMD(p, seed=spec["seed"])
+    sim.run(spec["t_end"], spec["snapshot"], snapshot_interval=spec["snapshot"],
+            progress=False)
+    s = summarize(sim, spec["t_equil"])
+    keep = [k for k, t in enumerate(sim.records.snap_t) if t >= spec["t_equil"]]
+    vs = [sim.records.snap_v[k] for k in keep]
+    out = {"T_pre": s["temperature"], "T_pre_err": s["temperature_err"],
+           "K_pre": s["kurtosis"], "K_pre_err": s["kurtosis_err"],
+           "T_flight": 2.0 * s["energy"], "T_flight_err": 2.0 * s["energy_err"],
+           "residual": s["energy_balance_residual"],
+           "residual_err": s["energy_balance_residual_err"],
+           "collisions_per_s": s["collisions_per_s"]}
+    for point, decay in (("sym", math.exp(-0.5 * p.dt_bath / p.tau)),
+                         ("post", math.exp(-p.dt_bath / p.tau))):
+        T, dT, K, dK = obs.after_ou_kick(vs, decay, p.T_F)
+        out.update({f"T_{point}": T, f"T_{point}_err": dT, f"K_{point}": K,
+                    f"K_{point}_err": dK})
+    return out
+
+
 def ring_wave(spec: dict) -> dict:
     """Ring MD started from a density wave 1 + A sin(k x), k = 2 pi m / L (positions from the
     inverse CDF of the sorted uniforms, so they are in ring order; velocities Gaussian at T0):
@@ -450,7 +477,8 @@ def exit_worker(spec: dict) -> dict:
     os._exit(int(spec.get("code", 1)))
 
 
-KINDS = {"exit": exit_worker, "ring": ring, "ring_wave": ring_wave, "walls": walls, "dsmc": dsmc,
+KINDS = {"exit": exit_worker, "ring": ring, "md_bath": md_bath, "ring_wave": ring_wave,
+         "walls": walls, "dsmc": dsmc,
          "kinetic_steady": kinetic_steady, "kinetic_wave": kinetic_wave, "kinetic_hcs": kinetic_hcs,
          "kinetic_cooling_run": kinetic_cooling_run, "maxwell_fourier": maxwell_fourier,
          "linear_kramers": linear_kramers, "linear_response": linear_response,

@@ -193,3 +193,26 @@ def test_intermediate_scattering_of_ornstein_uhlenbeck_particles():
         corr = np.exp(-2 * k * k * (s - 1 + np.exp(-s)))
         expected = math.sqrt(2 * np.sum(corr) * (s[1] - s[0]) / (m * every * dt))
         assert 0.6 < dF[j][0] / expected < 1.5, (mode, dF[j][0], expected)
+
+
+def test_moments_after_an_ou_kick_equal_an_explicit_kick():
+    """The expectation over the kick (no draw) against kicks drawn explicitly: T and the
+    kurtosis of a v + b xi from non-Gaussian velocities (uniform, K = 1.8)."""
+    rng = np.random.default_rng(3)
+    snaps = [rng.uniform(-1.0, 1.0, 400) for _ in range(2000)]
+    a, T_F = 0.7, 2.0
+    T, dT, K, dK = obs.after_ou_kick(snaps, a, T_F)
+    b = math.sqrt(T_F * (1 - a * a))
+    exact_T = a * a / 3 + b * b
+    exact_K = (a ** 4 / 5 + 6 * a * a * b * b / 3 + 3 * b ** 4) / exact_T ** 2
+    assert abs(T - exact_T) < 4 * dT and abs(K - exact_K) < 4 * dK
+    # kicks drawn explicitly (their own noise: the errors of the drawn sample)
+    kicked = [a * v + b * rng.normal(size=v.size) for v in snaps]
+    dK_drawn = obs.blocking_error(np.array([obs.kurtosis(v, 0.0) for v in kicked]))[1]
+    T_drawn, dT_drawn = obs.blocking_error(np.array([np.mean(v * v) for v in kicked]))
+    assert abs(obs.pooled_kurtosis(kicked, 0.0) - K) < 4 * math.hypot(dK, dK_drawn)
+    assert abs(T_drawn - T) < 4 * math.hypot(dT, dT_drawn)
+    # no kick at all: the snapshots' own moments
+    T0, _, K0, _ = obs.after_ou_kick(snaps, 1.0, T_F)
+    assert T0 == pytest.approx(np.mean([np.mean(v * v) for v in snaps]), rel=1e-12)
+    assert K0 == pytest.approx(obs.pooled_kurtosis(snaps, 0.0), rel=1e-12)

@@ -15,13 +15,13 @@ EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
-    "linear_modes": 13, "performance": 13, "fluctuations": 24,
+    "linear_modes": 13, "performance": 13, "fluctuations": 24, "md_bath_step": 6,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
 #: must pass. The others hold the paper's values (reproduced or not), physics without a
 #: prediction yet, and the machine's speed; their verdicts must follow their rules.
 CODE_CHECKS = ("kinetic_vs_dsmc", "kinetic_cooling", "kinetic_vs_spatial_dsmc",
-               "paper_energy_balance", "linear_modes")
+               "paper_energy_balance", "linear_modes", "md_bath_step")
 
 
 def recompute(r: dict) -> str:
@@ -68,7 +68,7 @@ def test_every_verdict_is_recomputable_from_its_row(report):
     for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png",
                 "maxwell_cooling.png", "hcs_kurtosis.png", "md_vs_kinetic.png",
                 "linear_dsmc.png", "stability_map.png", "structure_factor.png",
-                "boltzmann_grad.png"):
+                "boltzmann_grad.png", "md_bath_step.png"):
         assert (out / "figures" / fig).exists()
 
 
