@@ -153,7 +153,7 @@ class FluctuatingFPB:
         dv = self.grid.dv
         self.counts = self.P0 * dv                 # particles per unit length in each cell
         self.density = float(self.counts.sum())
-        coll = CollisionOperator(params, self.grid)
+        self.collision = coll = CollisionOperator(params, self.grid)
         nv = self.grid.nv
         self.J_self, self.J_cross = np.empty((nv, nv)), np.empty((nv, nv))
         collision_jacobian_parts_row(self.P0, *coll.tables, self.J_self, self.J_cross)
@@ -281,7 +281,7 @@ class FluctuatingFPB:
         the inverse mean free path nu/s (s the thermal speed, nu the mean collision
         frequency), ordered."""
         s = math.sqrt(self.steady.temperature)
-        nu = float(CollisionOperator(self.params, self.grid).frequency(self.P0)
+        nu = float(self.collision.frequency(self.P0)
                    @ self.P0 * self.grid.dv / self.density)
         a, b = 1.0 / (self.params.tau * s), max(nu, 1e-300) / s
         return min(a, b), max(a, b)
@@ -340,7 +340,7 @@ class FluctuatingFPB:
     def collide_pairs(self, G: np.ndarray) -> np.ndarray:
         """Q[G]: the discrete collision integral with the pair products P_i P_j replaced by
         G_ij (G symmetric, units of P^2), from the bilinear kernel on the eigenvectors of G."""
-        coll = CollisionOperator(self.params, self.grid)
+        coll = self.collision
         lam, U = np.linalg.eigh(0.5 * (G + G.T))
         nv = self.grid.nv
         out = np.zeros(nv)

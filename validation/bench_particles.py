@@ -160,11 +160,17 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['collisions_per_step']:.3g} | {r['ns_per_particle_step']:.1f} | "
                   f"{r['normals_ns']:.1f} | {r['tree_rebuild_ns']:.1f} | "
                   f"{r['collisions_ns']:.1f} | {r['kick_pass_and_rest_ns']:.1f} |")
-        if a.json:
-            with open(a.json, "w") as f:
-                json.dump(res, f, indent=1)
-        return 0
-    res = {"machine": machine_info(), "ring": bench_ring(a.quick), "dsmc": bench_dsmc(a.quick)}
+    else:
+        res = {"machine": machine_info(), "ring": bench_ring(a.quick),
+               "dsmc": bench_dsmc(a.quick)}
+        _print_rates(res)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(res, f, indent=1)
+    return 0
+
+
+def _print_rates(res: dict) -> None:
     print(f"CPU: {res['machine']['cpu']}")
     print("| N | ring case | collisions/s | ns/collision |")
     print("|---:|---|---:|---:|")
@@ -175,10 +181,6 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|")
     for r in res["dsmc"]:
         print(f"| {r['mode']} | {r['N']} | {r['particle_steps_per_s']:.3g} |")
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(res, f, indent=1)
-    return 0
 
 
 if __name__ == "__main__":

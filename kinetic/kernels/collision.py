@@ -114,6 +114,14 @@ def pair_rates(nv: int, dv: float, Lambda: float, kernel: str) -> np.ndarray:
     return np.full(nv, Lambda * dv)
 
 
+@njit(inline="always")
+def pair_targets(d, hi_off, hi_w, lo_off, lo_w):
+    """(a, wa, b, wb) of a pair of cells (j, j + d): the upper post-collision velocity lands
+    in cells j + a and j + a + 1 (weights 1 - wa, wa), the lower in j + b and j + b + 1."""
+    half = d >> 1
+    return half + hi_off[d], hi_w[d], half + lo_off[d], lo_w[d]
+
+
 @njit(cache=True, fastmath=False)
 def collide_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, Q, pair_rate):
     """Q = Q(P, P) for one velocity row (overwrites Q; ``pair_rate`` is scratch, len nv)."""
@@ -169,18 +177,12 @@ def collision_jacobian_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, J):
     """Dense Jacobian J[k, m] = dQ_k/dP_m of one row (overwrites J). Q is bilinear, so
     J(P) dP = Q(P, dP) + Q(dP, P) and Q(P) = J(P) P / 2."""
     nv = P.shape[0]
-    for k in range(nv):
-        for m in range(nv):
-            J[k, m] = 0.0
+    J[:, :] = 0.0
     for d in range(1, nv):
         if not active[d]:
             continue
         c = rate[d]
-        half = d >> 1
-        a = half + hi_off[d]
-        wa = hi_w[d]
-        b = half + lo_off[d]
-        wb = lo_w[d]
+        a, wa, b, wb = pair_targets(d, hi_off, hi_w, lo_off, lo_w)
         for j in range(nv - d):
             i = j + d
             for col in range(2):

@@ -28,24 +28,20 @@ from __future__ import annotations
 
 from numba import njit
 
+from .collision import pair_targets
+
 
 @njit(cache=True, fastmath=False)
 def collision_jacobian_parts_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, J_self, J_cross):
     """J_self + J_cross = dQ/dP of one row (overwrites both)."""
     nv = P.shape[0]
-    for k in range(nv):
-        for m in range(nv):
-            J_self[k, m] = 0.0
-            J_cross[k, m] = 0.0
+    J_self[:, :] = 0.0
+    J_cross[:, :] = 0.0
     for d in range(1, nv):
         if not active[d]:
             continue
         c = rate[d]
-        half = d >> 1
-        a = half + hi_off[d]
-        wa = hi_w[d]
-        b = half + lo_off[d]
-        wb = lo_w[d]
+        a, wa, b, wb = pair_targets(d, hi_off, hi_w, lo_off, lo_w)
         for j in range(nv - d):
             i = j + d
             # the velocities cross (v_i' - v_j' = -r (v_i - v_j)): the upper particle, in
@@ -102,19 +98,13 @@ def collision_noise_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, dv, B_self,
     """B_self + B_cross of the collision process at state P (overwrites both; per unit length
     in cell counts; see the module docstring)."""
     nv = P.shape[0]
-    for k in range(nv):
-        for m in range(nv):
-            B_self[k, m] = 0.0
-            B_cross[k, m] = 0.0
+    B_self[:, :] = 0.0
+    B_cross[:, :] = 0.0
     for d in range(1, nv):
         if not active[d]:
             continue
         c = rate[d] * dv
-        half = d >> 1
-        a = half + hi_off[d]
-        wa = hi_w[d]
-        b = half + lo_off[d]
-        wb = lo_w[d]
+        a, wa, b, wb = pair_targets(d, hi_off, hi_w, lo_off, lo_w)
         for j in range(nv - d):
             i = j + d
             R = c * P[i] * P[j]
