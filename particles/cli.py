@@ -79,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
             s.add_argument("--delta", type=_f, default=1e-3,
                            help="collisions with |g| < delta are elastic (collapse guard)")
         if name == "ring":
-            s.add_argument("--dt-bath", type=_f, default=None, help="bath step (< tau)")
+            s.add_argument("--dt-bath", type=_f, default=None,
+                           help="bath step (< tau; default 0.1 min(tau, the mean free time "
+                           "at the mean-field T))")
             s.add_argument("--max-collisions", type=_i, default=None,
                            help="collisions per bath step that stop the run")
         if name == "walls":

@@ -94,6 +94,9 @@ def save(sim: Simulation, path: str | os.PathLike, summary: dict | None = None) 
         s.create_dataset("x", data=np.asarray(rec.snap_x, dtype=np.float64).reshape(shape))
         s.create_dataset("v", data=np.asarray(rec.snap_v, dtype=np.float64).reshape(
             (len(rec.snap_v),) + sim.v.shape))
+        if hasattr(sim, "snapshot_point"):
+            # the ring's snapshot velocities: at the splitting's symmetric point or the state
+            s.attrs["snapshot_point"] = sim.snapshot_point
         c = f.create_group("checkpoint")
         c.create_dataset("x", data=sim.x)
         c.create_dataset("v", data=sim.v)
@@ -114,7 +117,9 @@ def restore(path: str | os.PathLike) -> Simulation:
         cls, pcls = MODELS[model]
         raw = json.loads(f.attrs["parameters"])
         params = pcls(**{k: (float(v) if v == "inf" else v) for k, v in raw.items()})
-        sim = cls(params, int(f.attrs["seed"]))
+        point = f["snapshots"].attrs.get("snapshot_point")
+        sim = cls(params, int(f.attrs["seed"])) if point is None else \
+            cls(params, int(f.attrs["seed"]), snapshot_point=str(point))
         sim.x = f["checkpoint/x"][()]
         sim.v = f["checkpoint/v"][()]
         sim.t = float(f["checkpoint"].attrs["t"])

@@ -55,13 +55,60 @@ def _int(name: str, value, low: int) -> int:
     return int(value)
 
 
+#: the default bath step as a fraction of min(tau, mean free time at the expected T): set by
+#: the splitting study of the report (group md_bath_step, case md_bath.toml), where the
+#: symmetric-point T and kurtosis stay within 0.2 % of their dt_bath -> 0 values
+BATH_STEP_FRACTION = 0.1
+
+
+def mean_field_temperature(density: float, r: float, tau: float, T_F: float) -> float:
+    """The stationary T of the ring's energy balance (paper eq. 3) with molecular chaos and a
+    Gaussian law: (T_F - T) / tau = W(T), W = n (1 - r^2) <|g|^3> / 8 = n (1 - r^2) T^{3/2} /
+    sqrt(pi) per particle (hard points in 1D, Lambda = 1). Its root in (0, T_F]: T_F at r = 1,
+    and T_F (the initial temperature) without a bath (tau = inf). An estimate (the ring's
+    clusters raise T above it: 0.109 against 0.086 at tau = 100, r = 0.6, n = 1), used to set
+    the default bath step."""
+    if r >= 1.0 or math.isinf(tau):
+        return T_F
+    a = tau * density * (1.0 - r * r) / math.sqrt(math.pi)
+    lo, hi = 0.0, T_F                      # f(T) = T_F - T - a T^{3/2}: f(0) > 0 > f(T_F)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if T_F - mid - a * mid ** 1.5 > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def mean_free_time(density: float, T: float) -> float:
+    """1 / (n <|g|>) = sqrt(pi) / (2 n sqrt(T)): the time between collisions of one particle in
+    a Gaussian gas of point particles at temperature T (1D, Lambda = 1)."""
+    return math.sqrt(math.pi) / (2.0 * density * math.sqrt(T))
+
+
+def default_bath_step(n: int, length: float, r: float, tau: float, T_F: float) -> float:
+    """h = BATH_STEP_FRACTION x min(tau, the mean free time at :func:`mean_field_temperature`),
+    rounded down to 1/k of the unit time (1 / ceil(1 / h)) below 1, or to a whole number above:
+    records at whole times then hold whole steps, so a run stopped at a whole time and extended
+    continues bit for bit."""
+    density = n / length
+    h = BATH_STEP_FRACTION * min(tau, mean_free_time(density,
+                                                     mean_field_temperature(density, r, tau,
+                                                                            T_F)))
+    return 1.0 / math.ceil(1.0 / h - 1e-9) if h < 1.0 else float(math.floor(h))
+
+
 @dataclass(frozen=True)
 class RingParameters:
     """Ring MD (paper eqs. 1-2): N point particles on a ring of length L with the Langevin bath.
 
     delta: collisions with |g| < delta are elastic (regularisation of inelastic collapse).
-    dt_bath: bath step (default 0.02 min(tau, 1/(n sqrt(T_F)))). max_collisions: per bath step
-    (default 1000 N + 1e5), beyond which the run stops with :class:`CollapseError`.
+    dt_bath: bath step; default :func:`default_bath_step`, 0.1 min(tau, t_free(T_mf)) with the
+    mean free time at the mean-field T, rounded down to 1/k (0.25 at the paper's tau = 100,
+    r = 0.6, n = 1, T_F = 1; it was 0.02 min(tau, 1 / (n sqrt(T_F))) before the splitting
+    study). max_collisions: per bath step (default 1000 N + 1e5), beyond which the run stops
+    with :class:`CollapseError`.
     """
 
     n: int = 200
@@ -83,9 +130,8 @@ class RingParameters:
         object.__setattr__(self, "delta", _num("delta", self.delta, low=0.0, low_open=False))
         object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1))
         if self.dt_bath is None:
-            density = self.n / self.length
-            object.__setattr__(self, "dt_bath",
-                               0.02 * min(self.tau, 1.0 / (density * math.sqrt(self.T_F))))
+            object.__setattr__(self, "dt_bath", default_bath_step(
+                self.n, self.length, self.r, self.tau, self.T_F))
         object.__setattr__(self, "dt_bath", _num("dt_bath", self.dt_bath, low=0.0))
         if self.dt_bath >= self.tau:
             raise ParticleParameterError(
@@ -322,10 +368,51 @@ class Simulation:
         return self
 
 
+#: where the ring MD's snapshots sample the bath splitting (see :class:`RingMD`)
+SNAPSHOT_POINTS = ("symmetric", "end_of_flight")
+#: the snapshot kicks' generator: seeded by (seed, this stream, snapshot index), apart from the
+#: run's generator, so the snapshots never change the events
+_SNAPSHOT_STREAM = 0x5A4D
+
+
 class RingMD(Simulation):
-    """Event-driven MD on the ring with the Langevin bath (kernel: :mod:`.kernels.ring`)."""
+    """Event-driven MD on the ring with the Langevin bath (kernel: :mod:`.kernels.ring`).
+
+    Each bath step is an exact OU kick v -> a v + sqrt(T_F (1 - a^2)) xi, a = e^{-dt/tau},
+    then a flight of dt_bath with exact collisions. The chain of steps is the Strang splitting
+    K(dt/2) F(dt) K(dt/2) with the half kicks of neighbouring steps merged, whose samples are
+    taken between the two half kicks: its invariant law is O(dt^2) from the exact one, while the
+    state at the end of a flight is O(dt) from it (report group md_bath_step).
+    ``snapshot_point="symmetric"`` (the default) stores, as a snapshot's velocities, the state
+    after a half kick v -> a_h v + sqrt(T_F (1 - a_h^2)) eta, a_h = e^{-dt/(2 tau)}, with eta from
+    a generator of its own (seeded by the run's seed and the snapshot's index): the snapshot is
+    a sample of the symmetric point's law and the run's events are the same as with
+    ``"end_of_flight"``, which stores the state itself. Positions are the same at both points.
+    """
 
     model = "ring"
+
+    def __init__(self, params, seed: int = 0, snapshot_point: str = "symmetric"):
+        if snapshot_point not in SNAPSHOT_POINTS:
+            raise ParticleParameterError(
+                f"snapshot_point = {snapshot_point!r} is invalid; valid: "
+                f"{', '.join(SNAPSHOT_POINTS)}")
+        self.snapshot_point = snapshot_point
+        super().__init__(params, seed)
+
+    def _snapshot(self) -> None:
+        if self.records.snap_t and self.records.snap_t[-1] == self.t:
+            return
+        p = self.params
+        v = self.v.copy()
+        if self.snapshot_point == "symmetric" and math.isfinite(p.tau):
+            half = math.exp(-0.5 * p.dt_bath / p.tau)
+            eta = np.random.default_rng(
+                [self.seed, _SNAPSHOT_STREAM, len(self.records.snap_t)]).standard_normal(p.n)
+            v = half * v + math.sqrt(p.T_F * (1.0 - half * half)) * eta
+        self.records.snap_t.append(self.t)
+        self.records.snap_x.append(self.x.copy())
+        self.records.snap_v.append(v)
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         p = self.params

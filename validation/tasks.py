@@ -13,7 +13,7 @@ from particles.analysis import d2_radii, known_mean, summarize
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters, WallsMD, WallsParameters
 
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
-TASK_VERSION = 7
+TASK_VERSION = 8
 
 
 def _hist(vs, scale: bool, bins: int = 61, vrange=None, mean=None) -> dict:
@@ -56,7 +56,8 @@ def md_bath(spec: dict) -> dict:
     kick; T from the flight-averaged E; the energy-balance residual; collisions per second."""
     p = RingParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"],
                        dt_bath=spec["dt_bath"])
-    sim = RingMD(p, seed=spec["seed"])
+    # the state itself at the snapshots; the symmetric point from it, in expectation
+    sim = RingMD(p, seed=spec["seed"], snapshot_point="end_of_flight")
     sim.run(spec["t_end"], spec["snapshot"], snapshot_interval=spec["snapshot"],
             progress=False)
     s = summarize(sim, spec["t_equil"])

@@ -53,3 +53,6 @@ def test_resume_continues(tmp_path):
     from particles import io
     a, b = io.restore(tmp_path / "a.h5"), io.restore(tmp_path / "b.h5")
     assert (a.x == b.x).all() and (a.v == b.v).all() and a.t == b.t == 40.0
+    # the snapshots too (the symmetric point's half kicks are seeded per snapshot)
+    assert len(a.records.snap_v) == len(b.records.snap_v)
+    assert all((u == w).all() for u, w in zip(a.records.snap_v, b.records.snap_v, strict=True))

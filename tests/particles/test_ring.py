@@ -108,3 +108,67 @@ def test_bad_parameters(kw):
     from particles.models import ParticleParameterError
     with pytest.raises(ParticleParameterError):
         RingParameters(**kw)
+
+
+@pytest.mark.parametrize("r, tau, n, length", [(0.6, 100.0, 200, 200.0), (0.9, 1.0, 200, 200.0),
+                                               (0.3, 0.01, 10, 1.0), (0.7, 10.0, 2, 1e4),
+                                               (1.0, 100.0, 200, 200.0)])
+def test_mean_field_temperature_solves_the_energy_balance(r, tau, n, length):
+    from particles.models import mean_field_temperature
+    density = n / length
+    T = mean_field_temperature(density, r, tau, 2.0)
+    dissipation = density * (1 - r * r) * T ** 1.5 / math.sqrt(math.pi)
+    assert 0 < T <= 2.0
+    assert (2.0 - T) / tau == pytest.approx(dissipation, rel=1e-12, abs=1e-14)
+
+
+@pytest.mark.parametrize("r, tau, n, length", [(0.6, 100.0, 200, 200.0), (0.9, 1.0, 200, 200.0),
+                                               (0.3, 1e-3, 200, 200.0), (0.7, 10.0, 2, 1e4),
+                                               (0.6, math.inf, 200, 200.0),
+                                               (0.6, 100.0, 20000, 20.0)])
+def test_default_bath_step_rule(r, tau, n, length):
+    """The default is 0.1 min(tau, t_free(T_mf)) rounded down to 1/k (or a whole number), so
+    it is within a factor 2 below the rule, below tau, and whole times hold whole steps."""
+    from particles.models import BATH_STEP_FRACTION, mean_field_temperature, mean_free_time
+    p = RingParameters(n=n, length=length, r=r, tau=tau)
+    rule = BATH_STEP_FRACTION * min(tau, mean_free_time(
+        n / length, mean_field_temperature(n / length, r, tau, p.T_F)))
+    assert 0.5 * rule < p.dt_bath <= rule * (1 + 1e-12) and p.dt_bath < tau
+    k = 1.0 / p.dt_bath if p.dt_bath < 1 else p.dt_bath
+    assert k == round(k)
+
+
+def test_default_bath_step_at_the_paper_parameters():
+    # T_mf = 0.0862, t_free = 3.02: 0.1 x 3.02 -> 1/4; it was 0.02 before the splitting study
+    assert RingParameters(n=2000, length=2000.0, r=0.6, tau=100.0).dt_bath == 0.25
+
+
+def test_symmetric_snapshots_keep_the_events_and_sample_the_half_kick():
+    """The symmetric-point snapshots change no event (the state and the snapshot positions
+    are those of the end-of-flight run, bit for bit), and their T and <v^4> are those of the
+    half kick in expectation: per snapshot, the drawn moment minus its expectation over the
+    kick has mean 0 (within 4 standard errors of the mean of the series)."""
+    from particles.observables import after_ou_kick
+    p = RingParameters(n=200, length=200.0, r=0.6, tau=1.0, dt_bath=0.2)
+    sym = RingMD(p, seed=5).run(400.0, 1.0, snapshot_interval=2.0, progress=False)
+    end = RingMD(p, seed=5, snapshot_point="end_of_flight").run(400.0, 1.0,
+                                                               snapshot_interval=2.0,
+                                                               progress=False)
+    assert (sym.x == end.x).all() and (sym.v == end.v).all()
+    assert all((a == b).all() for a, b in zip(sym.records.snap_x, end.records.snap_x,
+                                              strict=True))
+    assert not (sym.records.snap_v[-1] == end.records.snap_v[-1]).any()
+    half = math.exp(-0.5 * p.dt_bath / p.tau)
+    expected = [after_ou_kick([v], half, p.T_F)[0] for v in end.records.snap_v]
+    drawn = [float(np.mean(v * v)) for v in sym.records.snap_v]
+    diff = np.array(drawn) - np.array(expected)
+    assert abs(diff.mean()) <= 4 * diff.std(ddof=1) / math.sqrt(diff.size)
+    # and the half kick is not the identity: the end-of-flight T is lower by about 1.6 %
+    pre = np.array([float(np.mean(v * v)) for v in end.records.snap_v])
+    assert (np.array(expected) - pre).mean() > 10 * diff.std(ddof=1) / math.sqrt(diff.size)
+
+
+def test_bad_snapshot_point():
+    from particles.models import ParticleParameterError
+    with pytest.raises(ParticleParameterError, match="snapshot_point"):
+        RingMD(RingParameters(), seed=0, snapshot_point="middle")
