@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from . import observables as obs
-from .models import Simulation
+from .models import Simulation, d2_bath_step
 
 
 def d2_radii(length: float, n: int, dim: int = 1) -> tuple[np.ndarray, tuple[float, float]]:
@@ -121,4 +121,9 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
                 fit = coarse
             out["d2"], out["d2_err"] = obs.correlation_dimension(radii, C, fit)
             out["d2_fit_range"] = list(fit)
+            if sim.model == "ring":
+                # d2 is first order in dt_bath: resolved to 0.01 at the d2 step or below
+                limit = d2_bath_step(p.n, p.length, p.r, p.tau, p.T_F)
+                out["d2_bath_step"] = limit
+                out["d2_resolved_by_bath_step"] = bool(p.dt_bath <= limit * (1 + 1e-9))
     return out

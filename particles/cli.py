@@ -80,8 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
                            help="collisions with |g| < delta are elastic (collapse guard)")
         if name == "ring":
             s.add_argument("--dt-bath", type=_f, default=None,
-                           help="bath step (< tau; default 0.1 min(tau, the mean free time "
-                           "at the mean-field T))")
+                           help="bath step (< tau; default 0.08 min(tau, the mean free time "
+                           "at the mean-field T), which resolves T and the kurtosis; d2 "
+                           "needs about 8x less)")
             s.add_argument("--max-collisions", type=_i, default=None,
                            help="collisions per bath step that stop the run")
         if name == "walls":
@@ -159,6 +160,10 @@ def main(argv: list[str] | None = None) -> int:
         sim.run(t_end, a.sample, a.snapshot, progress=not a.no_progress and None,
                 on_checkpoint=lambda s: io.save(s, out), checkpoint_interval=ckpt)
         summary = _clean(summarize(sim, t_equil))
+        if summary.get("d2_resolved_by_bath_step") is False:
+            print(f"particles: note: dt_bath = {params.dt_bath:g} resolves T and the kurtosis "
+                  f"(0.2 %), not d2 (first order in dt_bath); --dt-bath "
+                  f"{summary['d2_bath_step']:g} resolves d2 to 0.01", file=sys.stderr)
         io.save(sim, out, summary)
         summary["output"] = str(out)
     except UsageError as exc:

@@ -56,9 +56,10 @@ def _int(name: str, value, low: int) -> int:
 
 
 #: the default bath step as a fraction of min(tau, mean free time at the expected T): set by
-#: the splitting study of the report (group md_bath_step, case md_bath.toml), where the
-#: symmetric-point T and kurtosis stay within 0.2 % of their dt_bath -> 0 values
-BATH_STEP_FRACTION = 0.1
+#: the splitting study of the report (group md_bath_step, case md_bath.toml): the smallest,
+#: over the cases studied, of the largest step whose symmetric-point T and kurtosis stay within
+#: 0.2 % of their dt_bath -> 0 values (error bound: 2 sigma), 0.081 (T at tau = 100, r = 0.6)
+BATH_STEP_FRACTION = 0.08
 
 
 def mean_field_temperature(density: float, r: float, tau: float, T_F: float) -> float:
@@ -87,16 +88,36 @@ def mean_free_time(density: float, T: float) -> float:
     return math.sqrt(math.pi) / (2.0 * density * math.sqrt(T))
 
 
-def default_bath_step(n: int, length: float, r: float, tau: float, T_F: float) -> float:
-    """h = BATH_STEP_FRACTION x min(tau, the mean free time at :func:`mean_field_temperature`),
-    rounded down to 1/k of the unit time (1 / ceil(1 / h)) below 1, or to a whole number above:
-    records at whole times then hold whole steps, so a run stopped at a whole time and extended
-    continues bit for bit."""
-    density = n / length
-    h = BATH_STEP_FRACTION * min(tau, mean_free_time(density,
-                                                     mean_field_temperature(density, r, tau,
-                                                                            T_F)))
+#: the bath step that also resolves d2 on the MD fit range (0.01 to 1 mean spacing) to 0.01,
+#: as a fraction of the same time: d2 is first order in dt_bath (pairs closer than g dt_bath
+#: meet no kick between their collisions), far more sensitive than T and the kurtosis; the
+#: study's smallest largest-accurate step is 0.015 (tau = 1, r = 0.3)
+D2_STEP_FRACTION = 0.01
+
+
+def reference_time(density: float, r: float, tau: float, T_F: float) -> float:
+    """t_ref = min(tau, the mean free time at :func:`mean_field_temperature`): the time the
+    bath step is measured in."""
+    return min(tau, mean_free_time(density, mean_field_temperature(density, r, tau, T_F)))
+
+
+def _whole_steps(h: float) -> float:
+    """h rounded down to 1/k of the unit time (1 / ceil(1 / h)) below 1, to a whole number
+    above: records at whole times then hold whole steps, so a run stopped at a whole time and
+    extended continues bit for bit."""
     return 1.0 / math.ceil(1.0 / h - 1e-9) if h < 1.0 else float(math.floor(h))
+
+
+def default_bath_step(n: int, length: float, r: float, tau: float, T_F: float) -> float:
+    """BATH_STEP_FRACTION x :func:`reference_time`, rounded down to whole steps per unit time:
+    T and the kurtosis within 0.2 % of their dt_bath -> 0 values (report group md_bath_step)."""
+    return _whole_steps(BATH_STEP_FRACTION * reference_time(n / length, r, tau, T_F))
+
+
+def d2_bath_step(n: int, length: float, r: float, tau: float, T_F: float) -> float:
+    """D2_STEP_FRACTION x :func:`reference_time`, rounded down as :func:`default_bath_step`:
+    the step for runs that measure d2 (the small-scale structure)."""
+    return _whole_steps(D2_STEP_FRACTION * reference_time(n / length, r, tau, T_F))
 
 
 @dataclass(frozen=True)
@@ -104,11 +125,12 @@ class RingParameters:
     """Ring MD (paper eqs. 1-2): N point particles on a ring of length L with the Langevin bath.
 
     delta: collisions with |g| < delta are elastic (regularisation of inelastic collapse).
-    dt_bath: bath step; default :func:`default_bath_step`, 0.1 min(tau, t_free(T_mf)) with the
-    mean free time at the mean-field T, rounded down to 1/k (0.25 at the paper's tau = 100,
+    dt_bath: bath step; default :func:`default_bath_step`, 0.08 min(tau, t_free(T_mf)) with
+    the mean free time at the mean-field T, rounded down to 1/k (0.2 at the paper's tau = 100,
     r = 0.6, n = 1, T_F = 1; it was 0.02 min(tau, 1 / (n sqrt(T_F))) before the splitting
-    study). max_collisions: per bath step (default 1000 N + 1e5), beyond which the run stops
-    with :class:`CollapseError`.
+    study). It resolves T and the kurtosis; runs that measure d2 take :func:`d2_bath_step`.
+    max_collisions: per bath step (default 1000 N + 1e5), beyond which the run stops with
+    :class:`CollapseError`.
     """
 
     n: int = 200

@@ -3,11 +3,13 @@
     python -m validation.bench_particles [--quick] [--json FILE]
 
 Ring MD: collisions per second for N = 200, 2000, 20000
-- at the paper's parameters (tau = 100, r = 0.7, n = 1, bath step 0.02), where the O(N) bath
-  step every dt_bath (about 2 collisions per step) sets the cost;
+- at the paper's parameters (tau = 100, r = 0.7, n = 1, the default bath step), where the
+  O(N) bath step every dt_bath sets much of the cost;
 - for the event engine alone: no bath, elastic (r = 1), n = 10 from T = 1, a stationary state
   with the same collision rate per particle at every N, so the per-collision cost of the
   tournament tree (O(log N)) is compared like with like.
+Ring MD default bath step (``--default-step``): the default against the old 0.02 at tau = 100,
+r = 0.6, N = 200, 2000, 20000, in the same run, with the T and kurtosis of both.
 Ring MD bath step (``--bath``): where the time of one bath step goes, per particle, at the
 paper's parameters and N = 200, 2000, 20000, for dt_bath = 0.02 (the default) and 0.1: the
 whole step (from a run), the normals (``fill_standard_normal``), the tree rebuild
@@ -33,6 +35,7 @@ from numba import njit
 from particles.kernels.rng import fill_standard_normal, seed_state
 from particles.kernels.tournament import tree_build, tree_leaves
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters
+from particles.observables import blocking_error, kurtosis, pooled_kurtosis, temperature
 from validation.machine import machine_info
 
 
@@ -132,6 +135,42 @@ def bench_bath_step(quick: bool) -> list[dict]:
     return rows
 
 
+def bench_bath_default(quick: bool) -> list[dict]:
+    """Ring MD at the paper's tau = 100, r = 0.6, n = 1: the default bath step against the old
+    0.02 in the same run. One state equilibrated for 6 tau at the default step starts two
+    chains, one per step; they run alternately in 3 timed segments each (collisions/s: the
+    median over the segments), and T and the kurtosis come from each chain's snapshots (the
+    symmetric point, every 2), with blocking errors."""
+    rows = []
+    for n in (200, 2000, 20000):
+        p = RingParameters(n=n, length=float(n), r=0.6, tau=100.0)
+        start = RingMD(p, seed=7)
+        start.run(600.0, 1.0, progress=False)
+        segment = {200: 4000.0, 2000: 1000.0, 20000: 200.0}[n] / (4 if quick else 1)
+        chains = {}
+        for dt in (0.02, p.dt_bath):
+            sim = RingMD(RingParameters(n=n, length=float(n), r=0.6, tau=100.0, dt_bath=dt),
+                         seed=8)
+            sim.x[:], sim.v[:], sim.t = start.x, start.v, start.t
+            sim.run(sim.t + 2.0, 1.0, progress=False)           # compile / warm up
+            chains[dt] = (sim, [])
+        for _ in range(3):
+            for sim, rates in chains.values():
+                c0, t0 = sim.counters["collisions"], time.perf_counter()
+                sim.run(sim.t + segment, 1.0, snapshot_interval=2.0, progress=False)
+                rates.append((sim.counters["collisions"] - c0) / (time.perf_counter() - t0))
+        for dt, (sim, rates) in chains.items():
+            vs = [v for t, v in zip(sim.records.snap_t, sim.records.snap_v, strict=True)
+                  if t > 602.0]
+            T, dT = blocking_error(np.array([temperature(v, 0.0) for v in vs]))
+            dK = blocking_error(np.array([kurtosis(v, 0.0) for v in vs]))[1]
+            rows.append({"N": n, "dt_bath": dt, "default": dt == p.dt_bath,
+                         "collisions_per_s": statistics.median(rates), "T": T, "T_err": dT,
+                         "K": pooled_kurtosis(vs, 0.0), "K_err": dK,
+                         "t": 3 * segment})
+    return rows
+
+
 def bench_dsmc(quick: bool) -> list[dict]:
     rows = []
     for mode in ("1d", "homogeneous"):
@@ -148,8 +187,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
     ap.add_argument("--bath", action="store_true", help="only the ring's bath-step profile")
+    ap.add_argument("--default-step", action="store_true",
+                    help="only the ring's default bath step against 0.02")
     a = ap.parse_args(argv)
-    if a.bath:
+    if a.default_step:
+        res = {"machine": machine_info(), "bath_default": bench_bath_default(a.quick)}
+        print(f"CPU: {res['machine']['cpu']}")
+        print("| N | dt_bath | collisions/s | T | kurtosis |")
+        print("|---:|---:|---:|---:|---:|")
+        for r in res["bath_default"]:
+            print(f"| {r['N']} | {r['dt_bath']:g} | {r['collisions_per_s']:.3g} | "
+                  f"{r['T']:.4f} ± {r['T_err']:.4f} | {r['K']:.3f} ± {r['K_err']:.3f} |")
+    elif a.bath:
         res = {"machine": machine_info(), "bath_step": bench_bath_step(a.quick)}
         print(f"CPU: {res['machine']['cpu']}")
         print("| N | dt_bath | collisions/s | collisions/step | ns per particle-step | normals "

@@ -13,6 +13,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from particles.models import (  # noqa: E402
+    BATH_STEP_FRACTION,
+    d2_bath_step,
+    default_bath_step,
+    mean_field_temperature,
+    mean_free_time,
+)
+
 from .rules import verdict  # noqa: E402
 from .runner import spec_key  # noqa: E402
 from .tasks import TAIL_SIGMAS  # noqa: E402
@@ -76,6 +84,13 @@ class Group:
         """The first of ``specs`` without a result (None when every one ran)."""
         return next((s for s in specs if self.get(res, s) is None), None)
 
+    @staticmethod
+    def collapsed(res: dict, spec: dict) -> bool:
+        """The run was stopped by the collapse guard (a result of the physics or the step)."""
+        rec = res.get(spec_key(spec))
+        return rec is not None and not rec.get("ok") and \
+            str(rec.get("error", "")).startswith("CollapseError")
+
     def failed_row(self, name: str, quantity: str, spec: dict, res: dict) -> dict:
         rec = res.get(spec_key(spec), {})
         out = row(self.name, name, quantity, None, "", None, None, None, "within",
@@ -120,7 +135,7 @@ class PaperD2(Group):
         q = self.size(c)
         return [[seeded({"kind": "ring", "r": r, "tau": c["tau"], "t_end": q["t_end"],
                          "t_equil": q["t_equil"], "replica": s, "extras": True,
-                         "cost": q["t_end"] / 1e3})
+                         "bath_step": c["bath_step"], "cost": q["t_end"] / 1e3})
                  for s in range(q["seeds"])] for r in c["r"]]
 
     def _delta_specs(self):
@@ -129,7 +144,8 @@ class PaperD2(Group):
         q = self.size(c)
         return [seeded({"kind": "ring", "r": c["r"][0], "tau": c["tau"], "t_end": q["t_end"],
                         "t_equil": q["t_equil"], "delta": d, "extras": True,
-                        "cost": q["t_end"] / 1e3}) for d in c["delta_scan"]]
+                        "bath_step": c["bath_step"], "cost": q["t_end"] / 1e3})
+                for d in c["delta_scan"]]
 
     def specs(self):
         return [s for group in self._specs() for s in group] + self._delta_specs()
@@ -286,7 +302,8 @@ class Boxes(Group):
         c = self.case["boxes"]
         q = self.size(c)
         return seeded({"kind": "ring", "r": c["r"], "tau": c["tau"], "t_end": q["t_end"],
-                       "t_equil": q["t_equil"], "extras": True, "cost": q["t_end"] / 1e3})
+                       "t_equil": q["t_equil"], "extras": True, "bath_step": c["bath_step"],
+                       "cost": q["t_end"] / 1e3})
 
     def specs(self):
         return [self.spec()]
@@ -964,6 +981,23 @@ class Performance(Group):
                             f"{t['modes_wall_s']:g} s on the reference host", work, None, 0.0,
                             "below", f"kinetic: {md['wall_s']:.2f} s on {cpu} (2 cores, "
                             "LAPACK's own threads)", inputs={"wall_s": md["wall_s"]}))
+        bath = out.get("ring_bath_default", [])
+        for n in sorted({b["N"] for b in bath}):
+            old, new = (next(b for b in bath if b["N"] == n and b["default"] is d)
+                        for d in (False, True))
+            ratio = new["collisions_per_s"] / old["collisions_per_s"]
+            checked = n == t["bath_default_N"]
+            rows.append(row(
+                g, f"ring MD N={n} tau=100 r=0.6: default bath step against 0.02",
+                "collisions/s ratio (the same run)", t["bath_default_speedup"] if checked
+                else None, "target (performance.toml)" if checked else "", ratio, None,
+                0.0 if checked else None, "above" if checked else "info",
+                f"dt_bath = {new['dt_bath']:g}: {new['collisions_per_s']:.3g}/s, T = "
+                f"{new['T']:.4f} ± {new['T_err']:.4f}, kurtosis {new['K']:.3f} ± "
+                f"{new['K_err']:.3f}; dt_bath = 0.02: {old['collisions_per_s']:.3g}/s, T = "
+                f"{old['T']:.4f} ± {old['T_err']:.4f}, kurtosis {old['K']:.3f} ± "
+                f"{old['K_err']:.3f} (t = {new['t']:g} per chain from one state; the "
+                "accuracy check is md_bath_step's)", inputs={"old": old, "new": new}))
         for name, rate, unit in (("collision kernel nv=256", c256["pair_updates_per_s"],
                                   "pair updates/s"),
                                  ("ring MD N=200 (event engine)", ring200["collisions_per_s"],
@@ -1804,97 +1838,293 @@ class Fluctuations(Group):
         return rows, figs
 
 
-def quadratic_fit(dt: np.ndarray, y: np.ndarray, err: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted least squares of y = X0 + c1 dt + c2 dt^2 (as many parameters as points at
-    most): the coefficients and their standard errors."""
-    deg = min(2, len(dt) - 1)
-    A = np.vander(dt, deg + 1, increasing=True) / err[:, None]
+def power_fit(x: np.ndarray, y: np.ndarray, err: np.ndarray, powers: tuple[int, ...]
+              ) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """Weighted least squares of y = sum_k c_k x^{p_k} (p_k = ``powers``): the coefficients,
+    their covariance (scaled by the Birge ratio chi^2/dof when it exceeds 1: errors too small
+    for the scatter are widened, never narrowed), chi^2 and the degrees of freedom."""
+    A = np.stack([x ** q for q in powers], axis=1) / err[:, None]
     cov = np.linalg.inv(A.T @ A)
     coef = cov @ A.T @ (y / err)
-    return coef, np.sqrt(np.diag(cov))
+    chi2 = float(np.sum((A @ coef - y / err) ** 2))
+    dof = len(x) - len(powers)
+    if dof > 0 and chi2 > dof:
+        cov = cov * (chi2 / dof)
+    return coef, cov, chi2, dof
+
+
+def relative_error_bound(coef: np.ndarray, cov: np.ndarray, powers: tuple[int, ...],
+                         dt: float, sigmas: float) -> tuple[float, float]:
+    """e = (sum_{p > 0} c_p dt^p) / c_0 of a :func:`power_fit` (powers[0] = 0) and its standard
+    error by the linearised covariance; returns (e, |e| + sigmas x sigma_e)."""
+    X0 = coef[0]
+    shift = sum(c * dt ** q for c, q in zip(coef[1:], powers[1:], strict=True))
+    e = shift / X0
+    grad = np.array([-shift / X0 ** 2] + [dt ** q / X0 for q in powers[1:]])
+    sigma = math.sqrt(float(grad @ cov @ grad))
+    return e, abs(e) + sigmas * sigma
 
 
 class MDBathStep(Group):
     name = "md_bath_step"
     title = "Ring MD: the bath splitting's error against dt_bath, sampled at three points"
 
-    ESTIMATORS = (("T_pre", "T, end of flight (the run's snapshots)"),
-                  ("T_sym", "T, symmetric point"), ("T_flight", "T, flight average"),
+    ESTIMATORS = (("T_pre", "T, end of flight (the state)"),
+                  ("T_sym", "T, symmetric point (the snapshots)"),
+                  ("T_flight", "T, flight average"),
                   ("K_pre", "kurtosis, end of flight"), ("K_sym", "kurtosis, symmetric point"))
+    FIRST = (0, 1, 2)
+    EVEN = (0, 2, 4)
+
+    @staticmethod
+    def reference_time(case: dict, n: int, length: float) -> float:
+        """t_ref = min(tau, t_free(T_mf)): the scale of the default step."""
+        density = n / length
+        return min(case["tau"], mean_free_time(
+            density, mean_field_temperature(density, case["r"], case["tau"], 1.0)))
+
+    def _spec(self, n, length, case, dt, q, replica, t_scale=1.0):
+        c = self.case
+        t_end = q["t_end"] * t_scale
+        return seeded({"kind": "md_bath", "n": n, "length": length, "r": case["r"],
+                       "tau": case["tau"], "dt_bath": dt, "snapshot": c["snapshot"],
+                       "t_end": t_end, "t_equil": q["t_equil"], "replica": replica,
+                       "cost": n * t_end / dt / 4e8})
 
     def _cases(self):
         c = self.case
         q = self.size(c)
-        dts = q.get("dt_bath", c["dt_bath"])
         out = []
         for case in q.get("cases", c["cases"]):
-            runs = [[seeded({"kind": "md_bath", "n": c["n"], "length": c["length"],
-                             "r": case["r"], "tau": case["tau"], "dt_bath": dt,
-                             "snapshot": c["snapshot"], "t_end": q["t_end"],
-                             "t_equil": q["t_equil"], "replica": s,
-                             "cost": c["n"] * q["t_end"] / dt / 4e8})
+            fractions = q.get("fractions", case.get("fractions", c["fractions"]))
+            t_ref = self.reference_time(case, c["n"], c["length"])
+            dts = [f * t_ref for f in fractions]
+            runs = [[self._spec(c["n"], c["length"], case, dt, q, s, case.get("t_scale", 1.0))
                      for s in range(q["seeds"])] for dt in dts]
-            out.append((case, dts, runs))
+            out.append((case, t_ref, dts, runs))
         return out
 
+    def _reference(self):
+        c = self.case
+        ref = dict(c["reference"], **self.size(c)["reference"])
+        default = default_bath_step(ref["n"], ref["length"], ref["r"], ref["tau"], 1.0)
+        steps = [ref["dt_bath"], *ref["compare"], *ref.get("scan", []), default]
+        runs = [[self._spec(ref["n"], ref["length"], ref, dt, ref, s)
+                 for s in range(ref["seeds"])] for dt in steps]
+        return ref, steps, runs
+
     def specs(self):
-        return [r_ for _c, _d, runs in self._cases() for per_dt in runs for r_ in per_dt]
+        cases = [r_ for *_x, runs in self._cases() for per_dt in runs for r_ in per_dt]
+        return cases + [r_ for per_dt in self._reference()[2] for r_ in per_dt]
+
+    @staticmethod
+    def _pooled(outs: list[dict], key: str) -> tuple[float, float]:
+        """The mean over seeds and its error from the runs' blocking errors."""
+        return (float(np.mean([o[key] for o in outs])),
+                float(np.sqrt(sum(o[key + "_err"] ** 2 for o in outs)) / len(outs)))
+
+    def _case_rows(self, case, t_ref, dts, runs, res, ax):
+        c, g = self.case, self.name
+        label = f"tau={case['tau']:g} r={case['r']}"
+        rows = []
+        dt = np.array(dts)
+        default = default_bath_step(c["n"], c["length"], case["r"], case["tau"], 1.0)
+        first = dt <= c["first_order_max"] * t_ref * (1 + 1e-9)
+        fits = {}
+        for key, what in self.ESTIMATORS:
+            outs = [[self.get(res, r_) for r_ in per_dt] for per_dt in runs]
+            y, e = (np.array(v) for v in zip(*(self._pooled(os_, key) for os_ in outs),
+                                               strict=True))
+            coef, cov, chi2, dof = power_fit(dt[first], y[first], e[first], self.FIRST)
+            err = np.sqrt(np.diag(cov))
+            ax.errorbar(dt / t_ref, (y - coef[0]) / coef[0], yerr=e / coef[0], fmt="o-",
+                        ms=3, label=what)
+            c1, dc1 = coef[1] / coef[0], err[1] / coef[0]
+            symmetric = key.endswith("_sym")
+            tol = c["sigmas"] * dc1 if symmetric else None
+            extra = ""
+            if key == "T_pre":
+                at_old = float(np.polyval(coef[::-1], c["old_default_dt"]) / coef[0] - 1)
+                extra = (f"; at the old default dt_bath = {c['old_default_dt']:g} this T is "
+                         f"{100 * at_old:+.2f} %")
+            rows.append(row(g, f"bath step {label} {key} first order",
+                            f"c1 / X0 of {what} (per unit dt_bath)", 0.0 if symmetric
+                            else None, "a symmetric splitting: O(dt^2)" if symmetric else "",
+                            c1, dc1, tol, "within" if symmetric else "info",
+                            f"fit X0 + c1 dt + c2 dt^2 over dt_bath <= "
+                            f"{c['first_order_max']:g} t_ref (t_ref = {t_ref:.4g}): X0 = "
+                            f"{coef[0]:.5g} ± {err[0]:.2g}, chi^2/dof = {chi2:.1f}/{dof}"
+                            + extra,
+                            tolerance_parts={"sigmas": c["sigmas"], "uncertainty": dc1}
+                            if symmetric else {},
+                            inputs={"dt_bath": dts, "t_ref": t_ref, "values": y.tolist(),
+                                    "errors": e.tolist(), "coefficients": coef.tolist(),
+                                    "coefficient_errors": err.tolist(), "chi2": chi2,
+                                    "dof": dof}))
+            fits[key] = (y, e)
+        for key in ("T_sym", "K_sym"):
+            y, e = fits[key]
+            coef, cov, chi2, dof = power_fit(dt, y, e, self.EVEN)
+            err_def, bound = relative_error_bound(coef, cov, self.EVEN, default,
+                                                  c["bound_sigmas"])
+            largest = None
+            for h in np.linspace(dt[0], dt[-1], 400):   # every smaller step within too
+                if relative_error_bound(coef, cov, self.EVEN, h,
+                                        c["bound_sigmas"])[1] > c["target"]:
+                    break
+                largest = float(h)
+            name = "T" if key == "T_sym" else "kurtosis"
+            rows.append(row(g, f"bath step {label} {name} at the default step",
+                            f"|e| + {c['bound_sigmas']:g} sigma_e of the symmetric-point "
+                            f"{name}'s splitting error e / X0 at the default dt_bath = "
+                            f"{default:.4g} ({default / t_ref:.3g} t_ref)", c["target"],
+                            "the target (md_bath.toml)", bound, None, 0.0, "below",
+                            f"e = {100 * err_def:+.3f} %; fit X0 + c2 dt^2 + c4 dt^4 over "
+                            f"dt_bath = {[round(d, 5) for d in dts]}: X0 = {coef[0]:.5g}, "
+                            f"c2 / X0 = {coef[1] / coef[0]:.3g}, chi^2/dof = "
+                            f"{chi2:.1f}/{dof}",
+                            inputs={"dt_bath": dts, "default_dt": default, "t_ref": t_ref,
+                                    "error": err_def, "coefficients": coef.tolist(),
+                                    "covariance": cov.tolist(), "chi2": chi2, "dof": dof}))
+            rows.append(row(g, f"bath step {label} {name}: largest accurate step",
+                            f"largest dt_bath / t_ref with the symmetric-point {name}'s "
+                            f"bound within {100 * c['target']:g} % (and every smaller step)",
+                            None, "", None if largest is None else largest / t_ref, None,
+                            None, "info", f"the default takes {BATH_STEP_FRACTION:g} t_ref "
+                            f"(rounded down to 1/k); t_ref = {t_ref:.4g}",
+                            inputs={"largest_dt": largest, "t_ref": t_ref}))
+        outs = [[self.get(res, r_) for r_ in per_dt] for per_dt in runs]
+        near = int(np.argmin(np.abs(np.log(dt / default))))
+        # positions (the same at every point of the step): d2 is first order in dt (the pairs
+        # closer than g dt_bath meet no kick between their collisions)
+        y, e = (np.array(v) for v in zip(*(self._pooled(os_, "d2") for os_ in outs),
+                                           strict=True))
+        coef, cov, chi2, dof = power_fit(dt[first], y[first], e[first], self.FIRST)
+        d2_step = d2_bath_step(c["n"], c["length"], case["r"], case["tau"], 1.0)
+        grad = np.array([0.0, d2_step, d2_step ** 2])
+        shift = float(grad @ coef)
+        bound = abs(shift) + c["bound_sigmas"] * math.sqrt(float(grad @ cov @ grad))
+        at_default = float(np.array([0.0, default, default ** 2]) @ coef)
+        largest = None
+        for h in np.linspace(dt[0], dt[first][-1], 400):
+            gh = np.array([0.0, h, h * h])
+            if abs(float(gh @ coef)) + c["bound_sigmas"] * math.sqrt(
+                    float(gh @ cov @ gh)) > c["d2_target"]:
+                break
+            largest = float(h)
+        rows.append(row(g, f"bath step {label} d2 at the d2 step",
+                        f"|e| + {c['bound_sigmas']:g} sigma_e of d2's splitting error e (d2 "
+                        f"absolute) at the d2 step dt_bath = {d2_step:.4g} "
+                        f"({d2_step / t_ref:.3g} t_ref)", c["d2_target"],
+                        "the target (md_bath.toml)", bound, None, 0.0, "below",
+                        f"e = {shift:+.4f}; at the default step {default:.4g}: "
+                        f"{at_default:+.4f}; fit X0 + c1 dt + c2 dt^2 over dt_bath <= "
+                        f"{c['first_order_max']:g} t_ref: d2(0) = {coef[0]:.4f}, c1 = "
+                        f"{coef[1]:.3g} ± {math.sqrt(cov[1][1]):.2g}, chi^2/dof = "
+                        f"{chi2:.1f}/{dof}; d2 = " + ", ".join(f"{v:.4f}" for v in y)
+                        + f" at dt_bath / t_ref = {[round(d / t_ref, 4) for d in dts]}; the "
+                        "largest accurate step: " + ("none" if largest is None else
+                                                     f"{largest / t_ref:.3g} t_ref"),
+                        inputs={"dt_bath": dts, "values": y.tolist(), "errors": e.tolist(),
+                                "coefficients": coef.tolist(), "covariance": cov.tolist(),
+                                "largest_dt": largest, "t_ref": t_ref}))
+        y, e = (np.array(v) for v in zip(*(self._pooled(os_, "S") for os_ in outs),
+                                           strict=True))
+        rows.append(row(g, f"bath step {label} S at the default step",
+                        "S(k = 2 pi / (100 spacings)) at the scan's step nearest the default "
+                        "minus at its smallest", None, "", float(y[near] - y[0]),
+                        float(math.hypot(e[near], e[0])), None, "info", "S = "
+                        + ", ".join(f"{v:.3g} ± {u:.2g}" for v, u in zip(y, e, strict=True))
+                        + f" at dt_bath / t_ref = {[round(d / t_ref, 4) for d in dts]}",
+                        inputs={"dt_bath": dts, "values": y.tolist(), "errors": e.tolist()}))
+        res_y, res_e = (np.array(v) for v in zip(
+            *(self._pooled(os_, "residual") for os_ in outs), strict=True))
+        rows.append(row(g, f"bath step {label} energy balance",
+                        "W / [(T_F - 2E) / tau] - 1, E the flight average, at the scan's step "
+                        "nearest the default", None, "", float(res_y[near]),
+                        float(res_e[near]), None, "info", "at dt_bath / t_ref = "
+                        + ", ".join(f"{d / t_ref:.3g}: {100 * v:+.2f} % ± {100 * u:.2f}"
+                                    for d, v, u in zip(dts, res_y, res_e, strict=True)),
+                        inputs={"dt_bath": dts, "values": res_y.tolist(),
+                                "errors": res_e.tolist()}))
+        ax.axhline(0, color="k", lw=0.5)
+        ax.axvline(default / t_ref, color="0.6", lw=0.8, ls="--")
+        ax.set_xscale("log")
+        ax.set_xlabel("dt_bath / t_ref")
+        ax.set_title(label, fontsize=9)
+        return rows
+
+    def _reference_rows(self, res):
+        c, g = self.case, self.name
+        ref, steps, runs = self._reference()
+        label = f"N={ref['n']} tau={ref['tau']:g} r={ref['r']}"
+        bad = self.missing(res, [r_ for per_dt in runs for r_ in per_dt])
+        if bad is not None:
+            return [self.failed_row(f"bath step reference {label}", "", bad, res)]
+        outs = [[self.get(res, r_) for r_ in per_dt] for per_dt in runs]
+        rows = []
+        rate = [float(np.mean([o["collisions_per_s"] for o in os_])) for os_ in outs]
+        scan = ref.get("scan", [])
+        for j, dt in enumerate(steps[1:], start=1):
+            which = "the default" if j == len(steps) - 1 else "scan" if dt in scan \
+                else "the old default"
+            rule = "info" if which == "scan" else "within"
+            for key, name in (("T_sym", "T"), ("K_sym", "kurtosis"), ("d2", "d2"),
+                              ("S", "S(k)")):
+                X, dX = self._pooled(outs[j], key)
+                R, dR = self._pooled(outs[0], key)
+                err = math.hypot(dX, dR)
+                rows.append(row(g, f"bath step {label} {name} at dt_bath={dt:g} ({which})",
+                                f"symmetric-point {name}" if key[1:2] == "_" else
+                                f"{name} (positions)" if key == "d2" else
+                                f"{name} (k = 2 pi / (100 spacings))",
+                                R, f"dt_bath = {steps[0]:g}, "
+                                "the same estimator", X, err,
+                                c["sigmas"] * err if rule != "info" else None, rule,
+                                f"{100 * (X / R - 1):+.3f} % ± {100 * err / R:.3f} %; "
+                                f"{ref['seeds']} seeds of t = {ref['t_end']:g} each; "
+                                f"collisions/s {rate[j]:.3g} against {rate[0]:.3g} "
+                                "(runs sharing the machine; timed alone in the performance "
+                                "group)", tolerance_parts={"sigmas": c["sigmas"],
+                                                           "uncertainty": err}
+                                if rule != "info" else {},
+                                inputs={"dt_bath": steps, "collisions_per_s": rate}))
+        return rows
 
     def rows(self, res, figdir):
-        c, g = self.case, self.name
         rows = []
         cases = self._cases()
-        fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.6), squeeze=False)
-        for ax, (case, dts, runs) in zip(axes[0], cases, strict=True):
-            label = f"tau={case['tau']:g} r={case['r']}"
-            bad = self.missing(res, [r_ for per_dt in runs for r_ in per_dt])
+        fig, axes = plt.subplots(2, (len(cases) + 1) // 2, figsize=(2.6 * len(cases), 6.4),
+                                 squeeze=False)
+        flat = axes.ravel()
+        for ax, (case, t_ref, dts, runs) in zip(flat, cases, strict=False):
+            label = f"bath step tau={case['tau']:g} r={case['r']}"
+            # a step at which a run collapsed (the collapse guard stopped it) is a result,
+            # not a failure: it leaves the fits and is reported
+            collapsed = [d for d, per_dt in zip(dts, runs, strict=True)
+                         if any(self.collapsed(res, r_) for r_ in per_dt)]
+            kept = [(d, per_dt) for d, per_dt in zip(dts, runs, strict=True)
+                    if d not in collapsed]
+            bad = self.missing(res, [r_ for _d, per_dt in kept for r_ in per_dt])
             if bad is not None:
-                rows.append(self.failed_row(f"bath step {label}", "", bad, res))
+                rows.append(self.failed_row(label, "", bad, res))
                 continue
-            dt = np.array(dts)
-            fits = {}
-            for key, what in self.ESTIMATORS:
-                outs = [[self.get(res, r_) for r_ in per_dt] for per_dt in runs]
-                y = np.array([np.mean([o[key] for o in os_]) for os_ in outs])
-                e = np.array([np.sqrt(sum(o[key + "_err"] ** 2 for o in os_)) / len(os_)
-                              for os_ in outs])
-                coef, cerr = quadratic_fit(dt, y, e)
-                fits[key] = (y, e, coef, cerr)
-                rel = (y - coef[0]) / coef[0]
-                ax.errorbar(dt, rel, yerr=e / coef[0], fmt="o-", ms=3, label=what)
-                c1, dc1 = coef[1] / coef[0], cerr[1] / coef[0]
-                at_default = float(np.interp(c["default_dt"], dt, rel))
-                symmetric = key.endswith("_sym")
-                tol = c["sigmas"] * dc1 if symmetric else None
-                rows.append(row(g, f"bath step {label} {key} first order",
-                                f"c1 / X0 of {what} (per unit dt_bath)", 0.0 if symmetric
-                                else None, "a symmetric splitting: O(dt^2)" if symmetric else
-                                "", c1, dc1, tol, "within" if symmetric else "info",
-                                f"fit X0 + c1 dt + c2 dt^2 over dt_bath = {dts}: X0 = "
-                                f"{coef[0]:.5g} ± {cerr[0]:.2g}; at the default dt_bath = "
-                                f"{c['default_dt']:g} the error is {100 * at_default:+.2f} %",
-                                tolerance_parts={"sigmas": c["sigmas"], "uncertainty": dc1}
-                                if symmetric else {},
-                                inputs={"dt_bath": dts, "values": y.tolist(),
-                                        "errors": e.tolist(), "coefficients": coef.tolist(),
-                                        "coefficient_errors": cerr.tolist()}))
-            ok = [d for j, d in enumerate(dts)
-                  if all(abs(fits[k][0][i] / fits[k][2][0] - 1) <= c["target"]
-                         for k in ("T_sym", "K_sym") for i in range(j + 1))]
-            rows.append(row(g, f"bath step {label} largest accurate dt_bath",
-                            f"largest dt_bath with T and the kurtosis at the symmetric point "
-                            f"within {100 * c['target']:g} % of their dt -> 0 fits (and every "
-                            f"smaller step too)", None, "", max(ok) if ok else None, None,
-                            None, "info", "the input of the default step (issue: a bath step "
-                            "set by accuracy)"))
-            ax.axhline(0, color="k", lw=0.5)
-            ax.set_xscale("log")
-            ax.set_xlabel("dt_bath")
-            ax.set_title(label, fontsize=9)
-        axes[0][0].set_ylabel("X(dt) / X0 - 1")
-        axes[0][0].legend(frameon=False, fontsize=6)
+            rows.extend(self._case_rows(case, t_ref, [d for d, _p in kept],
+                                        [p for _d, p in kept], res, ax))
+            rows.append(row(self.name, f"{label} collapse", "bath steps at which a run "
+                            "collapsed (more than max_collisions collisions in one step)",
+                            None, "", len(collapsed), None, None, "info",
+                            "none" if not collapsed else "dt_bath / t_ref = " + ", ".join(
+                                f"{d / t_ref:.3g}" for d in collapsed) + " (left out of the "
+                            "fits): the longer the flight without noise, the closer the "
+                            "ring comes to inelastic collapse",
+                            inputs={"collapsed_dt_bath": collapsed}))
+        for ax in flat[len(cases):]:
+            ax.set_visible(False)
+        flat[0].set_ylabel("X(dt) / X0 - 1")
+        flat[0].legend(frameon=False, fontsize=6)
         fig.tight_layout()
+        rows.extend(self._reference_rows(res))
         return rows, [_save(fig, figdir, "md_bath_step.png")]
 
 

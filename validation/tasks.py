@@ -10,7 +10,15 @@ import numpy as np
 
 from particles import observables as obs
 from particles.analysis import d2_radii, known_mean, summarize
-from particles.models import DSMC, DSMCParameters, RingMD, RingParameters, WallsMD, WallsParameters
+from particles.models import (
+    DSMC,
+    DSMCParameters,
+    RingMD,
+    RingParameters,
+    WallsMD,
+    WallsParameters,
+    d2_bath_step,
+)
 
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
 TASK_VERSION = 8
@@ -22,8 +30,13 @@ def _hist(vs, scale: bool, bins: int = 61, vrange=None, mean=None) -> dict:
 
 
 def ring(spec: dict) -> dict:
-    p = RingParameters(n=spec.get("n", 200), length=spec.get("length", 200.0), r=spec["r"],
-                       tau=spec["tau"], delta=spec.get("delta", 1e-3))
+    """Ring MD at the default bath step, or at the step that resolves d2 (``bath_step`` "d2",
+    for the runs that measure the small-scale structure)."""
+    n, length = spec.get("n", 200), spec.get("length", 200.0)
+    dt_bath = d2_bath_step(n, length, spec["r"], spec["tau"], 1.0) \
+        if spec.get("bath_step") == "d2" else None
+    p = RingParameters(n=n, length=length, r=spec["r"], tau=spec["tau"],
+                       delta=spec.get("delta", 1e-3), dt_bath=dt_bath)
     sim = RingMD(p, seed=spec.get("seed", 0))
     sim.run(spec["t_end"], 1.0, snapshot_interval=spec.get("snapshot", 5.0), progress=False)
     s = summarize(sim, spec["t_equil"])
@@ -68,7 +81,12 @@ def md_bath(spec: dict) -> dict:
            "T_flight": 2.0 * s["energy"], "T_flight_err": 2.0 * s["energy_err"],
            "residual": s["energy_balance_residual"],
            "residual_err": s["energy_balance_residual_err"],
-           "collisions_per_s": s["collisions_per_s"]}
+           "collisions_per_s": s["collisions_per_s"], "d2": s.get("d2"),
+           "d2_err": s.get("d2_err")}
+    # S(k) at k = 2 pi / (100 mean spacings): the long-wave density fluctuations
+    S, dS = obs.structure_factor([sim.records.snap_x[k] for k in keep], p.length,
+                                 [max(1, round(p.n / 100))])
+    out.update(S=float(S[0]), S_err=float(dS[0]))
     for point, decay in (("sym", math.exp(-0.5 * p.dt_bath / p.tau)),
                          ("post", math.exp(-p.dt_bath / p.tau))):
         T, dT, K, dK = obs.after_ou_kick(vs, decay, p.T_F)
@@ -317,7 +335,8 @@ def benchmarks(spec: dict) -> dict:
            "kinetic_steady": bench_kinetic.bench_steady(quick),
            "kinetic_modes": bench_kinetic.bench_modes(quick),
            "ring": bench_particles.bench_ring(quick),
-           "dsmc": bench_particles.bench_dsmc(quick)}
+           "dsmc": bench_particles.bench_dsmc(quick),
+           "ring_bath_default": bench_particles.bench_bath_default(quick)}
     after = bench_baseline.bench_baseline(quick)
     # the baseline before and after the code's benchmarks (geometric mean): a change of the
     # machine's speed during the run shows in both

@@ -56,3 +56,21 @@ def test_resume_continues(tmp_path):
     # the snapshots too (the symmetric point's half kicks are seeded per snapshot)
     assert len(a.records.snap_v) == len(b.records.snap_v)
     assert all((u == w).all() for u, w in zip(a.records.snap_v, b.records.snap_v, strict=True))
+
+
+def test_d2_note_when_the_step_does_not_resolve_d2(tmp_path):
+    """The default step resolves T and the kurtosis, not d2: the summary says so and the CLI
+    prints one note naming the step that does; at that step, no note."""
+    from particles.models import RingParameters, d2_bath_step
+    out = run_cli("ring", "--t-end", "30", "--out", "a.h5", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    limit = d2_bath_step(200, 200.0, 0.7, 100.0, 1.0)
+    assert RingParameters().dt_bath > limit and d["d2_bath_step"] == limit
+    assert d["d2_resolved_by_bath_step"] is False
+    notes = [ln for ln in out.stderr.splitlines() if ln.startswith("particles: note:")]
+    assert len(notes) == 1 and f"--dt-bath {limit:g}" in notes[0]
+    out = run_cli("ring", "--t-end", "30", "--out", "b.h5", "--json", "--dt-bath", str(limit),
+                  cwd=tmp_path)
+    assert out.returncode == 0 and "note" not in out.stderr
+    assert json.loads(out.stdout)["d2_resolved_by_bath_step"] is True

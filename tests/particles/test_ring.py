@@ -127,7 +127,7 @@ def test_mean_field_temperature_solves_the_energy_balance(r, tau, n, length):
                                                (0.6, math.inf, 200, 200.0),
                                                (0.6, 100.0, 20000, 20.0)])
 def test_default_bath_step_rule(r, tau, n, length):
-    """The default is 0.1 min(tau, t_free(T_mf)) rounded down to 1/k (or a whole number), so
+    """The default is 0.08 min(tau, t_free(T_mf)) rounded down to 1/k (or a whole number), so
     it is within a factor 2 below the rule, below tau, and whole times hold whole steps."""
     from particles.models import BATH_STEP_FRACTION, mean_field_temperature, mean_free_time
     p = RingParameters(n=n, length=length, r=r, tau=tau)
@@ -139,8 +139,8 @@ def test_default_bath_step_rule(r, tau, n, length):
 
 
 def test_default_bath_step_at_the_paper_parameters():
-    # T_mf = 0.0862, t_free = 3.02: 0.1 x 3.02 -> 1/4; it was 0.02 before the splitting study
-    assert RingParameters(n=2000, length=2000.0, r=0.6, tau=100.0).dt_bath == 0.25
+    # T_mf = 0.0862, t_free = 3.02: 0.08 x 3.02 = 0.24 -> 1/5; it was 0.02 before the study
+    assert RingParameters(n=2000, length=2000.0, r=0.6, tau=100.0).dt_bath == 0.2
 
 
 def test_symmetric_snapshots_keep_the_events_and_sample_the_half_kick():
