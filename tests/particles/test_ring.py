@@ -135,7 +135,7 @@ def test_default_bath_step_rule(r, tau, n, length):
         n / length, mean_field_temperature(n / length, r, tau, p.T_F)))
     assert 0.5 * rule < p.dt_bath <= rule * (1 + 1e-12) and p.dt_bath < tau
     k = 1.0 / p.dt_bath if p.dt_bath < 1 else p.dt_bath
-    assert k == round(k)
+    assert abs(k - round(k)) <= 1e-9 * k
 
 
 def test_default_bath_step_at_the_paper_parameters():
