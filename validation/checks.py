@@ -1853,16 +1853,31 @@ def power_fit(x: np.ndarray, y: np.ndarray, err: np.ndarray, powers: tuple[int, 
     return coef, cov, chi2, dof
 
 
-def relative_error_bound(coef: np.ndarray, cov: np.ndarray, powers: tuple[int, ...],
-                         dt: float, sigmas: float) -> tuple[float, float]:
-    """e = (sum_{p > 0} c_p dt^p) / c_0 of a :func:`power_fit` (powers[0] = 0) and its standard
-    error by the linearised covariance; returns (e, |e| + sigmas x sigma_e)."""
-    X0 = coef[0]
+def error_bound(coef: np.ndarray, cov: np.ndarray, powers: tuple[int, ...], dt: float,
+                sigmas: float, relative: bool = True) -> tuple[float, float]:
+    """e = sum_{p > 0} c_p dt^p of a :func:`power_fit` (powers[0] = 0), divided by c_0 when
+    ``relative``, and its standard error by the linearised covariance; returns
+    (e, |e| + sigmas x sigma_e)."""
+    X0 = coef[0] if relative else 1.0
     shift = sum(c * dt ** q for c, q in zip(coef[1:], powers[1:], strict=True))
     e = shift / X0
-    grad = np.array([-shift / X0 ** 2] + [dt ** q / X0 for q in powers[1:]])
+    grad = np.array([-shift / X0 ** 2 if relative else 0.0]
+                    + [dt ** q / X0 for q in powers[1:]])
     sigma = math.sqrt(float(grad @ cov @ grad))
     return e, abs(e) + sigmas * sigma
+
+
+def largest_accurate_step(coef: np.ndarray, cov: np.ndarray, powers: tuple[int, ...],
+                          low: float, high: float, sigmas: float, target: float,
+                          relative: bool = True) -> float | None:
+    """The largest dt in [low, high] (400 points) whose :func:`error_bound` and every smaller
+    one's stay within ``target``; None when the smallest does not."""
+    largest = None
+    for h in np.linspace(low, high, 400):
+        if error_bound(coef, cov, powers, h, sigmas, relative)[1] > target:
+            break
+        largest = float(h)
+    return largest
 
 
 class MDBathStep(Group):
@@ -1965,14 +1980,9 @@ class MDBathStep(Group):
         for key in ("T_sym", "K_sym"):
             y, e = fits[key]
             coef, cov, chi2, dof = power_fit(dt, y, e, self.EVEN)
-            err_def, bound = relative_error_bound(coef, cov, self.EVEN, default,
-                                                  c["bound_sigmas"])
-            largest = None
-            for h in np.linspace(dt[0], dt[-1], 400):   # every smaller step within too
-                if relative_error_bound(coef, cov, self.EVEN, h,
-                                        c["bound_sigmas"])[1] > c["target"]:
-                    break
-                largest = float(h)
+            err_def, bound = error_bound(coef, cov, self.EVEN, default, c["bound_sigmas"])
+            largest = largest_accurate_step(coef, cov, self.EVEN, dt[0], dt[-1],
+                                            c["bound_sigmas"], c["target"])
             name = "T" if key == "T_sym" else "kurtosis"
             rows.append(row(g, f"bath step {label} {name} at the default step",
                             f"|e| + {c['bound_sigmas']:g} sigma_e of the symmetric-point "
@@ -2001,17 +2011,11 @@ class MDBathStep(Group):
                                            strict=True))
         coef, cov, chi2, dof = power_fit(dt[first], y[first], e[first], self.FIRST)
         d2_step = d2_bath_step(c["n"], c["length"], case["r"], case["tau"], 1.0)
-        grad = np.array([0.0, d2_step, d2_step ** 2])
-        shift = float(grad @ coef)
-        bound = abs(shift) + c["bound_sigmas"] * math.sqrt(float(grad @ cov @ grad))
-        at_default = float(np.array([0.0, default, default ** 2]) @ coef)
-        largest = None
-        for h in np.linspace(dt[0], dt[first][-1], 400):
-            gh = np.array([0.0, h, h * h])
-            if abs(float(gh @ coef)) + c["bound_sigmas"] * math.sqrt(
-                    float(gh @ cov @ gh)) > c["d2_target"]:
-                break
-            largest = float(h)
+        shift, bound = error_bound(coef, cov, self.FIRST, d2_step, c["bound_sigmas"],
+                                   relative=False)
+        at_default = error_bound(coef, cov, self.FIRST, default, 0.0, relative=False)[0]
+        largest = largest_accurate_step(coef, cov, self.FIRST, dt[0], dt[first][-1],
+                                        c["bound_sigmas"], c["d2_target"], relative=False)
         rows.append(row(g, f"bath step {label} d2 at the d2 step",
                         f"|e| + {c['bound_sigmas']:g} sigma_e of d2's splitting error e (d2 "
                         f"absolute) at the d2 step dt_bath = {d2_step:.4g} "
