@@ -2010,6 +2010,8 @@ class MDBathStep(Group):
         y, e = (np.array(v) for v in zip(*(self._pooled(os_, "d2") for os_ in outs),
                                            strict=True))
         coef, cov, chi2, dof = power_fit(dt[first], y[first], e[first], self.FIRST)
+        ax.errorbar(dt / t_ref, (y - coef[0]) / coef[0], yerr=e / coef[0], fmt="s--", ms=3,
+                    color="0.3", label="d2 (positions)")
         d2_step = d2_bath_step(c["n"], c["length"], case["r"], case["tau"], 1.0)
         shift, bound = error_bound(coef, cov, self.FIRST, d2_step, c["bound_sigmas"],
                                    relative=False)
@@ -2053,6 +2055,7 @@ class MDBathStep(Group):
                                 "errors": res_e.tolist()}))
         ax.axhline(0, color="k", lw=0.5)
         ax.axvline(default / t_ref, color="0.6", lw=0.8, ls="--")
+        ax.axvline(d2_step / t_ref, color="0.6", lw=0.8, ls=":")
         ax.set_xscale("log")
         ax.set_xlabel("dt_bath / t_ref")
         ax.set_title(label, fontsize=9)
