@@ -11,7 +11,7 @@ Ring MD: collisions per second for N = 200, 2000, 20000
 Ring MD default bath step (``--default-step``): the default against the old 0.02 at tau = 100,
 r = 0.6, N = 200, 2000, 20000, in the same run, with the T and kurtosis of both.
 Ring MD bath step (``--bath``): where the time of one bath step goes, per particle, at the
-paper's parameters and N = 200, 2000, 20000, for dt_bath = 0.02 (the default) and 0.1: the
+paper's parameters and N = 200, 2000, 20000, for dt_bath = 0.02 (the old default) and 0.1: the
 whole step (from a run), the normals (``fill_standard_normal``), the tree rebuild
 (``tree_build``, with keys finite only for the pairs that collide within the step, as in
 the run), the collisions (the event engine's cost per collision times the collisions per

@@ -17,8 +17,7 @@ from particles.models import (  # noqa: E402
     BATH_STEP_FRACTION,
     d2_bath_step,
     default_bath_step,
-    mean_field_temperature,
-    mean_free_time,
+    reference_time,
 )
 
 from .rules import verdict  # noqa: E402
@@ -1891,13 +1890,6 @@ class MDBathStep(Group):
     FIRST = (0, 1, 2)
     EVEN = (0, 2, 4)
 
-    @staticmethod
-    def reference_time(case: dict, n: int, length: float) -> float:
-        """t_ref = min(tau, t_free(T_mf)): the scale of the default step."""
-        density = n / length
-        return min(case["tau"], mean_free_time(
-            density, mean_field_temperature(density, case["r"], case["tau"], 1.0)))
-
     def _spec(self, n, length, case, dt, q, replica, t_scale=1.0):
         c = self.case
         t_end = q["t_end"] * t_scale
@@ -1912,7 +1904,7 @@ class MDBathStep(Group):
         out = []
         for case in q.get("cases", c["cases"]):
             fractions = q.get("fractions", case.get("fractions", c["fractions"]))
-            t_ref = self.reference_time(case, c["n"], c["length"])
+            t_ref = reference_time(c["n"] / c["length"], case["r"], case["tau"], 1.0)
             dts = [f * t_ref for f in fractions]
             runs = [[self._spec(c["n"], c["length"], case, dt, q, s, case.get("t_scale", 1.0))
                      for s in range(q["seeds"])] for dt in dts]
