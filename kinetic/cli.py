@@ -169,7 +169,8 @@ def _cmd_steady(args: argparse.Namespace) -> int:
         if params.free_cooling:
             from .cooling import cooling_state
 
-            result = cooling_state(params, grid, tol=args.residual_tol)
+            result = cooling_state(params, grid, tol=args.residual_tol, target=args.tol,
+                                   nv_max=args.nv_max)
             x, values = result.grid.v, result.f
         else:
             result = steady_state(params, None if args.nv is None and args.vmax is None

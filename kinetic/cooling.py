@@ -257,6 +257,13 @@ class StepResult:
 
 
 # ---------------------------------------------------------------------------- the HCS
+#: what the ``*_error`` fields of a cooling state are (stated in its JSON)
+ERROR_CONVENTION = (
+    "*_error are upper bounds: |X(dc) - X(2 dc)| (three times the order-2 Richardson "
+    "estimate) plus the range truncation; read them as bounds. The error measured against "
+    "a grid of a quarter of the spacing is smaller (kurtosis at r = 0.9: about half)")
+
+
 @dataclass
 class CoolingStateResult:
     """The homogeneous cooling state on a scaled grid, with error estimates.
@@ -289,10 +296,19 @@ class CoolingStateResult:
     message: str = ""
     warnings: list = field(default_factory=list)
     exact: dict = field(default_factory=dict)
+    error_target: float = float("nan")
 
     @property
     def c(self) -> np.ndarray:
         return self.grid.v
+
+    def relative_error(self) -> float:
+        """The largest relative error estimate that a target applies to: the cooling rate's
+        and, for hard rods, the kurtosis's (Maxwell: infinite kurtosis, the rate only)."""
+        rel = self.cooling_rate_error / self.cooling_rate
+        if self.params.kernel != "maxwell":
+            rel = max(rel, self.kurtosis_error / self.kurtosis)
+        return float(rel) if math.isfinite(rel) else math.inf
 
     def summary(self) -> dict:
         return {
@@ -306,6 +322,7 @@ class CoolingStateResult:
             "residual": self.residual, "iterations": self.iterations, "nv": self.grid.nv,
             "cmax": self.grid.vmax, "dc": self.grid.dv, "wall_s": self.wall_s,
             "message": self.message, "warnings": list(self.warnings),
+            "error_target": self.error_target, "error_convention": ERROR_CONVENTION,
             **({"exact": self.exact} if self.exact else {}),
             **self.params.to_dict(),
         }
@@ -398,7 +415,8 @@ def _state_numbers(eq: CoolingEquation, f: np.ndarray) -> dict[str, float]:
 
 def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
                   tol: float = 1e-10, error_estimate: bool = True,
-                  initial: np.ndarray | None = None) -> CoolingStateResult:
+                  initial: np.ndarray | None = None, target: float | None = None,
+                  nv_max: int = 4096) -> CoolingStateResult:
     """The homogeneous cooling state: Newton on the scaled equation (see the module docstring),
     from a unit Gaussian; falls back to relaxing in s if Newton fails, and says so.
 
@@ -406,10 +424,50 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
     the error estimate of every reported number (their difference); the outer-band fraction of
     the fourth moment bounds the truncation error of the kurtosis.
 
+    ``target`` (the CLI's ``--tol``): halve the spacing (nv doubled, same range) until the
+    relative errors of the cooling rate and, for hard rods, of the kurtosis are below it,
+    within ``nv_max`` and the machine's memory; otherwise ``converged`` is False and
+    ``message`` says what was reached. (Maxwell: the cooling rate only, the kurtosis being
+    infinite.)
+
     Maxwell kernel: the exact HCS has tails c^-4 and no finite kurtosis (module docstring); the
     grid state is returned, ``kurtosis`` is inf, ``kurtosis_grid`` the truncated value (it grows
     with the range), and ``exact`` holds the exact tail masses for comparison.
     """
+    if target is not None and not (0 < target < 1):
+        raise ParameterError(f"target = {target!r} is invalid; valid range (0, 1)")
+    from .steady import available_memory, memory_needed
+
+    wall0 = time.perf_counter()
+    refined: list[str] = []
+    while True:
+        out = _cooling_state_on(params, grid, tol, error_estimate or target is not None,
+                                initial)
+        if target is None or not out.converged:
+            break
+        out.error_target = target
+        rel = out.relative_error()
+        if rel <= target:
+            break
+        finer = VelocityGrid(2 * out.grid.nv, out.grid.vmax)
+        if finer.nv > nv_max or memory_needed(finer.nv) > 0.8 * available_memory():
+            out.converged = False
+            out.message = (f"the error target {target:g} is not met: estimated relative error "
+                           f"{rel:.3g} at nv = {out.grid.nv}, and nv = {finer.nv} is beyond "
+                           f"the cost bound (nv_max = {nv_max} or memory)")
+            break
+        refined.append(f"refined to nv = {finer.nv} (estimated relative error {rel:.3g} > "
+                       f"{target:g} at nv = {out.grid.nv})")
+        grid, initial = finer, None
+    if refined:
+        out.message = "; ".join(refined + ([out.message] if out.message else []))
+    out.wall_s = time.perf_counter() - wall0
+    return out
+
+
+def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
+                      error_estimate: bool, initial: np.ndarray | None) -> CoolingStateResult:
+    """One cooling-state solve on one grid (:func:`cooling_state` without the target)."""
     if not params.free_cooling:
         raise ParameterError("the cooling state needs tau = inf")
     if params.r == 1.0:

@@ -329,6 +329,12 @@ def _double(E: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, 
     return mats[0], mats[1], mats[2]
 
 
+#: the most steps a run accepts (1e8 steps take about a day on the smallest grid)
+MAX_STEPS = 1e8
+
+#: dyadic levels beyond this would underflow segment / 2^level for any representable segment
+MAX_LEVEL = 2100
+
 #: negative values above -ROUNDOFF max(P) are round-off (of the exponentials, or of the implicit
 #: solve of free cooling) in cells that hold next to nothing
 ROUNDOFF = 1e-14
@@ -473,6 +479,15 @@ class HomogeneousSolver:
         if (t_end - t0) / interval > 1e6:
             raise ParameterError(f"interval = {interval:g} asks for "
                                  f"{(t_end - t0) / interval:.3g} records; at most 1e6")
+        if self.params.r < 1.0 and math.isfinite(t_end):
+            # collisions are explicit: no step is stable beyond h nu_max = 2
+            nu = self.equation.collision.max_frequency(P)
+            least = (t_end - t0) * nu / 2.0
+            if least > MAX_STEPS:
+                raise ParameterError(
+                    f"t_end = {t_end:g} needs at least {least:.3g} steps (the collision step "
+                    f"is bounded by 2/nu_max = {2.0 / nu:.3g}); valid: at most {MAX_STEPS:.0e} "
+                    "steps (the steady state itself: kinetic steady)")
         if resume is not None:
             series = {k: list(resume.series[k]) for k in SERIES_KEYS}
             snaps, grids = list(resume.snapshots), list(resume.snapshot_grids)
@@ -557,7 +572,10 @@ class HomogeneousSolver:
                 drop = 1 if not positive else max(1, math.ceil(
                     math.log2(math.sqrt(err / self.rtol) / 0.9)))
                 level += drop
-                if level > 60 or math.ldexp(segment, -level) < 1e-14 * max(1.0, state["t"]):
+                # the step is too small once it no longer moves t (a level cap would be
+                # wrong: a segment of 1e298 starts near level 990)
+                if level > MAX_LEVEL or \
+                        math.ldexp(segment, -level) < 1e-14 * max(1.0, state["t"]):
                     raise FloatingPointError(
                         f"step size underflow at t = {state['t'] + segment * pos / 2 ** depth:g}"
                         f" (h = {math.ldexp(segment, -level):.3g}): the step cannot keep P "

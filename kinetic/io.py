@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import json
+import math
 import os
 import sys
 import tempfile
@@ -208,6 +209,7 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
                       "missing_dissipation", "energy_balance_residual", "leakage",
                       "tail_fraction", "temperature_error", "kurtosis_error", "error_target"):
                 setattr(res, k, float(r[k]))
+            res.energy_balance_roundoff = float(r.get("energy_balance_roundoff", math.nan))
             res.warnings = json.loads(r.get("warnings", "[]"))
             return res
         if kind == "cooling-state":
@@ -223,6 +225,7 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
                       "cooling_rate_error", "tail_mass_3", "tail_mass_3_error", "tail_mass_4",
                       "tail_mass_4_error", "missing_dissipation", "tail_fraction"):
                 setattr(res, k, float(r[k]))
+            res.error_target = float(r.get("error_target", math.nan))
             return res
         c = f["checkpoint"].attrs
         cgrid = VelocityGrid(int(c["nv"]), float(c["vmax"]))

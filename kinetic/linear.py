@@ -60,6 +60,19 @@ class Mode:
     label: str
 
 
+#: the largest round-off of the streaming term allowed, relative to the slowest relaxation rate
+STREAMING_ROUNDOFF = 1e-6
+
+
+def max_wavenumber(params: Parameters, grid: VelocityGrid, temperature: float) -> float:
+    """The largest |k| whose spectrum double precision resolves: the eigenvalues of L_k carry
+    an absolute round-off of about eps ||L_k|| >= eps |k| vmax, which must stay below
+    ``STREAMING_ROUNDOFF`` times the slowest relaxation rate, min(1/tau, Lambda n sqrt(T))
+    (the bath's and the collisions'), so that the sign of every growth rate is right."""
+    rate = min(1.0 / params.tau, params.Lambda * params.density * math.sqrt(temperature))
+    return STREAMING_ROUNDOFF * rate / (np.finfo(float).eps * grid.vmax)
+
+
 class LinearizedFPB:
     """L_k at wavenumber ``k`` around the homogeneous steady state of ``params``.
 
@@ -88,6 +101,12 @@ class LinearizedFPB:
         self.steady = steady
         self.grid = steady.grid
         self.P0 = steady.P
+        k_max = max_wavenumber(params, self.grid, steady.temperature)
+        if abs(self.k) > k_max:
+            raise ParameterError(
+                f"k = {self.k:g} is out of range; valid range |k| <= {k_max:.3g} (beyond it the "
+                "round-off of the streaming term, eps |k| vmax, exceeds 1e-6 of the slowest "
+                "relaxation rate min(1/tau, Lambda n sqrt(T)))")
         self.base = linear_base(params, self.grid, self.P0) if base is None else base
 
     @property

@@ -29,6 +29,13 @@ class ParameterError(ValueError):
     """An invalid physical or numerical parameter; the message names it and its valid range."""
 
 
+#: the representable range of the dimensional parameters (tau, T_F, density, Lambda): within it
+#: every moment the solvers form (up to T_F^2 n, W ~ Lambda n^2 T_F^{3/2}, 1/tau) stays far
+#: from overflow and underflow in double precision
+SCALE_MIN = 1e-30
+SCALE_MAX = 1e30
+
+
 def _check_number(name: str, value: object, low: float, high: float, *,
                   low_open: bool, high_open: bool, allow_inf: bool = False) -> float:
     lo_br = "(" if low_open else "["
@@ -58,10 +65,13 @@ class Parameters:
     Attributes
     ----------
     r : restitution coefficient, in (0, 1].
-    tau : bath relaxation time, > 0; ``math.inf`` means no bath (free cooling).
-    T_F : bath temperature, > 0 (units of velocity squared; mass = 1).
-    density : number density n = int P dv, > 0.
-    Lambda : collision-rate prefactor, > 0 (1 for point particles in 1D).
+    tau : bath relaxation time, in [1e-30, 1e30]; ``math.inf`` means no bath (free cooling).
+    T_F : bath temperature, in [1e-30, 1e30] (units of velocity squared; mass = 1).
+    density : number density n = int P dv, in [1e-30, 1e30].
+    Lambda : collision-rate prefactor, in [1e-30, 1e30] (1 for point particles in 1D).
+
+    The dimensional parameters are bounded by ``SCALE_MIN`` and ``SCALE_MAX``, the range in
+    which every moment the solvers form is representable in double precision.
     kernel : ``"hard-rods"`` (rate Lambda |g|) or ``"maxwell"`` (rate Lambda).
     """
 
@@ -75,16 +85,17 @@ class Parameters:
     def __post_init__(self) -> None:
         object.__setattr__(self, "r", _check_number("r", self.r, 0.0, 1.0,
                                                     low_open=True, high_open=False))
-        object.__setattr__(self, "tau", _check_number("tau", self.tau, 0.0, math.inf,
-                                                      low_open=True, high_open=True,
+        object.__setattr__(self, "tau", _check_number("tau", self.tau, SCALE_MIN, SCALE_MAX,
+                                                      low_open=False, high_open=False,
                                                       allow_inf=True))
-        object.__setattr__(self, "T_F", _check_number("T_F", self.T_F, 0.0, math.inf,
-                                                      low_open=True, high_open=True))
-        object.__setattr__(self, "density", _check_number("density", self.density, 0.0,
-                                                          math.inf, low_open=True,
-                                                          high_open=True))
-        object.__setattr__(self, "Lambda", _check_number("lambda", self.Lambda, 0.0, math.inf,
-                                                         low_open=True, high_open=True))
+        object.__setattr__(self, "T_F", _check_number("T_F", self.T_F, SCALE_MIN, SCALE_MAX,
+                                                      low_open=False, high_open=False))
+        object.__setattr__(self, "density", _check_number("density", self.density,
+                                                          SCALE_MIN, SCALE_MAX,
+                                                          low_open=False, high_open=False))
+        object.__setattr__(self, "Lambda", _check_number("lambda", self.Lambda, SCALE_MIN,
+                                                         SCALE_MAX, low_open=False,
+                                                         high_open=False))
         if self.kernel not in KERNELS:
             raise ParameterError(
                 f"kernel = {self.kernel!r} is invalid; valid values {', '.join(KERNELS)}")

@@ -35,6 +35,8 @@ from .phase_space import (
 )
 
 KIND = "phase-space"
+#: the most steps a phase-space run accepts (1e8 steps of the smallest grid take days)
+MAX_STEPS = 1e8
 SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "velocity",
           "temperature")
 
@@ -159,6 +161,10 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     else:
         dt = cfg.dt if cfg.dt is not None else default_dt(params, grid, state.data, cfg.cfl)
         dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
+    steps = (cfg.t_end - t0) / dt
+    if steps > MAX_STEPS:
+        raise ParameterError(f"t_end = {cfg.t_end:g} needs {steps:.3g} steps of dt = {dt:.3g} "
+                             f"(the transport CFL step); valid: at most {MAX_STEPS:.0e} steps")
     moments = MomentsTracker(params, interrupts=cfg.interval)
     series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
 

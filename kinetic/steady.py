@@ -64,12 +64,20 @@ def check_memory(nv: int) -> None:
                              f"solve; {have / 2**30:.3g} GiB are available")
 
 
+#: relative round-off of the granular temperature of a steady state (see SteadyStateResult)
+ROUNDOFF_T = 1e-13
+
+
 @dataclass
 class SteadyStateResult:
     """A homogeneous steady state and its diagnostics.
 
     ``energy_balance_residual`` is [(T_F - T)/tau - W] / W with T (granular temperature) and
     W (pair-rule dissipation per particle) computed independently from P.
+    ``energy_balance_roundoff`` is the round-off floor of that residual, ROUNDOFF_T T_F/(tau W):
+    T carries a relative round-off of about 6e-14 (measured: the residual is 0.22 at
+    tau = 1e-12 and 220 at tau = 1e-15, for r = 0.7, with W = 0.29), which the balance divides
+    by tau W. A residual below its floor says that the balance holds to round-off.
     ``temperature_error`` and ``kurtosis_error`` are absolute estimates of the error of the
     reported values against the converged (continuum) solution (module docstring).
     """
@@ -89,6 +97,7 @@ class SteadyStateResult:
     dissipation: float = float("nan")
     missing_dissipation: float = float("nan")
     energy_balance_residual: float = float("nan")
+    energy_balance_roundoff: float = float("nan")
     leakage: float = float("nan")
     tail_fraction: float = float("nan")
     temperature_error: float = float("nan")
@@ -111,6 +120,7 @@ class SteadyStateResult:
             "dissipation": self.dissipation,
             "missing_dissipation": self.missing_dissipation,
             "energy_balance_residual": self.energy_balance_residual,
+            "energy_balance_roundoff": self.energy_balance_roundoff,
             "converged": self.converged, "residual": self.residual,
             "iterations": self.iterations, "method": self.method,
             "nv": self.grid.nv, "vmax": self.grid.vmax, "dv": self.grid.dv,
@@ -133,6 +143,8 @@ def _fill(result: SteadyStateResult, eq: HomogeneousFPB) -> SteadyStateResult:
     result.missing_dissipation = eq.collision.missing_dissipation(P) / m.density
     p = eq.params
     result.energy_balance_residual = ((p.T_F - m.temperature) / p.tau - W) / W if W > 0 \
+        else float("nan")
+    result.energy_balance_roundoff = ROUNDOFF_T * p.T_F / (p.tau * W) if W > 0 \
         else float("nan")
     result.leakage = eq.grid.leakage(P)
     result.tail_fraction = float(tail_fraction(P, eq.grid).max())

@@ -138,9 +138,37 @@ def _html(summary: dict, sections) -> str:
     return "\n".join(parts)
 
 
+#: seconds to wait for a Dask scheduler before calling it unreachable
+SCHEDULER_TIMEOUT = 5.0
+
+
+def scheduler_problem(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str:
+    """Why the scheduler at ``address`` cannot be used ("" if it answers within
+    ``timeout`` seconds)."""
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        return "the report runs its sweeps on Dask; install granular-fpb[report]"
+    try:
+        client = Client(address, timeout=f"{timeout}s")
+    except Exception as exc:  # noqa: BLE001 - any failure to connect is one line
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        return f"unreachable within {timeout:g} s ({type(exc).__name__}: {text[:160]})"
+    client.close()
+    return ""
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr and exit status 2 (the package's CLI contract)."""
+
+    def error(self, message: str) -> None:
+        print(f"validation: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m validation", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = _OneLineParser(prog="python -m validation", description=__doc__,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="short runs (minutes)")
     ap.add_argument("--out", default="validation-report",
                     help="output directory (default ./validation-report)")
@@ -156,6 +184,11 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             print(f"validation: error: unknown group(s) {', '.join(unknown)}; valid: "
                   + ", ".join(g.name for g in GROUPS), file=sys.stderr)
+            return 2
+    if a.scheduler is not None:
+        why = scheduler_problem(a.scheduler)
+        if why:
+            print(f"validation: error: scheduler {a.scheduler!r}: {why}", file=sys.stderr)
             return 2
     out = Path(a.out)
     try:

@@ -89,7 +89,7 @@ def run_all(specs: list[dict], out: Path, scheduler: str | None = None,
 
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        client = Client(scheduler, timeout="30s")
     else:
         cluster = LocalCluster(n_workers=min(2, os.cpu_count() or 1), threads_per_worker=1,
                                processes=True, dashboard_address=":0")
