@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from .grid import VelocityGrid
+from .grid import MIN_NV, VelocityGrid
 from .homogeneous import clip_roundoff
 from .kernels.dilation import banded_form, dilation_matrix
 from .newton import newton
@@ -98,6 +98,7 @@ def scaled_grid(params: Parameters, nv: int | None = None, cmax: float | None = 
     """The default grid in c = (v - u)/v0: spacing ``dc``, range :func:`default_cmax`; nv even."""
     cmax = default_cmax(params) if cmax is None else cmax
     if nv is None:
+        VelocityGrid(MIN_NV, cmax)            # checks cmax (a finite range) before it is used
         nv = 2 * math.ceil(cmax / dc)
     return VelocityGrid(int(nv), float(cmax))
 

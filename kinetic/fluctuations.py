@@ -123,6 +123,10 @@ class MeanShift:
                 "modes": self.modes, "wavenumbers": self.wavenumbers}
 
 
+#: the largest relative round-off of S(k) accepted (see FluctuatingFPB.min_wavenumber)
+SK_ROUNDOFF = 1e-6
+
+
 class FluctuatingFPB:
     """Structure factors of the particle process around the homogeneous steady state.
 
@@ -213,8 +217,35 @@ class FluctuatingFPB:
             self._covariances = {key: 0.5 * (C + C.conj().T)}     # the last k only
         return self._covariances[key]
 
+    def min_wavenumber(self) -> float:
+        """The smallest |k| whose S(k) double precision resolves to 1e-6: the density mode
+        relaxes at D k^2 while the Lyapunov solve carries a round-off of eps ||L_0||; their
+        ratio, measured to bound the relative error of S(k) (0.2-0.7 times it at r = 0.5,
+        0.7, 0.9 and tau = 1, 100, 0.01), is held below ``SK_ROUNDOFF``."""
+        if not hasattr(self, "_k_min"):
+            from .linear import LinearizedFPB
+
+            D = LinearizedFPB(self.params, 0.0, self.grid, steady=self.steady
+                              ).diffusion_coefficient()
+            norm = float(np.abs(self.operator(0.0)).sum(axis=1).max())
+            self._k_min = math.sqrt(np.finfo(float).eps * norm / (SK_ROUNDOFF * D))
+        return self._k_min
+
+    def _check_k(self, k: float) -> float:
+        try:
+            k = float(k)
+        except (TypeError, ValueError):
+            raise ParameterError(f"k = {k!r} is not a number") from None
+        k_min = self.min_wavenumber()
+        if not (abs(k) >= k_min) or not math.isfinite(k):
+            raise ParameterError(f"k = {k:g} is out of range; valid range {k_min:.3g} <= |k| "
+                                 "< inf (below it round-off swamps the density mode's rate "
+                                 "D k^2; S(0) is structure_factor_k0)")
+        return k
+
     def structure_factor(self, k: float) -> float:
-        """S(k) = <|n_k|^2> / N."""
+        """S(k) = <|n_k|^2> / N (|k| >= :meth:`min_wavenumber`)."""
+        k = self._check_k(k)
         C = self.covariance(k)
         return float(C.sum().real / self.density)
 
@@ -249,13 +280,13 @@ class FluctuatingFPB:
 
     def intermediate(self, k: float, times) -> np.ndarray:
         """F(k, t) / S(k) at the given times."""
-        f, _ = self._relaxation(k)
+        f, _ = self._relaxation(self._check_k(k))
         return np.array([f(float(t)) if t > 0 else 1.0 for t in np.asarray(times, float)])
 
     def decay_time(self, k: float, t_max: float | None = None) -> float:
         """The first time at which F(k, t)/S(k) falls to 1/e (Brent's method on a doubling
         bracket from the slowest relaxation time down; inf if it has not fallen by t_max)."""
-        F, slow = self._relaxation(k)
+        F, slow = self._relaxation(self._check_k(k))
 
         def f(t: float) -> float:
             return F(t) - math.exp(-1)
@@ -395,7 +426,7 @@ class FluctuatingFPB:
     def velocity_structure(self, k: float) -> dict:
         """The k-dependent temperature and momentum fluctuations per particle:
         <|sum_i v_i e^{-ikx_i}|^2>/N and <|sum_i (v_i^2 - T) e^{-ikx_i}|^2> / (N T^2)."""
-        C = self.covariance(k)
+        C = self.covariance(self._check_k(k))
         v = self.grid.v
         T = self.steady.temperature
         e = v * v - T

@@ -7,6 +7,7 @@ cell average of P, so ``n = sum_k P_k dv``. Fluxes live on the nv - 1 interior f
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -15,6 +16,23 @@ import numpy as np
 from .params import ParameterError, Parameters
 
 MIN_NV = 16
+#: the largest grid: a dense steady solve at 2^20 cells would need 8 TiB
+MAX_NV = 2 ** 20
+#: velocity ranges: the thermal speeds of the representable temperatures (1e-30 to 1e30, see
+#: :data:`kinetic.params.SCALE_MIN`), with room for the tails
+VMAX_MIN = 1e-20
+VMAX_MAX = 1e20
+
+
+def checked_count(name: str, value: object, low: int, high: int) -> int:
+    """An integer in [low, high] (no bool, no fraction), or a ParameterError naming it."""
+    ok = not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer, float))
+    if ok:
+        ok = math.isfinite(value) and int(value) == value and low <= value <= high
+    if not ok:
+        raise ParameterError(f"{name} = {value!r} is invalid; valid range: integer in "
+                             f"[{low}, {high}]")
+    return int(value)
 #: Default resolution per kernel. The unresolved-pair dissipation scales as dv^4 for hard rods
 #: but dv^3 for Maxwell molecules, so the Maxwell kernel needs the finer default to keep the
 #: steady-state energy-balance residual below 1e-4.
@@ -29,12 +47,15 @@ class VelocityGrid:
     vmax: float
 
     def __post_init__(self) -> None:
-        if isinstance(self.nv, bool) or int(self.nv) != self.nv or self.nv < MIN_NV:
-            raise ParameterError(f"nv = {self.nv!r} is invalid; valid range: integer >= {MIN_NV}")
-        if not (float(self.vmax) > 0.0) or not np.isfinite(self.vmax):
-            raise ParameterError(f"vmax = {self.vmax!r} is invalid; valid range (0, inf)")
-        object.__setattr__(self, "nv", int(self.nv))
-        object.__setattr__(self, "vmax", float(self.vmax))
+        object.__setattr__(self, "nv", checked_count("nv", self.nv, MIN_NV, MAX_NV))
+        try:
+            vmax = float(self.vmax)
+        except (TypeError, ValueError):
+            vmax = math.nan
+        if not (VMAX_MIN <= vmax <= VMAX_MAX):
+            raise ParameterError(f"vmax = {self.vmax!r} is invalid; valid range "
+                                 f"[{VMAX_MIN:g}, {VMAX_MAX:g}]")
+        object.__setattr__(self, "vmax", vmax)
 
     @classmethod
     def for_parameters(cls, params: Parameters, nv: int | None = None,

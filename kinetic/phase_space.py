@@ -35,17 +35,18 @@ from pde.solvers.base import SolverBase
 from pde.trackers.base import TrackerBase
 from threadpoolctl import threadpool_limits
 
-from .grid import VelocityGrid
+from .grid import VelocityGrid, checked_count
 from .homogeneous import DEFAULT_RTOL, HomogeneousSolver
 from .kernels.bath import bath_coefficients, bath_rows
 from .kernels.collision import collision_rows
 from .kernels.transport import stream_rows, streaming_rate_rows
 from .moments import row_moments
 from .operators import CollisionOperator
-from .params import ParameterError, Parameters
+from .params import SCALE_MAX, SCALE_MIN, ParameterError, Parameters
 from .steady import steady_state
 
 MIN_NX = 4
+MAX_NX = 2 ** 24
 
 
 def velocity_grid_of(grid: pde.CartesianGrid) -> VelocityGrid:
@@ -63,11 +64,19 @@ def velocity_grid_of(grid: pde.CartesianGrid) -> VelocityGrid:
 
 
 def phase_space_grid(length: float, nx: int, vgrid: VelocityGrid) -> pde.CartesianGrid:
-    if not (length > 0 and math.isfinite(length)):
-        raise ParameterError(f"length = {length!r} is invalid; valid range (0, inf)")
-    if isinstance(nx, bool) or int(nx) != nx or nx < MIN_NX:
-        raise ParameterError(f"nx = {nx!r} is invalid; valid range: integer >= {MIN_NX}")
-    return pde.CartesianGrid([[0.0, length], [-vgrid.vmax, vgrid.vmax]], [int(nx), vgrid.nv],
+    """The (x, v) grid of a ring of ``length`` in ``nx`` cells (length in [1e-30, 1e30],
+    nx an integer in [4, 2^24]) times ``vgrid``."""
+    try:
+        L = float(length)
+    except (TypeError, ValueError):
+        L = math.nan
+    if not (SCALE_MIN <= L <= SCALE_MAX) or isinstance(length, bool):
+        raise ParameterError(f"length = {length!r} is invalid; valid range [{SCALE_MIN:g}, "
+                             f"{SCALE_MAX:g}]")
+    n = checked_count("nx", nx, MIN_NX, MAX_NX)
+    if not isinstance(vgrid, VelocityGrid):
+        raise ParameterError(f"vgrid = {vgrid!r} is invalid; valid: a VelocityGrid")
+    return pde.CartesianGrid([[0.0, L], [-vgrid.vmax, vgrid.vmax]], [n, vgrid.nv],
                              periodic=[True, False])
 
 

@@ -115,6 +115,32 @@ def make_params(a: argparse.Namespace):
                           dt=a.dt, l=a.l, rescale=a.rescale, **common)
 
 
+#: the largest run accepted: particle-time units (N t_end), steps (t_end / dt) and records
+MAX_PARTICLE_TIME = 1e12
+MAX_STEPS = 1e9
+MAX_RECORDS = 1e7
+
+
+def check_work(params, t_end: float, sample: float) -> None:
+    """Refuse, before anything is written, a run that could not end in days: N t_end above
+    ``MAX_PARTICLE_TIME`` (at 1e7 particle updates per second, 1e5 s), more than ``MAX_STEPS``
+    bath or DSMC steps, or more than ``MAX_RECORDS`` records."""
+    work = params.n * t_end
+    if work > MAX_PARTICLE_TIME:
+        raise ParticleParameterError(
+            f"t-end = {t_end:g} with n = {params.n} is {work:.3g} particle-time units; valid: "
+            f"n t-end <= {MAX_PARTICLE_TIME:.0e}")
+    step = getattr(params, "dt_bath", None) or getattr(params, "dt", None)
+    if step and t_end / step > MAX_STEPS:
+        raise ParticleParameterError(
+            f"t-end = {t_end:g} needs {t_end / step:.3g} steps of {step:g}; valid: at most "
+            f"{MAX_STEPS:.0e} steps")
+    if t_end / sample > MAX_RECORDS:
+        raise ParticleParameterError(
+            f"sample = {sample:g} asks for {t_end / sample:.3g} records; valid: at most "
+            f"{MAX_RECORDS:.0e}")
+
+
 def _clean(d: dict) -> dict:
     out = {}
     for k, v in d.items():
@@ -145,6 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, val in (("sample", a.sample), ("snapshot", a.snapshot)):
             if not (val > 0) or not math.isfinite(val):
                 raise ParticleParameterError(f"{name} = {val:g} is out of range; valid (0, inf)")
+        check_work(params, t_end, a.sample)
         out = io.check_writable(a.out)
         cls, _ = MODELS[a.model]
         if a.resume and out.exists():

@@ -49,9 +49,18 @@ def _num(name: str, value, *, low: float, low_open: bool = True, high: float = m
     return x
 
 
-def _int(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or int(value) != value or int(value) < low:
-        raise ParticleParameterError(f"{name} = {value!r} is invalid; valid: integer >= {low}")
+#: the most particles a run accepts (each needs tens of bytes in several arrays)
+MAX_PARTICLES = 10 ** 7
+
+
+def _int(name: str, value, low: int, high: int | None = None) -> int:
+    ok = not isinstance(value, bool) and isinstance(value, (int, float, np.integer))
+    if ok:
+        ok = math.isfinite(value) and int(value) == value and int(value) >= low and \
+            (high is None or int(value) <= high)
+    if not ok:
+        valid = f"integer >= {low}" if high is None else f"integer in [{low}, {high}]"
+        raise ParticleParameterError(f"{name} = {value!r} is invalid; valid: {valid}")
     return int(value)
 
 
@@ -144,13 +153,13 @@ class RingParameters:
     n_boxes: int = 100
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "n", _int("n", self.n, 2))
+        object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
         object.__setattr__(self, "length", _num("length", self.length, low=0.0))
         object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
         object.__setattr__(self, "tau", _num("tau", self.tau, low=0.0, allow_inf=True))
         object.__setattr__(self, "T_F", _num("T_F", self.T_F, low=0.0))
         object.__setattr__(self, "delta", _num("delta", self.delta, low=0.0, low_open=False))
-        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1))
+        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1, MAX_PARTICLES))
         if self.dt_bath is None:
             object.__setattr__(self, "dt_bath", default_bath_step(
                 self.n, self.length, self.r, self.tau, self.T_F))
@@ -181,12 +190,12 @@ class WallsParameters:
     n_boxes: int = 100
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "n", _int("n", self.n, 2))
+        object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
         object.__setattr__(self, "length", _num("length", self.length, low=0.0))
         object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
         object.__setattr__(self, "T", _num("T", self.T, low=0.0))
         object.__setattr__(self, "delta", _num("delta", self.delta, low=0.0, low_open=False))
-        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1))
+        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1, MAX_PARTICLES))
         if self.max_events is None:
             object.__setattr__(self, "max_events", 10 ** 8)
         object.__setattr__(self, "max_events", _int("max_events", self.max_events, 1))
@@ -231,13 +240,13 @@ class DSMCParameters:
         if self.kernel not in ("hard-rods", "maxwell"):
             raise ParticleParameterError(
                 f"kernel = {self.kernel!r} is invalid; valid: hard-rods, maxwell")
-        object.__setattr__(self, "n", _int("n", self.n, 2))
+        object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
         object.__setattr__(self, "length", _num("length", self.length, low=0.0))
         object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
         object.__setattr__(self, "tau", _num("tau", self.tau, low=0.0, allow_inf=True))
         object.__setattr__(self, "T_F", _num("T_F", self.T_F, low=0.0))
         object.__setattr__(self, "Lambda", _num("lambda", self.Lambda, low=0.0))
-        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1))
+        object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1, MAX_PARTICLES))
         if self.dt is None:
             object.__setattr__(self, "dt", min(self.tau / 20, 0.05 / (
                 self.Lambda * self.density * math.sqrt(self.T_F))))

@@ -1,0 +1,225 @@
+"""Property-based contract of the kinetic entry points (see tests/contract.py): the commands
+``kinetic steady | run | modes``, the TOML parser, and the public constructors."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from kinetic import ParameterError, Parameters, VelocityGrid
+from kinetic.cli import main
+from kinetic.config import SCHEMA, ConfigError, parse_config
+from kinetic.phase_space import phase_space_grid
+from tests.contract import (
+    any_float,
+    call_cli,
+    check_cli_contract,
+    inside_empty_directory,
+    number_text,
+    option,
+    time_bound,
+    toml_literal,
+    toml_value,
+    weighted,
+)
+
+SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+r_text = number_text(st.floats(0.05, 1.0))
+tau_text = number_text(st.sampled_from([0.01, 1.0, 100.0, 1e-30, 1e30, math.inf]))
+scale_text = number_text(st.sampled_from([1.0, 0.5, 2.0, 1e-30, 1e30]))
+small_nv = number_text(st.integers(16, 48))
+
+
+def _json_line(stdout: str) -> str:
+    return stdout.strip().splitlines()[-1] if stdout.strip() else "{}"
+
+
+def run_kinetic(argv: list[str], json_out: bool = True):
+    with inside_empty_directory() as d:
+        before = set(os.listdir(d))
+        code, out, err = call_cli(main, argv)
+        return check_cli_contract(code, _json_line(out), err, "kinetic", d, before,
+                                  json_out=json_out and code in (0, 1))
+
+
+@settings(**SETTINGS)
+@given(st.tuples(option("--r", r_text), option("--tau", tau_text), option("--tf", scale_text),
+                 option("--density", scale_text), option("--lambda", scale_text),
+                 option("--kernel", st.sampled_from(["hard-rods", "maxwell"] * 3 + ["x", ""])),
+                 option("--nv", small_nv), option("--vmax", number_text(st.floats(0.5, 20))),
+                 option("--tol", number_text(st.sampled_from([0.1, 0.02, 1e-3]))),
+                 option("--nv-max", number_text(st.integers(256, 1024))),
+                 option("--residual-tol", number_text(st.sampled_from([1e-10, 1e-6])))))
+def test_steady_contract(opts):
+    argv = ["steady", "--json", "--no-plot", "--out", "s.h5"] + [x for o in opts for x in o]
+    doc = run_kinetic(argv)
+    if doc and doc.get("converged"):
+        for key in ("temperature", "kurtosis", "temperature_error", "kurtosis_error") \
+                if doc.get("kind") != "homogeneous cooling state" else \
+                ("cooling_rate", "cooling_rate_error", "kurtosis_error"):
+            assert key in doc, f"{key} missing from a converged state"
+
+
+@settings(**SETTINGS)
+@given(st.tuples(option("--r", r_text), option("--tau", tau_text),
+                 option("--k", st.one_of(number_text(st.floats(0.0, 2.0)),
+                                         st.sampled_from(["0.1,1e300", "0.1,,0.2", ","]))),
+                 option("--nv", small_nv), option("--count", number_text(st.integers(6, 40))),
+                 option("--window", number_text(st.floats(0.0, 4.0))),
+                 option("--times", number_text(st.floats(0.0, 10.0))),
+                 st.sampled_from([[], ["--structure-factor"]])))
+def test_modes_contract(opts):
+    argv = ["modes", "--json", "--no-plot", "--out", "m.h5"] + [x for o in opts for x in o]
+    if "--k" not in argv:
+        argv += ["--k", "0.5"]
+    run_kinetic(argv)
+
+
+def toml_document() -> st.SearchStrategy[str]:
+    """A TOML run configuration: schema keys with valid, edge or wrong-type values, unknown
+    keys and sections now and then; phase-space grids kept small."""
+    valid = {
+        ("physics", "r"): st.floats(0.1, 1.0), ("physics", "tau"): st.sampled_from(
+            [1.0, 100.0, "inf", 1e-30, 1e30]),
+        ("grid", "nv"): st.integers(16, 32), ("grid", "nx"): st.integers(4, 16),
+        ("grid", "length"): st.floats(1.0, 20.0), ("grid", "vmax"): st.floats(1.0, 8.0),
+        ("run", "t_end"): st.one_of(st.floats(0.01, 2.0), st.sampled_from([1e12, 1e300])),
+        ("run", "rtol"): st.sampled_from([1e-3, 1e-4, 0.5]),
+        ("output", "interval"): st.one_of(st.floats(0.01, 1.0), st.just(1e-12)),
+    }
+    entries = []
+    for (section, key) in [(s, k) for s in SCHEMA for k in SCHEMA[s]]:
+        if (section, key) in (("initial", "perturbation"), ("output", "file")):
+            continue                                # drawn below / named by the test
+        wrong = st.one_of(toml_value(), any_float().filter(math.isfinite))
+        if (section, key) == ("run", "t_end"):      # required: present nine times in ten
+            entries.append(weighted(valid[(section, key)], st.one_of(st.none(), wrong), 0.1)
+                           .map(lambda v: None if v is None else ("run", "t_end", v)))
+            continue
+        if (section, key) in valid:
+            value = weighted(weighted(st.none(), valid[(section, key)], 0.5), wrong, 0.1)
+        else:
+            value = weighted(st.none(), wrong, 0.05)
+        entries.append(value.map(lambda v, s=section, k=key: None if v is None else (s, k, v)))
+    extras = st.sampled_from([None] * 8 + [("physics", "colour", 1), ("nonsense", "a", 1)])
+    pert = st.sampled_from([None] * 3 + [{"mode": 1, "amplitude": 0.01},
+                                         {"random": 0.01, "seed": 1}] * 2 +
+                           [{"mode": 0, "amplitude": 0.5}, {"amplitude": 2.0, "mode": 1},
+                            {"colour": 1}])
+
+    def render(items, extra, perturbation) -> str:
+        sections: dict[str, list[str]] = {}
+        for item in [*items, extra]:
+            if item is None:
+                continue
+            s, k, v = item
+            sections.setdefault(s, []).append(f"{k} = {toml_literal(v)}")
+        if perturbation is not None:
+            inner = ", ".join(f"{k} = {toml_literal(v)}" for k, v in perturbation.items())
+            sections.setdefault("initial", []).append(f"perturbation = {{{inner}}}")
+        return "\n".join(f"[{s}]\n" + "\n".join(lines) for s, lines in sections.items()) + "\n"
+
+    return st.builds(render, st.tuples(*entries), extras, pert)
+
+
+@settings(**SETTINGS)
+@given(toml_document())
+def test_run_contract(text):
+    with inside_empty_directory() as d:
+        (d / "run.toml").write_text(text)
+        before = set(os.listdir(d))
+        code, out, err = call_cli(main, ["run", "run.toml", "--json", "--no-progress",
+                                         "--out", "run.h5"])
+        check_cli_contract(code, _json_line(out), err, "kinetic", d, before,
+                           json_out=code in (0, 1))
+
+
+@settings(**SETTINGS)
+@given(st.one_of(st.binary(max_size=64), st.text(max_size=64).map(str.encode),
+                 toml_document().map(str.encode)))
+def test_config_parser_contract(data):
+    """Any bytes: a RunConfig or one ConfigError line, never another exception."""
+    with inside_empty_directory() as d:
+        (d / "c.toml").write_bytes(data)
+        with time_bound(30):
+            try:
+                cfg = parse_config(d / "c.toml")
+            except ConfigError as exc:
+                assert "\n" not in str(exc)
+                return
+        assert cfg.t_end > 0 and math.isfinite(cfg.t_end)
+        assert cfg.interval > 0 and 0 < cfg.rtol < 1
+
+
+def test_config_parser_bad_paths(tmp_path):
+    for path in (tmp_path / "missing.toml", tmp_path, "\0bad"):
+        with pytest.raises(ConfigError):
+            parse_config(path)
+
+
+def _api_call(build):
+    """Either a result or one ParameterError line."""
+    with time_bound(60):
+        try:
+            return build()
+        except ParameterError as exc:
+            assert str(exc) and "\n" not in str(exc)
+            return None
+
+
+anything = st.one_of(any_float(), st.integers(-10**30, 10**30), st.text(max_size=5),
+                     st.binary(max_size=5), st.none(), st.booleans())
+
+
+@settings(**SETTINGS)
+@given(st.fixed_dictionaries({}, optional={
+    "r": st.one_of(any_float(), anything), "tau": st.one_of(any_float(), anything),
+    "T_F": any_float(), "density": any_float(), "Lambda": st.one_of(any_float(), anything),
+    "kernel": st.one_of(st.sampled_from(["hard-rods", "maxwell"]), anything)}))
+def test_parameters_contract(kw):
+    p = _api_call(lambda: Parameters(**kw))
+    if p is None:
+        return
+    assert 0 < p.r <= 1 and p.tau > 0 and p.T_F > 0 and p.density > 0 and p.Lambda > 0
+    for value in (p.expected_temperature(), p.expected_vmax()):
+        assert math.isfinite(value) and value > 0
+
+
+@settings(**SETTINGS)
+@given(st.one_of(st.integers(-5, 100_000), anything), st.one_of(any_float(), anything),
+       st.one_of(any_float(), anything), st.one_of(st.integers(-3, 64), anything))
+def test_grids_contract(nv, vmax, length, nx):
+    grid = _api_call(lambda: VelocityGrid(nv, vmax))
+    if grid is None:
+        return
+    assert grid.nv >= 1 and math.isfinite(grid.dv) and grid.dv > 0
+    assert np.all(np.isfinite(grid.v))
+    if grid.nv <= 4096:
+        ps = _api_call(lambda: phase_space_grid(length, nx, grid))
+        if ps is not None:
+            assert ps.shape == (int(nx), grid.nv)
+
+
+@settings(**SETTINGS, max_examples=25)
+@given(st.floats(0.2, 1.0), st.sampled_from([1.0, 10.0, 100.0, 1e-30, 1e30]),
+       st.one_of(any_float(), st.floats(-3, 3)), st.one_of(any_float(), st.floats(0, 5)))
+def test_linear_and_fluctuating_contract(r, tau, k, window):
+    from kinetic.fluctuations import FluctuatingFPB
+    from kinetic.linear import LinearizedFPB
+
+    p = Parameters(r=r, tau=tau)
+    grid = VelocityGrid(32, p.expected_vmax())
+    op = _api_call(lambda: LinearizedFPB(p, k, grid))
+    if op is not None:
+        w = op.eigenvalues()
+        assert np.all(np.isfinite(w))
+    fl = _api_call(lambda: FluctuatingFPB(p, grid, window=window))
+    if fl is not None and op is not None and k != 0:
+        s = _api_call(lambda: fl.structure_factor(k))
+        assert s is None or (math.isfinite(s) and s > 0)

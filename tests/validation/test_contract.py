@@ -1,0 +1,34 @@
+"""Property-based contract of the report's CLI (``python -m validation``) for bad input:
+unknown groups, unreachable or malformed schedulers, unknown options. Each is one line and
+exit status 2 within seconds, and writes nothing (see tests/contract.py)."""
+
+from __future__ import annotations
+
+import os
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tests.contract import call_cli, check_cli_contract, inside_empty_directory
+from validation.__main__ import main
+
+SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow], max_examples=20)
+
+bad_argv = st.one_of(
+    st.tuples(st.just("--only"), st.text(min_size=1, max_size=8).filter(
+        lambda s: s.strip(",").strip() and not s.startswith("-"))).map(list),
+    st.tuples(st.just("--scheduler"), st.sampled_from(
+        ["tcp://127.0.0.1:1", "garbage", "tcp://127.0.0.1:", "inproc://x", "::::"])).map(list),
+    st.sampled_from([["--nonsense"], ["--quick", "extra"], ["--only"]]))
+
+
+@settings(**SETTINGS)
+@given(bad_argv)
+def test_report_cli_refuses_bad_input(argv):
+    with inside_empty_directory() as d:
+        before = set(os.listdir(d))
+        code, out, err = call_cli(main, ["--out", "rep", *argv])
+        if code == 0:       # an --only that names real groups is not bad input
+            return
+        assert code == 2, (argv, err)
+        check_cli_contract(code, out, err, "validation", d, before, json_out=False)
