@@ -10,11 +10,16 @@
                perturbation = {mode = 1, amplitude = 0.01} or {random = 0.01, seed = 1}
                restart = "run.h5"             (phase space: the state of a stored run)
     [run]      t_end (required), dt, rtol,    (dt: largest step; rtol: local error per step;
-               tail_tol, nv_max, cfl           tail_tol: share of the mass, energy or fourth
+               tail_tol, nv_max, cfl,          tail_tol: share of the mass, energy or fourth
+               transport
                                                moment allowed in the outer tenth of the range
                                                before it is extended, up to nv_max cells;
                                                cfl: phase space only, the splitting step's
-                                               collisional bound dt nu_max <= 4 cfl)
+                                               collisional bound dt nu_max <= 4 cfl;
+                                               transport: phase space only, "explicit" (the
+                                               default: a fixed step within the CFL bound
+                                               vmax dt/dx <= 1) or "shift" (any CFL, the
+                                               steps set by rtol, kinetic.splitting))
     [output]   file, interval                 (HDF5 path; time between records/checkpoints)
 
 Unknown sections or keys are rejected with the list of valid ones.
@@ -36,7 +41,7 @@ SCHEMA: dict[str, dict[str, type | tuple]] = {
     "grid": {"nv": int, "vmax": (int, float), "nx": int, "length": (int, float)},
     "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
     "run": {"t_end": (int, float), "dt": (int, float), "rtol": (int, float),
-            "tail_tol": (int, float), "nv_max": int, "cfl": (int, float)},
+            "tail_tol": (int, float), "nv_max": int, "cfl": (int, float), "transport": str},
     "output": {"file": str, "interval": (int, float)},
 }
 
@@ -62,6 +67,7 @@ class RunConfig:
     rtol: float = 1e-4
     tail_tol: float = 1e-6
     nv_max: int = 4096
+    transport: str = "explicit"
 
     @property
     def phase_space(self) -> bool:
@@ -141,6 +147,12 @@ def parse_config(path: str | Path) -> RunConfig:
     if "cfl" in run and "nx" not in data.get("grid", {}):
         raise ConfigError(f"{p}: [run] cfl bounds the phase-space splitting step only; "
                           "homogeneous runs set their steps by rtol")
+    transport = run.get("transport", "explicit")
+    if transport not in ("explicit", "shift"):
+        raise ConfigError(f"{p}: [run] transport = {transport!r} is invalid; valid: "
+                          "explicit, shift")
+    if "transport" in run and "nx" not in data.get("grid", {}):
+        raise ConfigError(f"{p}: [run] transport is for phase-space runs ([grid] nx, length)")
     rtol = float(run.get("rtol", 1e-4))
     if not (0 < rtol < 1):
         raise ConfigError(f"{p}: [run] rtol = {rtol!r} is invalid; valid range (0, 1)")
@@ -178,4 +190,4 @@ def parse_config(path: str | Path) -> RunConfig:
     return RunConfig(params, grid, t_end, None if dt is None else float(dt), cfl, T0,
                      str(out.get("file", p.with_suffix(".h5").name)), interval, text,
                      gc.get("nx"), None if "length" not in gc else float(gc["length"]), init,
-                     rtol, tail_tol, nv_max)
+                     rtol, tail_tol, nv_max, transport)

@@ -589,6 +589,7 @@ class HomogeneousSolver:
             counts["steps"] += 1
             state["error_sum"] += err
             grow = 2.0 if err == 0 else 0.9 * math.sqrt(self.rtol / err)
+            state["grow"] = grow        # the last accepted step's (callers may coarsen on it)
             if grow >= 2.0 and level > min_level and pos % 2 ** (depth - level + 1) == 0:
                 level -= 1
             # follow the tails

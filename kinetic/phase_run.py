@@ -24,6 +24,7 @@ from pde.trackers.base import TrackerBase
 from ._version import __version__
 from .homogeneous import tail_fraction
 from .io import atomic_path
+from .operators import CollisionOperator
 from .params import ParameterError, Parameters
 from .phase_space import (
     FokkerPlanckBoltzmannPDE,
@@ -33,6 +34,7 @@ from .phase_space import (
     homogeneous_initial_state,
     phase_space_grid,
 )
+from .splitting import COLLISION_STABILITY
 
 KIND = "phase-space"
 #: the most steps a phase-space run accepts (1e8 steps of the smallest grid take days)
@@ -43,7 +45,8 @@ SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "v
 
 def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: dict,
                    P: np.ndarray, t: float, config_text: str, dt: float,
-                   local_level: int | None = None) -> None:
+                   local_level: int | None = None, transport: str = "explicit",
+                   splitting: dict | None = None) -> None:
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update({"format": "granular-fpb/kinetic", "kind": KIND, "version": __version__,
                         "created": _dt.datetime.now(_dt.UTC).isoformat(),
@@ -62,6 +65,8 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
         c.attrs["t"] = t
         c.attrs["dt"] = dt
         c.attrs["local_level"] = -1 if local_level is None else int(local_level)
+        c.attrs["transport"] = transport
+        c.attrs["splitting"] = json.dumps(splitting or {})
 
 
 def load_phase_run(path) -> dict:
@@ -73,7 +78,9 @@ def load_phase_run(path) -> dict:
                 "grid": g, "series": {k: f["series"][k][()] for k in SERIES},
                 "P": f["checkpoint/P"][()], "t": float(f["checkpoint"].attrs["t"]),
                 "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()],
-                "local_level": int(f["checkpoint"].attrs.get("local_level", -1))}
+                "local_level": int(f["checkpoint"].attrs.get("local_level", -1)),
+                "transport": str(f["checkpoint"].attrs.get("transport", "explicit")),
+                "splitting": json.loads(f["checkpoint"].attrs.get("splitting", "{}"))}
 
 
 class _CheckpointTracker(TrackerBase):
@@ -145,6 +152,12 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     if prev is None:
         state = _initial(cfg, grid)
     dx, vmax = grid.discretization[0], grid.axes_bounds[1][1]
+    if prev is not None and prev["transport"] != cfg.transport:
+        raise ParameterError(f"cannot resume from {out}: it was run with transport = "
+                             f"{prev['transport']!r}, the config asks for {cfg.transport!r}")
+    if cfg.transport == "shift" and cfg.dt is not None:
+        raise ParameterError("[run] dt is for transport = \"explicit\"; with \"shift\" the "
+                             "steps follow rtol")
     if cfg.dt is not None and cfg.dt * vmax / dx > 1 + 1e-12:
         raise ParameterError(f"dt = {cfg.dt:g} violates the transport CFL condition: vmax dt/dx "
                              f"= {cfg.dt * vmax / dx:.3g} > 1 (need dt <= {dx / vmax:.3g})")
@@ -162,6 +175,11 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         dt = cfg.dt if cfg.dt is not None else default_dt(params, grid, state.data, cfg.cfl)
         dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
     steps = (cfg.t_end - t0) / dt
+    if cfg.transport == "shift":            # the split step is bounded by the collisions
+        nu = CollisionOperator(params, cfg.grid).max_frequency(state.data) if params.r < 1 \
+            else 0.0
+        steps = (cfg.t_end - t0) * nu / COLLISION_STABILITY if nu > 0 else \
+            (cfg.t_end - t0) / cfg.interval
     if steps > MAX_STEPS:
         raise ParameterError(f"t_end = {cfg.t_end:g} needs {steps:.3g} steps of dt = {dt:.3g} "
                              f"(the transport CFL step); valid: at most {MAX_STEPS:.0e} steps")
@@ -173,7 +191,8 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         keep = s["t"] > (t0 + 1e-9 if prev is not None else -1.0)
         merged = {k: list(series[k]) + list(np.asarray(s[k])[keep]) for k in SERIES}
         save_phase_run(out, params, grid, merged, P, t, cfg.text, dt,
-                       solver.info.get("local_level"))
+                       solver.info.get("local_level"), cfg.transport,
+                       solver.info.get("splitting"))
 
     trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
                                             cfg.interval)]
@@ -181,7 +200,9 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         trackers.append("progress")
     eq = FokkerPlanckBoltzmannPDE(params)
     level = prev["local_level"] if prev is not None and prev["local_level"] >= 0 else None
-    solver = StrangSplittingSolver(eq, rtol=cfg.rtol, local_level=level)
+    solver = StrangSplittingSolver(eq, rtol=cfg.rtol, local_level=level,
+                                   transport=cfg.transport,
+                                   splitting_state=prev["splitting"] if prev else None)
     controller = pde.Controller(solver, t_range=(t0, cfg.t_end), tracker=trackers)
     final = controller.run(state, dt=dt)
     write(final.data, cfg.t_end)
@@ -197,7 +218,13 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                    rejected_steps=int(solver.info.get("rejected_steps", 0)),
                    local_substeps=int(solver.info.get("local_substeps", 0)),
                    step_error_estimate=float(solver.info.get("step_error_estimate", 0.0)),
-                   rtol=cfg.rtol, warnings=warns)
+                   rtol=cfg.rtol, warnings=warns, transport=cfg.transport)
+    if cfg.transport == "shift":
+        sp = solver.info["splitting"]
+        summary["dt"] = None                # no fixed step: see splitting_*
+        summary.update(splitting_error_estimate=float(sp["split_error_sum"]),
+                       splitting_estimates=int(sp["split_estimates"]),
+                       splitting_rejected=int(sp["split_rejected"]))
     return summary
 
 

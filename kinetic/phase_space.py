@@ -43,6 +43,7 @@ from .kernels.transport import stream_rows, streaming_rate_rows
 from .moments import row_moments
 from .operators import CollisionOperator
 from .params import SCALE_MAX, SCALE_MIN, ParameterError, Parameters
+from .splitting import AdaptiveSplitting
 from .steady import steady_state
 
 MIN_NX = 4
@@ -189,16 +190,25 @@ class StrangSplittingSolver(SolverBase):
     name = "fpb-strang"
 
     def __init__(self, pde: FokkerPlanckBoltzmannPDE, *, rtol: float = DEFAULT_RTOL,
-                 backend: str = "numpy", local_level: int | None = None):
+                 backend: str = "numpy", local_level: int | None = None,
+                 transport: str = "explicit", splitting_state: dict | None = None):
         super().__init__(pde, backend="numpy")
+        if transport not in TRANSPORTS:
+            raise ParameterError(f"transport = {transport!r} is invalid; valid: "
+                                 f"{', '.join(TRANSPORTS)}")
         self.rtol = rtol
+        self.transport = transport
+        self.info["transport"] = transport
         self.info["local_level"] = local_level
         self.info["rejected_steps"] = 0
         self.info["local_substeps"] = 0
         self.info["step_error_estimate"] = 0.0
         self.info["warnings"] = []
+        self.info["splitting"] = dict(splitting_state or {})
 
     def _make_inner_stepper(self, state: pde.ScalarField):
+        if self.transport == "shift":
+            return self._make_shift_stepper(state)
         grid = state.grid
         vg = velocity_grid_of(grid)
         dx = grid.discretization[0]
@@ -246,6 +256,70 @@ class StrangSplittingSolver(SolverBase):
             return t_start + steps * dt
 
         return stepper
+
+
+    def _make_shift_stepper(self, state: pde.ScalarField):
+        """Transport at any CFL (:mod:`kinetic.splitting`): the steps are set by the
+        splitting error and the local step, not by dx / vmax; ``dt`` is not used."""
+        grid = state.grid
+        vg = velocity_grid_of(grid)
+        dx = float(grid.discretization[0])
+        local = HomogeneousSolver(self.pde.params, vg, rtol=self.rtol,
+                                  parallel=self.pde.parallel, scaled_cooling=False)
+        local.extend = False
+        collision = local.equation.collision
+        info = self.info
+        counts = {"steps": info["local_substeps"], "rejected": info["rejected_steps"],
+                  "extensions": 0}
+        local_state = {"error_sum": info["step_error_estimate"], "warned": 0.0, "t": 0.0}
+
+        def warn(message: str) -> None:
+            info["warnings"].append(message)
+
+        def local_step(P: np.ndarray, h: float, st: dict) -> np.ndarray:
+            cap = st["local_cap"]
+            local.dt_max = cap if math.isfinite(cap) and cap < h else None
+            lh = st["local_h"]
+            local_state["P"] = P
+            level = None if lh is None else max(0, math.ceil(math.log2(h / lh) - 1e-9))
+            if level is not None and level > 0 and st.get("local_grow", 0.0) >= 2.0:
+                level -= 1      # the last sub-step could have been twice as long
+            local_state["level"] = level
+            local._segment(local_state, h, counts, warn)
+            st["local_h"] = math.ldexp(h, -local_state["level"])
+            st["local_grow"] = float(local_state.get("grow", 0.0))
+            info["local_substeps"] = counts["steps"]
+            info["rejected_steps"] = counts["rejected"]
+            info["step_error_estimate"] = local_state["error_sum"]
+            return local_state["P"]
+
+        params = self.pde.params
+        controller = AdaptiveSplitting(
+            local_step, vg.v, dx, vg.dv,
+            (lambda P: collision.max_frequency(P)) if params.r < 1.0 else (lambda P: 0.0),
+            self.rtol, state=info["splitting"], cfl_step=dx / vg.vmax,
+            exact=params.r == 1.0 and params.free_cooling)
+        info["splitting"] = controller.state
+
+        def stepper(state_data: np.ndarray, t_start: float, t_end: float) -> float:
+            if not t_end > t_start:
+                return t_start
+            P = np.ascontiguousarray(state_data, dtype=np.float64)
+            local_state["t"] = t_start
+            before = controller.state["split_steps"]
+            with threadpool_limits(1, user_api="blas"):
+                P = controller.advance(P, t_end - t_start)
+            state_data[...] = P
+            info["steps"] += controller.state["split_steps"] - before
+            return t_end
+
+        return stepper
+
+
+#: the transports of :class:`StrangSplittingSolver`: ``explicit`` (the default: a fixed step
+#: within vmax dt / dx <= 1) and ``shift`` (any CFL, adaptive splitting steps,
+#: :mod:`kinetic.splitting`)
+TRANSPORTS = ("shift", "explicit")
 
 
 def default_dt(params: Parameters, grid: pde.CartesianGrid, P: np.ndarray | None = None,
@@ -342,12 +416,15 @@ def homogeneous_initial_state(params: Parameters, grid: pde.CartesianGrid, *,
 
 
 def solve(params: Parameters, state: pde.ScalarField, t_end: float, *, dt: float | None = None,
-          trackers=None, cfl: float = 0.5, rtol: float = DEFAULT_RTOL) -> pde.ScalarField:
+          trackers=None, cfl: float = 0.5, rtol: float = DEFAULT_RTOL,
+          transport: str = "explicit") -> pde.ScalarField:
     """Run :class:`StrangSplittingSolver` with py-pde's Controller and the given trackers
-    (``cfl`` bounds the splitting step, ``rtol`` the local step's error)."""
+    (``rtol`` bounds the splitting error and the local step's error; with
+    ``transport="explicit"`` the fixed step is ``dt``, by default the CFL step bounded by
+    ``cfl``)."""
     eq = FokkerPlanckBoltzmannPDE(params)
     if dt is None:
         dt = default_dt(params, state.grid, state.data, cfl)
-    solver = StrangSplittingSolver(eq, rtol=rtol)
+    solver = StrangSplittingSolver(eq, rtol=rtol, transport=transport)
     controller = pde.Controller(solver, t_range=t_end, tracker=trackers)
     return controller.run(state, dt=dt)

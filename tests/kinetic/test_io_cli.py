@@ -202,6 +202,40 @@ def test_cli_phase_space_run_and_resume(tmp_path):
     assert np.array_equal(a["P"], b["P"])
 
 
+def test_cli_phase_space_shift_transport_resume_equals_uninterrupted(tmp_path):
+    """transport = "shift": the controller's state (split level, local sub-step, the step
+    counter of the next estimate) is checkpointed, so a resumed run is the uninterrupted one
+    bit for bit; the summary carries the splitting error estimate."""
+    pert = "{mode = 1, amplitude = 0.05}"
+    for name, t_end, file in (("full", 24.0, "f.h5"), ("part", 12.0, "p.h5"),
+                              ("rest", 24.0, "p.h5")):
+        text = PHASE.format(pert=pert, t_end=t_end, file=file).replace(
+            "[run]\n", "[run]\ntransport = \"shift\"\n")
+        (tmp_path / f"{name}.toml").write_text(text)
+    out = run_cli("run", "full.toml", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["transport"] == "shift" and d["dt"] is None
+    assert 0 <= d["splitting_error_estimate"] < 1 and d["splitting_estimates"] >= 1
+    assert abs(d["total_mass"] - 100.0) < 1e-10
+    assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
+    out = run_cli("run", "rest.toml", "--resume", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    from kinetic.phase_run import load_phase_run
+    a, b = load_phase_run(tmp_path / "f.h5"), load_phase_run(tmp_path / "p.h5")
+    assert np.array_equal(a["series"]["t"], b["series"]["t"])
+    assert np.array_equal(a["P"], b["P"])
+    assert np.array_equal(a["series"]["density"], b["series"]["density"])
+    # an explicit-transport config cannot resume a shift run, nor take dt with shift
+    (tmp_path / "expl.toml").write_text(PHASE.format(pert=pert, t_end=30.0, file="p.h5"))
+    bad = run_cli("run", "expl.toml", "--resume", cwd=tmp_path)
+    assert bad.returncode == 2 and "transport" in bad.stderr
+    (tmp_path / "dt.toml").write_text((tmp_path / "full.toml").read_text().replace(
+        "[run]\n", "[run]\ndt = 0.1\n"))
+    bad = run_cli("run", "dt.toml", "--out", "x.h5", cwd=tmp_path)
+    assert bad.returncode == 2 and "rtol" in bad.stderr and not (tmp_path / "x.h5").exists()
+
+
 @pytest.mark.parametrize("body, message", [
     ("[grid]\nnx = 3\nlength = 10.0\nnv = 32\n[run]\nt_end = 1\n", "nx"),
     ("[grid]\nnx = 16\nlength = 10.0\nnv = 32\n[initial]\n"

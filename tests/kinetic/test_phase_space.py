@@ -15,6 +15,7 @@ from kinetic.phase_space import (
     homogeneous_initial_state,
     phase_space_grid,
     solve,
+    velocity_grid_of,
 )
 
 FREE = Parameters(r=1.0, tau=math.inf)     # r = 1: Q vanishes identically in 1D
@@ -197,3 +198,69 @@ def test_collision_step_safe_at_high_local_density():
     assert np.all(out.data >= 0)
     assert abs(out.data.sum() / state.data.sum() - 1) < 1e-13
     assert solver.info["local_substeps"] > solver.info["steps"]   # it did sub-step
+
+
+# ---------------------------------------------------------------- transport at any CFL
+def shift_run(p, state, t_end, rtol=1e-4, interval=1.0):
+    solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), rtol=rtol, transport="shift")
+    out = pde.Controller(solver, t_range=t_end,
+                         tracker=[MomentsTracker(p, interrupts=interval)]).run(state, dt=0.1)
+    return out.data, solver.info
+
+
+def test_shift_transport_conserves_at_any_cfl():
+    """A dilute ring (n = 0.1: collisions slow, nu_max ~ 0.4) on a coarse x grid: the split
+    steps are many CFL steps long, and mass and momentum hold to round-off, P >= 0."""
+    p = Parameters(r=0.5, tau=math.inf)
+    grid = phase_space_grid(10.0, 8, VelocityGrid(48, 4.0))
+    state = smooth_state(grid)
+    state.data *= 0.1
+    x, v = grid.axes_coords
+    state.data *= (1 + 0.5 * np.tanh(v))[None, :]
+    m0, p0 = state.data.sum(), (state.data * v).sum()
+    P, info = shift_run(p, state, 6.0, rtol=0.1, interval=3.0)     # loose: long steps
+    cfl_step = grid.discretization[0] / 4.0
+    assert info["steps"] < 6.0 / cfl_step / 3         # steps of more than 3 CFL steps
+    assert abs(P.sum() - m0) < 1e-13 * m0
+    assert abs((P * v).sum() - p0) < 1e-12 * np.abs(state.data * v).sum()
+    assert np.all(P >= 0)
+
+
+def test_shift_transport_keeps_a_homogeneous_state_homogeneous():
+    p = Parameters(r=0.7, tau=5.0)
+    vg = VelocityGrid(48, 5.0)
+    grid = phase_space_grid(8.0, 8, vg)
+    P0 = vg.gaussian(1.0, 0.6)
+    P, info = shift_run(p, pde.ScalarField(grid, np.tile(P0, (8, 1))), 2.0)
+    assert np.max(np.abs(P - P[0])) < 1e-13 * P0.max()
+    assert info["splitting"]["split_error_sum"] == 0.0     # the splitting is exact here
+    ref = HomogeneousSolver(p, vg, tail_tol=0.99).run(2.0, P0, interval=0.5, progress=False)
+    assert np.max(np.abs(P[0] - ref.P)) < 1e-6 * P0.max()  # both within rtol of the truth
+
+
+@pytest.mark.parametrize("r, tau", [(0.6, 2.0), (0.3, 0.1), (0.9, 50.0)])
+def test_shift_splitting_error_estimate_bounds_the_error(r, tau):
+    """The accumulated estimate (``split_error_sum``) is not smaller than the error of the
+    fields against a run at rtol = 1e-8, at every rtol; the error falls with rtol."""
+    from kinetic.splitting import splitting_error_norm
+
+    p = Parameters(r=r, tau=tau)
+    grid = phase_space_grid(10.0, 32, VelocityGrid(24, 4.0))
+    vg = velocity_grid_of(grid)
+    ref, _ = shift_run(p, smooth_state(grid, 0.8), 4.0, rtol=1e-8)
+    errors = []
+    for rtol in (1e-2, 1e-4):
+        P, info = shift_run(p, smooth_state(grid, 0.8), 4.0, rtol=rtol)
+        actual = splitting_error_norm(P - ref, ref, vg.v, vg.dv)
+        assert actual <= info["splitting"]["split_error_sum"], (rtol, actual)
+        errors.append(actual)
+    assert errors[1] < errors[0]
+
+
+def test_shift_transport_free_streaming_is_one_shift():
+    """r = 1 without a bath: the local step is the identity and the splitting is exact, so a
+    record interval is one exact-plus-fraction shift (no estimate, no refinement)."""
+    grid = phase_space_grid(10.0, 64, VelocityGrid(32, 4.0))
+    P, info = shift_run(FREE, smooth_state(grid), 2.0, interval=2.0)
+    assert info["steps"] == 1 and info["splitting"]["split_estimates"] == 0
+    assert abs(P.sum() - smooth_state(grid).data.sum()) < 1e-12 * P.sum()
