@@ -26,6 +26,13 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        # argparse drops a "--" value (``--window=--`` gives []): refuse it as a value
+        for token in (sys.argv[1:] if args is None else args):
+            if isinstance(token, str) and token.startswith("--") and token.endswith("=--"):
+                raise UsageError(f"argument {token.split('=')[0]}: '--' is not a value")
+        return super().parse_args(args, namespace)
+
     def error(self, message: str) -> None:  # one line, status 2
         raise UsageError(message)
 

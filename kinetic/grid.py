@@ -62,8 +62,15 @@ class VelocityGrid:
                        vmax: float | None = None) -> VelocityGrid:
         """The default grid for ``params``: the range follows the expected granular
         temperature and tails (:meth:`Parameters.expected_vmax`), not only T_F."""
-        return cls(DEFAULT_NV[params.kernel] if nv is None else nv,
-                   params.expected_vmax() if vmax is None else vmax)
+        if vmax is None:
+            vmax = params.expected_vmax()
+            if not VMAX_MIN <= vmax <= VMAX_MAX:
+                raise ParameterError(
+                    f"the parameters give a granular temperature T = "
+                    f"{params.expected_temperature():.3g} and a velocity range {vmax:.3g} "
+                    f"outside [{VMAX_MIN:g}, {VMAX_MAX:g}]: tau, T_F, density and lambda "
+                    "are each valid, not together")
+        return cls(DEFAULT_NV[params.kernel] if nv is None else nv, vmax)
 
     @property
     def dv(self) -> float:

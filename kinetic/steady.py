@@ -199,7 +199,14 @@ def _solve(params: Parameters, grid: VelocityGrid, tol: float, initial: np.ndarr
         message = f"Newton failed: {why}"
     result = SteadyStateResult(params, grid, P, ok, res, its, method,
                                time.perf_counter() - wall0, message=message, history=hist)
-    return _fill(result, eq)
+    _fill(result, eq)
+    if not (result.temperature > 0 and math.isfinite(result.kurtosis)):
+        result.converged = False
+        result.message = (f"the grid does not resolve the state: T = {result.temperature:.3g} "
+                          f"on cells of dv = {grid.dv:.3g} (expected T about "
+                          f"{params.expected_temperature():.3g}); use a smaller vmax" +
+                          (f" ({result.message})" if result.message else ""))
+    return result
 
 
 def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
@@ -246,6 +253,8 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
         if target is None:
             break
         result.error_target = target
+        if not result.converged:
+            break
         rel = max(result.temperature_error / result.temperature,
                   result.kurtosis_error / result.kurtosis)
         if rel <= target:

@@ -53,6 +53,18 @@ def _num(name: str, value, *, low: float, low_open: bool = True, high: float = m
 MAX_PARTICLES = 10 ** 7
 
 
+#: the representable range of the dimensional parameters (as in kinetic.params: the particle
+#: code must not import kinetic, so the numbers are repeated, not shared)
+SCALE_MIN = 1e-30
+SCALE_MAX = 1e30
+
+
+def _scale(name: str, value, allow_inf: bool = False) -> float:
+    """A dimensional parameter (length, tau, temperature, lambda) in [1e-30, 1e30]."""
+    return _num(name, value, low=SCALE_MIN, low_open=False, high=SCALE_MAX, high_open=False,
+                allow_inf=allow_inf)
+
+
 def _int(name: str, value, low: int, high: int | None = None) -> int:
     ok = not isinstance(value, bool) and isinstance(value, (int, float, np.integer))
     if ok:
@@ -154,10 +166,10 @@ class RingParameters:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
-        object.__setattr__(self, "length", _num("length", self.length, low=0.0))
+        object.__setattr__(self, "length", _scale("length", self.length))
         object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
-        object.__setattr__(self, "tau", _num("tau", self.tau, low=0.0, allow_inf=True))
-        object.__setattr__(self, "T_F", _num("T_F", self.T_F, low=0.0))
+        object.__setattr__(self, "tau", _scale("tau", self.tau, allow_inf=True))
+        object.__setattr__(self, "T_F", _scale("T_F", self.T_F))
         object.__setattr__(self, "delta", _num("delta", self.delta, low=0.0, low_open=False))
         object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1, MAX_PARTICLES))
         if self.dt_bath is None:
@@ -191,9 +203,9 @@ class WallsParameters:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
-        object.__setattr__(self, "length", _num("length", self.length, low=0.0))
+        object.__setattr__(self, "length", _scale("length", self.length))
         object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
-        object.__setattr__(self, "T", _num("T", self.T, low=0.0))
+        object.__setattr__(self, "T", _scale("T", self.T))
         object.__setattr__(self, "delta", _num("delta", self.delta, low=0.0, low_open=False))
         object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1, MAX_PARTICLES))
         if self.max_events is None:
@@ -241,11 +253,11 @@ class DSMCParameters:
             raise ParticleParameterError(
                 f"kernel = {self.kernel!r} is invalid; valid: hard-rods, maxwell")
         object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
-        object.__setattr__(self, "length", _num("length", self.length, low=0.0))
+        object.__setattr__(self, "length", _scale("length", self.length))
         object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
-        object.__setattr__(self, "tau", _num("tau", self.tau, low=0.0, allow_inf=True))
-        object.__setattr__(self, "T_F", _num("T_F", self.T_F, low=0.0))
-        object.__setattr__(self, "Lambda", _num("lambda", self.Lambda, low=0.0))
+        object.__setattr__(self, "tau", _scale("tau", self.tau, allow_inf=True))
+        object.__setattr__(self, "T_F", _scale("T_F", self.T_F))
+        object.__setattr__(self, "Lambda", _scale("lambda", self.Lambda))
         object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1, MAX_PARTICLES))
         if self.dt is None:
             object.__setattr__(self, "dt", min(self.tau / 20, 0.05 / (

@@ -24,7 +24,7 @@ import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from hypothesis import event
+from hypothesis import event, settings
 from hypothesis import strategies as st
 
 #: the longest a single call may take before it counts as a hang
@@ -33,6 +33,12 @@ CALL_BOUND_S = 120.0
 EDGE_FLOATS = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1e-308, 1e-31, 1e-30,
                1e30, 1e31, 1e308, -1e308, 1.7976931348623157e308, math.inf, -math.inf,
                math.nan, -1.0, 1e-12, 1e12]
+
+
+def examples(fraction: float) -> int:
+    """A share of the loaded profile's examples (an explicit ``max_examples`` in a
+    ``@settings`` would override ``--hypothesis-profile=long``)."""
+    return max(10, round(settings.default.max_examples * fraction))
 
 
 def any_float() -> st.SearchStrategy[float]:

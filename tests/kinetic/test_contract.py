@@ -19,6 +19,7 @@ from tests.contract import (
     any_float,
     call_cli,
     check_cli_contract,
+    examples,
     inside_empty_directory,
     number_text,
     option,
@@ -206,7 +207,7 @@ def test_grids_contract(nv, vmax, length, nx):
             assert ps.shape == (int(nx), grid.nv)
 
 
-@settings(**SETTINGS, max_examples=25)
+@settings(**SETTINGS, max_examples=examples(0.5))
 @given(st.floats(0.2, 1.0), st.sampled_from([1.0, 10.0, 100.0, 1e-30, 1e30]),
        st.one_of(any_float(), st.floats(-3, 3)), st.one_of(any_float(), st.floats(0, 5)))
 def test_linear_and_fluctuating_contract(r, tau, k, window):

@@ -19,6 +19,7 @@ from tests.contract import (
     any_float,
     call_cli,
     check_cli_contract,
+    examples,
     inside_empty_directory,
     number_text,
     option,
@@ -52,7 +53,7 @@ def _argv(model: str, opts) -> list[str]:
     return argv
 
 
-@settings(**SETTINGS, max_examples=30)
+@settings(**SETTINGS, max_examples=examples(0.6))
 @given(st.tuples(*common, option("--t-end", t_end),
                  option("--tau", number_text(st.sampled_from([1.0, 10.0, 100.0]))),
                  option("--delta", number_text(st.sampled_from([1e-3, 0.0, 0.1]))),
@@ -61,14 +62,14 @@ def test_ring_contract(opts):
     run_particles(_argv("ring", opts))
 
 
-@settings(**SETTINGS, max_examples=30)
+@settings(**SETTINGS, max_examples=examples(0.6))
 @given(st.tuples(*common, option("--t-end", t_end),
                  option("--delta", number_text(st.sampled_from([1e-3, 0.0, 0.1])))))
 def test_walls_contract(opts):
     run_particles(_argv("walls", opts))
 
 
-@settings(**SETTINGS, max_examples=30)
+@settings(**SETTINGS, max_examples=examples(0.6))
 @given(st.tuples(*common, option("--t-end", t_end),
                  option("--tau", number_text(st.sampled_from([1.0, 10.0, 100.0]))),
                  option("--mode", st.sampled_from(["1d", "homogeneous", "2d", "3d"])),

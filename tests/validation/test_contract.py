@@ -9,10 +9,11 @@ import os
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tests.contract import call_cli, check_cli_contract, inside_empty_directory
+from tests.contract import call_cli, check_cli_contract, examples, inside_empty_directory
 from validation.__main__ import main
 
-SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow], max_examples=20)
+SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow],
+                max_examples=examples(0.4))
 
 bad_argv = st.one_of(
     st.tuples(st.just("--only"), st.text(min_size=1, max_size=8).filter(
