@@ -224,7 +224,8 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         summary["dt"] = None                # no fixed step: see splitting_*
         summary.update(splitting_error_estimate=float(sp["split_error_sum"]),
                        splitting_estimates=int(sp["split_estimates"]),
-                       splitting_rejected=int(sp["split_rejected"]))
+                       splitting_rejected=int(sp["split_rejected"]),
+                       splitting_floor_hits=int(sp["split_floor_hits"]))
     return summary
 
 
