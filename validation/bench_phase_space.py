@@ -6,13 +6,15 @@
 * pair-cell updates per second of the collision kernel on nx = 256 rows, serial and threaded;
 * at tau = 0.01 (stiff bath), our solver against py-pde's adaptive explicit Runge-Kutta at the
   same accuracy: right-hand-side evaluations and wall time;
-* peak memory of an nx = 1024, nv = 256 run (in a subprocess).
+* peak memory of an nx = 1024, nv = 256 run (in a subprocess);
+* the paper-scale ring, explicit against shift transport (:func:`paper_scale`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -24,7 +26,9 @@ import pde
 from kinetic import CollisionOperator, Parameters, VelocityGrid
 from kinetic.phase_space import (
     FokkerPlanckBoltzmannPDE,
+    MomentsTracker,
     StrangSplittingSolver,
+    default_dt,
     homogeneous_initial_state,
     phase_space_grid,
 )
@@ -111,6 +115,39 @@ def stiff_comparison(quick: bool) -> dict:
             "wall_ratio": rk_wall / o["wall_s"], "scan": ours}
 
 
+def paper_scale(t_end: float = 500.0) -> list[dict]:
+    """The paper-scale ring (r = 0.7, tau = 100, L = 200, nx = 512, nv = 128, records every
+    10) with either perturbation, explicit against shift transport, timed back to back in
+    this run: wall time, steps, local sub-steps, and the largest density difference between
+    the two over the records (relative to the initial perturbation)."""
+    p = Parameters(r=0.7, tau=100.0)
+    vg = VelocityGrid(128, p.expected_vmax())
+    grid = phase_space_grid(200.0, 512, vg)
+    rows = []
+    for label, pert in (("mode 3, 5 %", {"mode": 3, "amplitude": 0.05}),
+                        ("random 1 %", {"random": 0.01, "seed": 1})):
+        out = {}
+        for transport in ("explicit", "shift"):
+            state = homogeneous_initial_state(p, grid, **pert)
+            tracker = MomentsTracker(p, interrupts=10.0)
+            solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), transport=transport)
+            dt = 10.0 / math.ceil(10.0 / default_dt(p, grid, state.data))
+            t0 = time.perf_counter()
+            pde.Controller(solver, t_range=t_end, tracker=[tracker]).run(state, dt=dt)
+            out[transport] = {"wall_s": time.perf_counter() - t0,
+                              "steps": int(solver.info["steps"]),
+                              "local_substeps": int(solver.info["local_substeps"]),
+                              "density": tracker.series()["density"]}
+        n_e, n_s = out["explicit"]["density"], out["shift"]["density"]
+        pert0 = float(np.abs(n_e[0] - n_e[0].mean()).max())
+        rows.append({"perturbation": label, "t_end": t_end,
+                     **{f"{tr}_{k}": out[tr][k] for tr in out for k in
+                        ("wall_s", "steps", "local_substeps")},
+                     "speedup": out["explicit"]["wall_s"] / out["shift"]["wall_s"],
+                     "density_difference": float(np.abs(n_e - n_s).max()) / pert0})
+    return rows
+
+
 MEMORY_SCRIPT = """
 import resource, numpy as np
 from kinetic import Parameters, VelocityGrid
@@ -146,7 +183,8 @@ def main(argv: list[str] | None = None) -> int:
            "exponent_nx": ex_nx, "exponent_nv": ex_nv,
            "pair_updates_serial": pair_updates(False, reps),
            "pair_updates_parallel": pair_updates(True, reps),
-           "stiff": stiff_comparison(a.quick), "memory_mb_1024x256": memory_mb()}
+           "stiff": stiff_comparison(a.quick), "memory_mb_1024x256": memory_mb(),
+           "paper_scale": paper_scale(100.0 if a.quick else 500.0)}
     print("| nx | nv | seconds per step |")
     print("|---:|---:|---:|")
     for r in res["step_cost"]:
@@ -161,6 +199,12 @@ def main(argv: list[str] | None = None) -> int:
           f"{s['ours_wall_s']:.3f} s: {s['eval_ratio']:.0f}x fewer evaluations, "
           f"{s['wall_ratio']:.0f}x faster")
     print(f"peak memory, nx = 1024, nv = 256: {res['memory_mb_1024x256']:.0f} MB")
+    for r in res["paper_scale"]:
+        print(f"paper scale to t = {r['t_end']:g}, {r['perturbation']}: explicit "
+              f"{r['explicit_wall_s']:.1f} s ({r['explicit_local_substeps']} local sub-steps), "
+              f"shift {r['shift_wall_s']:.1f} s ({r['shift_local_substeps']}): "
+              f"{r['speedup']:.2f}x; density difference {r['density_difference']:.2e} of the "
+              "initial perturbation")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(res, f, indent=1, default=float)
