@@ -73,7 +73,7 @@ from .grid import VelocityGrid
 from .kernels.collision import collide_row
 from .kernels.noise import collision_jacobian_parts_row, collision_noise_row
 from .operators import BathOperator, CollisionOperator
-from .params import ParameterError, Parameters
+from .params import SCALE_MAX, ParameterError, Parameters
 
 
 def bath_noise(L_bath: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -143,8 +143,13 @@ class FluctuatingFPB:
         if params.free_cooling:
             raise ParameterError("fluctuations are around a driven steady state; tau = inf "
                                  "has none")
-        if not (window >= 0 and math.isfinite(window)):
-            raise ParameterError(f"window = {window!r} is invalid; valid range [0, inf)")
+        try:
+            ok = 0 <= float(window) <= SCALE_MAX
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ParameterError(f"window = {window!r} is invalid; valid range [0, "
+                                 f"{SCALE_MAX:g}]")
         if steady is None:
             from .steady import steady_state
 
@@ -228,19 +233,30 @@ class FluctuatingFPB:
             D = LinearizedFPB(self.params, 0.0, self.grid, steady=self.steady
                               ).diffusion_coefficient()
             norm = float(np.abs(self.operator(0.0)).sum(axis=1).max())
-            self._k_min = math.sqrt(np.finfo(float).eps * norm / (SK_ROUNDOFF * D))
+            k_min = math.sqrt(np.finfo(float).eps * norm / (SK_ROUNDOFF * D)) \
+                if D > 0 and math.isfinite(D) else math.inf
+            # no rate at all above round-off (r = 1 and a bath slower than eps): nothing
+            self._k_min = k_min if norm > 0 and k_min > 0 else math.inf
         return self._k_min
 
     def _check_k(self, k: float) -> float:
+        from .linear import max_wavenumber
+
         try:
             k = float(k)
         except (TypeError, ValueError):
             raise ParameterError(f"k = {k!r} is not a number") from None
         k_min = self.min_wavenumber()
-        if not (abs(k) >= k_min) or not math.isfinite(k):
+        k_max = max_wavenumber(self.params, self.grid, self.steady.temperature)
+        if not k_min < k_max:
+            raise ParameterError(
+                "no wavenumber is resolved at these parameters: the relaxation rates are "
+                f"below round-off (|k| would need {k_min:.3g} <= |k| <= {k_max:.3g})")
+        if not (k_min <= abs(k) <= k_max):
             raise ParameterError(f"k = {k:g} is out of range; valid range {k_min:.3g} <= |k| "
-                                 "< inf (below it round-off swamps the density mode's rate "
-                                 "D k^2; S(0) is structure_factor_k0)")
+                                 f"<= {k_max:.3g} (below it round-off swamps the density "
+                                 "mode's rate D k^2, S(0) being structure_factor_k0; above "
+                                 "it the streaming term's)")
         return k
 
     def structure_factor(self, k: float) -> float:

@@ -191,8 +191,13 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"particles: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
             sim = cls(params, a.seed)
         ckpt = a.checkpoint if a.checkpoint is not None else t_end / 20
-        sim.run(t_end, a.sample, a.snapshot, progress=not a.no_progress and None,
-                on_checkpoint=lambda s: io.save(s, out), checkpoint_interval=ckpt)
+        try:
+            sim.run(t_end, a.sample, a.snapshot, progress=not a.no_progress and None,
+                    on_checkpoint=lambda s: io.save(s, out), checkpoint_interval=ckpt)
+        except ParticleParameterError as exc:      # found during the run: files may exist
+            print(f"particles: error: {str(exc).splitlines()[0]}; {out} holds the last "
+                  "checkpoint", file=sys.stderr)
+            return 3
         summary = _clean(summarize(sim, t_equil))
         if summary.get("d2_resolved_by_bath_step") is False:
             print(f"particles: note: dt_bath = {params.dt_bath:g} resolves T and the kurtosis "
