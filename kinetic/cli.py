@@ -30,7 +30,7 @@ class _Parser(argparse.ArgumentParser):
         # argparse drops a "--" value (``--window=--`` gives []): refuse it as a value
         for token in (sys.argv[1:] if args is None else args):
             if isinstance(token, str) and token.startswith("--") and token.endswith("=--"):
-                raise UsageError(f"argument {token.split('=')[0]}: '--' is not a value")
+                raise UsageError(f"argument {token.split('=')[0]}: '--' is not a valid value")
         return super().parse_args(args, namespace)
 
     def error(self, message: str) -> None:  # one line, status 2

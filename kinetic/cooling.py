@@ -437,7 +437,7 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
     """
     if target is not None and not (0 < target < 1):
         raise ParameterError(f"target = {target!r} is invalid; valid range (0, 1)")
-    from .steady import available_memory, memory_needed
+    from .steady import refinement
 
     wall0 = time.perf_counter()
     refined: list[str] = []
@@ -450,15 +450,11 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
         rel = out.relative_error()
         if rel <= target:
             break
-        finer = VelocityGrid(2 * out.grid.nv, out.grid.vmax)
-        if finer.nv > nv_max or memory_needed(finer.nv) > 0.8 * available_memory():
-            out.converged = False
-            out.message = (f"the error target {target:g} is not met: estimated relative error "
-                           f"{rel:.3g} at nv = {out.grid.nv}, and nv = {finer.nv} is beyond "
-                           f"the cost bound (nv_max = {nv_max} or memory)")
+        finer, why = refinement(out.grid, rel, target, nv_max)
+        if finer is None:
+            out.converged, out.message = False, why
             break
-        refined.append(f"refined to nv = {finer.nv} (estimated relative error {rel:.3g} > "
-                       f"{target:g} at nv = {out.grid.nv})")
+        refined.append(why)
         grid, initial = finer, None
     if refined:
         out.message = "; ".join(refined + ([out.message] if out.message else []))

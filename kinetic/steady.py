@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .grid import VelocityGrid
+from .grid import MAX_NV, VelocityGrid
 from .homogeneous import HomogeneousFPB, HomogeneousSolver, tail_fraction
 from .moments import moments
 from .newton import newton
@@ -259,15 +259,11 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
                   result.kurtosis_error / result.kurtosis)
         if rel <= target:
             break
-        finer = VelocityGrid(2 * grid.nv, grid.vmax)
-        if finer.nv > nv_max or memory_needed(finer.nv) > 0.8 * available_memory():
-            result.converged = False
-            result.message = (f"the error target {target:g} is not met: estimated relative "
-                              f"error {rel:.3g} at nv = {grid.nv}, and nv = {finer.nv} is "
-                              f"beyond the cost bound (nv_max = {nv_max} or memory)")
+        finer, why = refinement(grid, rel, target, nv_max)
+        if finer is None:
+            result.converged, result.message = False, why
             break
-        refined.append(f"refined to nv = {finer.nv} (estimated relative error {rel:.3g} > "
-                       f"{target:g} at nv = {grid.nv})")
+        refined.append(why)
         grid = finer
         result = _solve(params, grid, tol, None, max_iter, fallback)
     if result.tail_fraction > tail_tol:
@@ -278,6 +274,20 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
         result.message = "; ".join(refined + ([result.message] if result.message else []))
     result.wall_s = time.perf_counter() - wall0
     return result
+
+
+def refinement(grid: VelocityGrid, rel: float, target: float, nv_max: int
+               ) -> tuple[VelocityGrid | None, str]:
+    """The grid of half the spacing (same range) for an error target that ``grid`` misses,
+    with the note that says so; or None and why not (beyond ``nv_max`` or the memory)."""
+    finer = VelocityGrid(2 * grid.nv, grid.vmax) if 2 * grid.nv <= MAX_NV else None
+    if finer is None or finer.nv > nv_max or \
+            memory_needed(finer.nv) > 0.8 * available_memory():
+        return None, (f"the error target {target:g} is not met: estimated relative error "
+                      f"{rel:.3g} at nv = {grid.nv}, and nv = {2 * grid.nv} is beyond the "
+                      f"cost bound (nv_max = {nv_max} or memory)")
+    return finer, (f"refined to nv = {finer.nv} (estimated relative error {rel:.3g} > "
+                   f"{target:g} at nv = {grid.nv})")
 
 
 def _estimate_errors(result: SteadyStateResult, params: Parameters, tol: float,

@@ -26,6 +26,7 @@ from pathlib import Path
 
 from hypothesis import event, settings
 from hypothesis import strategies as st
+from hypothesis.errors import InvalidArgument
 
 #: the longest a single call may take before it counts as a hang
 CALL_BOUND_S = 120.0
@@ -162,7 +163,8 @@ def check_cli_contract(code: int, stdout: str, stderr: str, prog: str, workdir: 
                        json_out: bool = True) -> dict | None:
     """The contract of one CLI call (see the module docstring). Returns the JSON summary of
     a call that produced one."""
-    event(f"exit status {code}")
+    with contextlib.suppress(InvalidArgument):          # outside a hypothesis test
+        event(f"exit status {code}")
     assert "Traceback" not in stderr, stderr
     leftovers = [p for p in os.listdir(workdir) if p.endswith((".tmp", ".probe"))]
     assert not leftovers, f"temporary files left behind: {leftovers}"

@@ -224,3 +224,52 @@ def test_linear_and_fluctuating_contract(r, tau, k, window):
     if fl is not None and op is not None and k != 0:
         s = _api_call(lambda: fl.structure_factor(k))
         assert s is None or (math.isfinite(s) and s > 0)
+
+
+# ------------------------------------------------ the inputs that broke the contract (issue)
+@pytest.mark.parametrize("argv, named", [
+    (["steady", "--tf", "1e300"], "T_F"),                  # was an OverflowError
+    (["steady", "--tau", "1e-300"], "tau"),                # was converged with residual 2e287
+    (["modes", "--k", "1e300"], "k"),                      # was round-off as growth rates
+    (["steady", "--tau", "inf", "--vmax", "inf"], "vmax"),  # found by the harness
+    (["modes", "--k", "1", "--window=--"], "--window"),     # argparse's [] (harness)
+])
+def test_refused_with_the_parameter_named(argv, named):
+    with inside_empty_directory() as d:
+        code, out, err = call_cli(main, argv + ["--no-plot", "--out", "x.h5"])
+        assert code == 2 and os.listdir(d) == []
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and named in lines[0] and "valid" in lines[0], err
+
+
+def test_config_that_is_not_utf8_is_one_line():
+    with inside_empty_directory() as d:
+        (d / "bad.toml").write_bytes(b"[physics]\nr = 0.7\xff\n")
+        code, out, err = call_cli(main, ["run", "bad.toml"])
+        assert code == 2 and "UTF-8" in err and len(err.strip().splitlines()) == 1
+        assert sorted(os.listdir(d)) == ["bad.toml"]
+
+
+def test_cooling_state_meets_its_error_target():
+    """--tol for the cooling state: the grid is refined until the target is met (r = 0.9:
+    the default grid's bound is 1.6 %), or converged is false with the reason (exit 1)."""
+    import json
+
+    doc = run_kinetic(["steady", "--tau", "inf", "--r", "0.9", "--tol", "1e-3", "--json",
+                       "--no-plot", "--out", "c.h5"])
+    assert doc["converged"] and doc["kurtosis_error"] / doc["kurtosis"] <= 1e-3
+    assert doc["cooling_rate_error"] / doc["cooling_rate"] <= 1e-3
+    assert doc["nv"] > 344 and "refined" in doc["message"] and "bounds" in \
+        doc["error_convention"]
+    with inside_empty_directory():
+        code, out, err = call_cli(main, ["steady", "--tau", "inf", "--r", "0.9", "--tol",
+                                         "1e-3", "--nv-max", "700", "--json", "--no-plot"])
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert code == 1 and not doc["converged"] and "not met" in doc["message"]
+    # the bound holds: the default grid's kurtosis against the target's converged one
+    default = run_kinetic(["steady", "--tau", "inf", "--r", "0.9", "--json", "--no-plot",
+                           "--out", "d.h5"])
+    fine = run_kinetic(["steady", "--tau", "inf", "--r", "0.9", "--tol", "1e-3", "--json",
+                        "--no-plot", "--out", "f.h5"])
+    measured = abs(default["kurtosis"] - fine["kurtosis"])
+    assert measured + fine["kurtosis_error"] <= default["kurtosis_error"]

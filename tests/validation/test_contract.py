@@ -33,3 +33,15 @@ def test_report_cli_refuses_bad_input(argv):
             return
         assert code == 2, (argv, err)
         check_cli_contract(code, out, err, "validation", d, before, json_out=False)
+
+
+def test_unreachable_scheduler_is_one_line_within_seconds():
+    import time
+
+    with inside_empty_directory() as d:
+        t0 = time.perf_counter()
+        code, out, err = call_cli(main, ["--quick", "--scheduler", "tcp://127.0.0.1:1",
+                                         "--out", "rep"])
+        assert time.perf_counter() - t0 < 15
+        assert code == 2 and len(err.strip().splitlines()) == 1 and "unreachable" in err
+        assert os.listdir(d) == []                 # not even the output directory
