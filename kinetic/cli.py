@@ -125,7 +125,72 @@ def build_parser() -> argparse.ArgumentParser:
                     help="local error tolerance per step (overrides [run] rtol; default 1e-4)")
     rn.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     rn.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    sn = sub.add_parser("snapshots", help="P(x, v) of a phase-space run's stored snapshots: "
+                        "a figure at chosen snapshots, a GIF of n(x, t) and P(x, v, t)")
+    sn.add_argument("file", help="HDF5 file of a phase-space run with [output] snapshots")
+    sn.add_argument("--records", type=_int_list, default=None,
+                    help="snapshot indices for the figure (default: first, middle, last)")
+    sn.add_argument("--png", default=None, help="the figure (default FILE-snapshots.png)")
+    sn.add_argument("--gif", default=None, help="also write the animation here")
+    sn.add_argument("--fps", type=_float, default=5.0, help="frames per second of the GIF")
+    sn.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     return parser
+
+
+def _int_list(text: str) -> list[int]:
+    try:
+        values = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of "
+                                         "integers") from None
+    if not values:
+        raise argparse.ArgumentTypeError("an empty list")
+    return values
+
+
+def _cmd_snapshots(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .io import check_writable, load
+    from .phase_snapshots import (
+        PhaseSpaceRun,
+        animate_phase_run,
+        plot_phase_snapshots,
+        snapshot_summary,
+    )
+
+    path = Path(args.file)
+    if not path.is_file():
+        raise ParameterError(f"file {str(path)!r} not found")
+    try:
+        run = load(path)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ParameterError(f"cannot read {path}: {exc}") from None
+    if not isinstance(run, PhaseSpaceRun):
+        raise ParameterError(f"{path} holds no phase-space run")
+    if run.snapshots == 0:
+        run.phase_snapshot(0)                  # the one-line reason
+    records = args.records if args.records is not None else \
+        sorted({0, run.snapshots // 2, run.snapshots - 1})
+    for i in records:
+        if not -run.snapshots <= i < run.snapshots:
+            raise ParameterError(f"record {i} is invalid; valid: an integer in "
+                                 f"[{-run.snapshots}, {run.snapshots - 1}]")
+    if not (args.fps > 0 and math.isfinite(args.fps)):
+        raise ParameterError(f"fps = {args.fps!r} is invalid; valid range (0, inf)")
+    png = check_writable(args.png or path.with_name(path.stem + "-snapshots.png"))
+    gif = check_writable(args.gif) if args.gif else None
+    plot_phase_snapshots(run, records, png)
+    if gif is not None:
+        animate_phase_run(run, gif, args.fps)
+    summary = {**snapshot_summary(run), "records": records, "png": str(png),
+               "gif": None if gif is None else str(gif)}
+    if args.json:
+        print(json.dumps(_clean(summary)))
+    else:
+        print(f"{run.snapshots} snapshots of P(x, v) in {path}; wrote {png}"
+              + ("" if gif is None else f" and {gif}"))
+    return 0
 
 
 def _clean(d: dict) -> dict:
@@ -413,6 +478,8 @@ def main(argv: list[str] | None = None) -> int:
             return _cmd_steady(args)
         if args.command == "modes":
             return _cmd_modes(args)
+        if args.command == "snapshots":
+            return _cmd_snapshots(args)
         return _cmd_run(args)
     except UsageError as exc:
         print(f"kinetic: error: {exc}", file=sys.stderr)

@@ -20,7 +20,9 @@
                                                default: a fixed step within the CFL bound
                                                vmax dt/dx <= 1) or "shift" (any CFL, the
                                                steps set by rtol, kinetic.splitting))
-    [output]   file, interval                 (HDF5 path; time between records/checkpoints)
+    [output]   file, interval, snapshots      (HDF5 path; time between records/checkpoints;
+                                               phase space: P(x, v) stored every `snapshots`
+                                               records, chunked and compressed)
 
 Unknown sections or keys are rejected with the list of valid ones.
 """
@@ -42,7 +44,7 @@ SCHEMA: dict[str, dict[str, type | tuple]] = {
     "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
     "run": {"t_end": (int, float), "dt": (int, float), "rtol": (int, float),
             "tail_tol": (int, float), "nv_max": int, "cfl": (int, float), "transport": str},
-    "output": {"file": str, "interval": (int, float)},
+    "output": {"file": str, "interval": (int, float), "snapshots": int},
 }
 
 
@@ -68,6 +70,7 @@ class RunConfig:
     tail_tol: float = 1e-6
     nv_max: int = 4096
     transport: str = "explicit"
+    snapshots: int | None = None
 
     @property
     def phase_space(self) -> bool:
@@ -167,6 +170,14 @@ def parse_config(path: str | Path) -> RunConfig:
     if not (interval > 0 and math.isfinite(interval)):
         raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
                           "(0, inf)")
+    snapshots = out.get("snapshots")
+    if snapshots is not None:
+        if not 1 <= snapshots <= 10 ** 9:
+            raise ConfigError(f"{p}: [output] snapshots = {snapshots!r} is invalid; valid: "
+                              "an integer in [1, 1e9] (P is stored every that many records)")
+        if "nx" not in data.get("grid", {}):
+            raise ConfigError(f"{p}: [output] snapshots is for phase-space runs ([grid] nx, "
+                              "length); homogeneous runs store P at every record")
     gc = data.get("grid", {})
     init = dict(data.get("initial", {}))
     if ("nx" in gc) != ("length" in gc):
@@ -190,4 +201,4 @@ def parse_config(path: str | Path) -> RunConfig:
     return RunConfig(params, grid, t_end, None if dt is None else float(dt), cfl, T0,
                      str(out.get("file", p.with_suffix(".h5").name)), interval, text,
                      gc.get("nx"), None if "length" not in gc else float(gc["length"]), init,
-                     rtol, tail_tol, nv_max, transport)
+                     rtol, tail_tol, nv_max, transport, snapshots)

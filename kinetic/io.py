@@ -227,6 +227,10 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
                 setattr(res, k, float(r[k]))
             res.error_target = float(r.get("error_target", math.nan))
             return res
+        if kind == "phase-space":
+            from .phase_snapshots import PhaseSpaceRun
+
+            return PhaseSpaceRun.from_file(path)
         c = f["checkpoint"].attrs
         cgrid = VelocityGrid(int(c["nv"]), float(c["vmax"]))
         snaps, grids = _read_snapshots(f)

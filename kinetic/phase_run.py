@@ -26,6 +26,7 @@ from .homogeneous import tail_fraction
 from .io import atomic_path
 from .operators import CollisionOperator
 from .params import ParameterError, Parameters
+from .phase_snapshots import write_snapshots
 from .phase_space import (
     FokkerPlanckBoltzmannPDE,
     MomentsTracker,
@@ -46,7 +47,9 @@ SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "v
 def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: dict,
                    P: np.ndarray, t: float, config_text: str, dt: float,
                    local_level: int | None = None, transport: str = "explicit",
-                   splitting: dict | None = None) -> None:
+                   splitting: dict | None = None, snapshots: dict | None = None) -> None:
+    """Write the whole file (atomically). ``snapshots``: {"every": K, "previous": the file
+    whose stored snapshots are kept (or None), "P": P to append (or None)}."""
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update({"format": "granular-fpb/kinetic", "kind": KIND, "version": __version__,
                         "created": _dt.datetime.now(_dt.UTC).isoformat(),
@@ -67,6 +70,8 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
         c.attrs["local_level"] = -1 if local_level is None else int(local_level)
         c.attrs["transport"] = transport
         c.attrs["splitting"] = json.dumps(splitting or {})
+        if snapshots is not None:
+            write_snapshots(f, snapshots["previous"], snapshots["every"], snapshots["P"], t)
 
 
 def load_phase_run(path) -> dict:
@@ -186,13 +191,22 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     moments = MomentsTracker(params, interrupts=cfg.interval)
     series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
 
+    # snapshots: kept from the resumed file, or from this run's own earlier writes
+    snap_state = {"written": prev is not None}
+
     def write(P: np.ndarray, t: float) -> None:
         s = moments.series()
         keep = s["t"] > (t0 + 1e-9 if prev is not None else -1.0)
         merged = {k: list(series[k]) + list(np.asarray(s[k])[keep]) for k in SERIES}
+        snaps = None
+        if cfg.snapshots is not None:
+            record = len(merged["t"]) - 1
+            snaps = {"every": cfg.snapshots, "previous": out if snap_state["written"] else None,
+                     "P": P if record % cfg.snapshots == 0 else None}
         save_phase_run(out, params, grid, merged, P, t, cfg.text, dt,
                        solver.info.get("local_level"), cfg.transport,
-                       solver.info.get("splitting"))
+                       solver.info.get("splitting"), snaps)
+        snap_state["written"] = True
 
     trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
                                             cfg.interval)]

@@ -257,3 +257,43 @@ def test_cli_phase_space_vmax_warning(tmp_path):
                                      "nv = 32\nvmax = 0.8\n[run]\nt_end = 0.5\n")
     out = run_cli("run", "c.toml", cwd=tmp_path)
     assert out.returncode == 0 and "too small for the initial state" in out.stderr
+
+
+def test_cli_phase_space_snapshots_resume_figure_and_gif(tmp_path):
+    """[output] snapshots = K stores P every K records (chunked, compressed); load gives
+    phase_snapshot(i); a resumed run keeps the snapshots and equals the uninterrupted one;
+    `kinetic snapshots` writes the figure and a GIF; a file without snapshots is refused."""
+    pert = "{mode = 1, amplitude = 0.05}"
+    for name, t_end, file in (("full", 24.0, "f.h5"), ("part", 12.0, "p.h5"),
+                              ("rest", 24.0, "p.h5")):
+        text = PHASE.format(pert=pert, t_end=t_end, file=file).replace(
+            "interval = 4.0", "interval = 4.0\nsnapshots = 2")
+        (tmp_path / f"{name}.toml").write_text(text)
+    assert run_cli("run", "full.toml", cwd=tmp_path).returncode == 0
+    assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
+    assert run_cli("run", "rest.toml", "--resume", cwd=tmp_path).returncode == 0
+    full, resumed = kinetic.load(tmp_path / "f.h5"), kinetic.load(tmp_path / "p.h5")
+    assert np.array_equal(full.snapshot_times, [0.0, 8.0, 16.0, 24.0])
+    assert np.array_equal(resumed.snapshot_times, full.snapshot_times)
+    for i in range(full.snapshots):
+        assert np.array_equal(full.phase_snapshot(i)[2], resumed.phase_snapshot(i)[2])
+    x, v, P, t = full.phase_snapshot(-1)
+    assert t == 24.0 and np.array_equal(P, full.P)          # the last record is t_end
+    n = P.sum(axis=1) * (v[1] - v[0])
+    assert np.allclose(n, full.series["density"][-1], rtol=0, atol=1e-14)
+    with h5py.File(tmp_path / "f.h5") as f:
+        d = f["snapshots/P"]
+        assert d.chunks == (1,) + P.shape and d.compression == "gzip"
+    with pytest.raises(kinetic.ParameterError):
+        full.phase_snapshot(4)
+    out = run_cli("snapshots", "f.h5", "--records", "0,3", "--gif", "f.gif", "--json",
+                  cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["snapshots"] == 4
+    assert (tmp_path / "f-snapshots.png").exists()
+    assert (tmp_path / "f.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    (tmp_path / "plain.toml").write_text(PHASE.format(pert=pert, t_end=8.0, file="n.h5"))
+    assert run_cli("run", "plain.toml", cwd=tmp_path).returncode == 0
+    out = run_cli("snapshots", "n.h5", cwd=tmp_path)
+    assert out.returncode == 2 and "snapshots = K" in out.stderr
+    assert not (tmp_path / "n-snapshots.png").exists()
