@@ -19,7 +19,9 @@ every record time is hit exactly. The two bounds:
   for hard rods), which the embedded error estimate of ETD-RK2 does not see in time: it grows in
   tail cells that hold next to no mass. Measured at r = 0.7, tau = 100 on nv = 128
   (nu_max = 2.84): 400 steps from the steady state stay at round-off at h = 0.8 and overflow at
-  h = 1.0; the cap, 1.8 / nu_max = 0.63, keeps a margin.
+  h = 1.0; the cap, 1.8 / nu_max = 0.63, keeps a margin. nu_max is taken at the start of
+  every segment (a state that clusters within one record interval raises it; the local
+  step's embedded error estimate is then what catches a tail that starts to grow).
 * **The splitting error**, by step doubling: one step of h against two of h/2; for order 2
   their difference is 3/4 of the error of one step of h (the fine pair's is a quarter of it),
   and 4/3 of it is what the plain steps of h that follow are charged. Its norm is

@@ -19,7 +19,8 @@ bad_argv = st.one_of(
     st.tuples(st.just("--only"), st.text(min_size=1, max_size=8).filter(
         lambda s: s.strip(",").strip() and not s.startswith("-"))).map(list),
     st.tuples(st.just("--scheduler"), st.sampled_from(
-        ["tcp://127.0.0.1:1", "garbage", "tcp://127.0.0.1:", "inproc://x", "::::"])).map(list),
+        # the unreachable address costs the 5 s timeout: its own test below
+        ["garbage", "tcp://127.0.0.1:", "inproc://x", "::::"])).map(list),
     st.sampled_from([["--nonsense"], ["--quick", "extra"], ["--only"]]))
 
 
