@@ -122,7 +122,10 @@ def tail_masses(f: np.ndarray, grid: VelocityGrid, sigmas=(3.0, 4.0)) -> list[fl
     c, dc = grid.v, grid.dv
     n = f.sum() * dc
     u = (c * f).sum() * dc / n
-    s = math.sqrt(((c - u) ** 2 * f).sum() * dc / n)
+    var = ((c - u) ** 2 * f).sum() * dc / n
+    if not (n > 0 and var > 0 and math.isfinite(var)):
+        return [math.nan for _ in sigmas]       # no distribution (a failed solve)
+    s = math.sqrt(var)
     out = []
     for k in sigmas:
         # fraction of each cell beyond |c - u| = k s
@@ -487,6 +490,11 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
         warnings.append(f"Newton from a Gaussian failed ({message}); relaxed in time ({why}) "
                         f"and restarted Newton: {'converged' if ok else message2}")
         message = warnings[-1]
+    if ok and not (np.all(np.isfinite(f)) and f.min() >= -1e-12 * f.max()):
+        ok = False
+        message = (f"the solution is not a distribution on this grid (min f = {f.min():.3g}, "
+                   f"max f = {f.max():.3g}; cmax = {grid.vmax:g}, nv = {grid.nv}): widen the "
+                   "range or refine it")
     out = CoolingStateResult(params, grid, f, ok, res, its, 0.0, message=message,
                              warnings=warnings)
     nums = _state_numbers(eq, f)
