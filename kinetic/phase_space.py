@@ -257,7 +257,6 @@ class StrangSplittingSolver(SolverBase):
 
         return stepper
 
-
     def _make_shift_stepper(self, state: pde.ScalarField):
         """Transport at any CFL (:mod:`kinetic.splitting`): the steps are set by the
         splitting error and the local step, not by dx / vmax; ``dt`` is not used."""

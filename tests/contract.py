@@ -159,8 +159,7 @@ def non_finite_fields(value, path: str = "") -> list[str]:
 
 
 def check_cli_contract(code: int, stdout: str, stderr: str, prog: str, workdir: Path,
-                       before: set[str], outputs: Callable[[dict], set[str]] | None = None,
-                       json_out: bool = True) -> dict | None:
+                       before: set[str], json_out: bool = True) -> dict | None:
     """The contract of one CLI call (see the module docstring). Returns the JSON summary of
     a call that produced one."""
     with contextlib.suppress(InvalidArgument):          # outside a hypothesis test
