@@ -156,9 +156,16 @@ class LinearizedFPB:
         for i in order:
             dt = times[i] - t
             if dt > 0:
-                x = scipy.linalg.expm(L * dt) @ x
+                with np.errstate(over="ignore", invalid="ignore"):   # refused below
+                    x = scipy.linalg.expm(L * dt) @ x
                 t = times[i]
             out[i] = x.sum() / n0
+        if not np.all(np.isfinite(out)):
+            norm = float(np.abs(L).sum(axis=1).max())
+            raise ParameterError(
+                f"the density response is not representable at these times: exp(L_k t) "
+                f"overflows with ||L_k|| = {norm:.3g} (the bath's rate T_F/(tau dv^2)); valid: "
+                f"times t with ||L_k|| t below about 1e15, here t <= {1e15 / norm:.3g}")
         return out
 
     def null_vector(self) -> np.ndarray:
