@@ -44,15 +44,24 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
 
 
-def _float_list(text: str) -> list[float]:
+def _list_of(convert, what: str, text: str) -> list:
+    """A comma-separated list of ``convert``-able items (argparse type helper)."""
     try:
-        values = [float(x) for x in text.split(",") if x.strip()]
+        values = [convert(x) for x in text.split(",") if x.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of "
-                                         "numbers") from None
+                                         f"{what}") from None
     if not values:
         raise argparse.ArgumentTypeError("an empty list")
     return values
+
+
+def _float_list(text: str) -> list[float]:
+    return _list_of(float, "numbers", text)
+
+
+def _int_list(text: str) -> list[int]:
+    return _list_of(int, "integers", text)
 
 
 def _int(text: str) -> int:
@@ -135,17 +144,6 @@ def build_parser() -> argparse.ArgumentParser:
     sn.add_argument("--fps", type=_float, default=5.0, help="frames per second of the GIF")
     sn.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     return parser
-
-
-def _int_list(text: str) -> list[int]:
-    try:
-        values = [int(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of "
-                                         "integers") from None
-    if not values:
-        raise argparse.ArgumentTypeError("an empty list")
-    return values
 
 
 def _cmd_snapshots(args: argparse.Namespace) -> int:
