@@ -167,9 +167,9 @@ def parse_config(path: str | Path) -> RunConfig:
         raise ConfigError(f"{p}: [run] nv_max = {nv_max} is below the grid's nv = {grid.nv}")
     out = data.get("output", {})
     interval = float(out.get("interval", t_end / 100))
-    if not (interval > 0 and math.isfinite(interval)):
+    if not 0 < interval <= t_end:
         raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
-                          "(0, inf)")
+                          f"(0, t_end = {t_end:g}]")
     snapshots = out.get("snapshots")
     if snapshots is not None:
         if not 1 <= snapshots <= 10 ** 9:

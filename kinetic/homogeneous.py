@@ -485,9 +485,9 @@ class HomogeneousSolver:
             least = (t_end - t0) * nu / 2.0
             if least > MAX_STEPS:
                 raise ParameterError(
-                    f"t_end = {t_end:g} needs at least {least:.3g} steps (the collision step "
-                    f"is bounded by 2/nu_max = {2.0 / nu:.3g}); valid: at most {MAX_STEPS:.0e} "
-                    "steps (the steady state itself: kinetic steady)")
+                    f"t_end = {t_end:g} needs more than {MAX_STEPS:.0e} steps (the collision "
+                    f"step is bounded by 2/nu_max = {2.0 / nu:.3g}); valid: t_end - t0 <= "
+                    f"{MAX_STEPS * 2.0 / nu:.3g} (the steady state itself: kinetic steady)")
         if resume is not None:
             series = {k: list(resume.series[k]) for k in SERIES_KEYS}
             snaps, grids = list(resume.snapshots), list(resume.snapshot_grids)

@@ -178,6 +178,15 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         dt = prev["dt"]                   # the step of the run being continued
     else:
         dt = cfg.dt if cfg.dt is not None else default_dt(params, grid, state.data, cfg.cfl)
+        dt = float(dt)
+        if cfg.transport == "explicit" and (cfg.t_end - t0) / dt > MAX_STEPS:
+            raise ParameterError(f"t_end = {cfg.t_end:g} needs more than {MAX_STEPS:.0e} steps "
+                                 f"of dt = {dt:.3g} (the transport CFL step); valid: t_end - t0 "
+                                 f"<= {MAX_STEPS * dt:.3g}")
+        if cfg.interval / dt > MAX_STEPS:   # one record interval alone is too many steps
+            raise ParameterError(f"[output] interval = {cfg.interval:g} needs more than "
+                                 f"{MAX_STEPS:.0e} steps of dt = {dt:.3g} (the transport CFL "
+                                 f"step); valid: interval <= {MAX_STEPS * dt:.3g}")
         dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
     steps = (cfg.t_end - t0) / dt
     if cfg.transport == "shift":            # the split step is bounded by the collisions

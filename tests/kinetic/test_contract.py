@@ -273,3 +273,18 @@ def test_cooling_state_meets_its_error_target():
                         "--no-plot", "--out", "f.h5"])
     measured = abs(default["kurtosis"] - fine["kurtosis"])
     assert measured + fine["kurtosis_error"] <= default["kurtosis_error"]
+
+
+@pytest.mark.parametrize("body, named", [
+    # found by the harness (an OverflowError): a record interval of 1e308 steps of dt
+    ("[run]\nt_end = 1.0\n[output]\ninterval = 1e308\n", "interval"),
+    ("[run]\nt_end = 1e308\n[output]\ninterval = 1e308\n", "t_end"),
+    ("[run]\nt_end = 1e300\n", "t_end"),
+])
+def test_run_record_interval_is_bounded(body, named):
+    with inside_empty_directory() as d:
+        (d / "c.toml").write_text("[grid]\nnx = 4\nlength = 1.0\n" + body)
+        code, out, err = call_cli(main, ["run", "c.toml"])
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1 and named in lines[0] and "valid" in lines[0], err
+        assert sorted(os.listdir(d)) == ["c.toml"]
