@@ -14,6 +14,8 @@ on 2 cores (estimated from the per-run costs, see the README).
 from __future__ import annotations
 
 import argparse
+import asyncio
+import concurrent.futures
 import html
 import json
 import sys
@@ -146,15 +148,22 @@ def scheduler_problem(address: str, timeout: float = SCHEDULER_TIMEOUT) -> str:
     """Why the scheduler at ``address`` cannot be used ("" if it answers within
     ``timeout`` seconds)."""
     try:
-        from dask.distributed import Client
+        from distributed.comm import connect
     except ImportError:
         return "the report runs its sweeps on Dask; install granular-fpb[report]"
-    try:
-        client = Client(address, timeout=f"{timeout}s")
+
+    async def probe() -> None:
+        comm = await connect(address, timeout=timeout)
+        await comm.close()
+
+    # a bare connection, not a Client: a Client that failed to connect can deadlock in its
+    # finaliser when the garbage collector runs it later in the same process
+    try:   # in a thread of its own, so that a caller's running event loop does not matter
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:
+            pool.submit(asyncio.run, probe()).result()
     except Exception as exc:  # noqa: BLE001 - any failure to connect is one line
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         return f"unreachable within {timeout:g} s ({type(exc).__name__}: {text[:160]})"
-    client.close()
     return ""
 
 
