@@ -20,9 +20,12 @@
                                                default: a fixed step within the CFL bound
                                                vmax dt/dx <= 1) or "shift" (any CFL, the
                                                steps set by rtol, kinetic.splitting))
-    [output]   file, interval, snapshots      (HDF5 path; time between records/checkpoints;
-                                               phase space: P(x, v) stored every `snapshots`
-                                               records, chunked and compressed)
+    [output]   file, interval, snapshots,     (HDF5 path; time between records/checkpoints;
+               grid_errors                     phase space: P(x, v) stored every `snapshots`
+                                               records, chunked and compressed; grid_errors:
+                                               true/false, the estimates of the x and v grid
+                                               errors, kinetic.phase_errors; default on where
+                                               the grid allows)
 
 Unknown sections or keys are rejected with the list of valid ones.
 """
@@ -44,7 +47,7 @@ SCHEMA: dict[str, dict[str, type | tuple]] = {
     "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
     "run": {"t_end": (int, float), "dt": (int, float), "rtol": (int, float),
             "tail_tol": (int, float), "nv_max": int, "cfl": (int, float), "transport": str},
-    "output": {"file": str, "interval": (int, float), "snapshots": int},
+    "output": {"file": str, "interval": (int, float), "snapshots": int, "grid_errors": bool},
 }
 
 
@@ -71,6 +74,7 @@ class RunConfig:
     nv_max: int = 4096
     transport: str = "explicit"
     snapshots: int | None = None
+    grid_errors: bool | None = None
 
     @property
     def phase_space(self) -> bool:
@@ -104,7 +108,7 @@ def parse_config(path: str | Path) -> RunConfig:
                 raise ConfigError(f"{p}: unknown key {key!r} in [{section}]; valid keys: "
                                   f"{', '.join(SCHEMA[section])}")
             want = SCHEMA[section][key]
-            if isinstance(value, bool) or not isinstance(value, want):
+            if (want is bool) != isinstance(value, bool) or not isinstance(value, want):
                 raise ConfigError(f"{p}: [{section}] {key} = {value!r} has the wrong type")
     phys = dict(data.get("physics", {}))
     tau = phys.get("tau", 100.0)
@@ -178,6 +182,10 @@ def parse_config(path: str | Path) -> RunConfig:
         if "nx" not in data.get("grid", {}):
             raise ConfigError(f"{p}: [output] snapshots is for phase-space runs ([grid] nx, "
                               "length); homogeneous runs store P at every record")
+    grid_errors = out.get("grid_errors")
+    if grid_errors is not None and "nx" not in data.get("grid", {}):
+        raise ConfigError(f"{p}: [output] grid_errors is for phase-space runs ([grid] nx, "
+                          "length); homogeneous runs estimate theirs with kinetic steady")
     gc = data.get("grid", {})
     init = dict(data.get("initial", {}))
     if ("nx" in gc) != ("length" in gc):
@@ -201,4 +209,4 @@ def parse_config(path: str | Path) -> RunConfig:
     return RunConfig(params, grid, t_end, None if dt is None else float(dt), cfl, T0,
                      str(out.get("file", p.with_suffix(".h5").name)), interval, text,
                      gc.get("nx"), None if "length" not in gc else float(gc["length"]), init,
-                     rtol, tail_tol, nv_max, transport, snapshots)
+                     rtol, tail_tol, nv_max, transport, snapshots, grid_errors)

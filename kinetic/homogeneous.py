@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg
 
 from .grid import VelocityGrid
+from .kernels import stabiliser
 from .moments import moments
 from .operators import BathOperator, CollisionOperator
 from .params import ParameterError, Parameters
@@ -370,6 +371,36 @@ def etd_step(E: np.ndarray, phi1: np.ndarray, phi2: np.ndarray, Q: Callable, P: 
     return A + corr, corr
 
 
+def stabilised_etd_step(E: np.ndarray, phi1: np.ndarray, phi2: np.ndarray,
+                        equation: HomogeneousFPB, P: np.ndarray,
+                        h: float) -> tuple[np.ndarray, np.ndarray]:
+    """ETD-RK2 with the explicit collisions stabilised for h nu_max > 2
+    (:mod:`kinetic.kernels.stabiliser`): with F = L P + Q(P) and D the damping (divide by
+    W = 1 + h nu s(h nu / Z0) per cell, then restore the increment's mass and momentum),
+
+        A       = P + h phi1(hL) D[F(P)]        = e^{hL} P + h phi1 (Q(P) + D[F] - F)
+        P_{n+1} = A + h phi2(hL) D[Q(A) - Q(P)],
+
+    which is the plain step where h nu << Z0 (second order), keeps every fixed point, conserves
+    mass exactly and is stable at any h. Rows P[row, k]; returns (P_new, error) as
+    :func:`etd_step`."""
+    rows = np.ascontiguousarray(np.atleast_2d(P), dtype=np.float64)
+    v = equation.grid.v
+    nu = equation.collision.frequency(rows)
+    W = np.empty_like(rows)
+    stabiliser.damping_weights(nu, h, W)
+    N0 = equation.collision(rows)
+    F0 = N0 + equation.bath(rows)
+    damped = np.empty_like(rows)
+    stabiliser.damp_conservative_rows(F0, W, rows, v, damped)
+    A = rows @ E.T + h * ((N0 + (damped - F0)) @ phi1.T)
+    dN = equation.collision(A) - N0
+    stabiliser.damp_conservative_rows(dN, W, rows, v, damped)
+    corr = h * (damped @ phi2.T)
+    out = A + corr
+    return (out[0], corr[0]) if P.ndim == 1 else (out, corr)
+
+
 class HomogeneousSolver:
     """Time-dependent solver of the homogeneous equation (ETD-RK2 with error control, see the
     module docstring); ``tau = inf`` is handed to :class:`kinetic.cooling.FreeCoolingSolver`
@@ -387,12 +418,15 @@ class HomogeneousSolver:
     scaled_cooling : with tau = inf, hand the run to the scaled free-cooling solver (True);
         False keeps the unscaled equation (no bath: ETD-RK2 is then Heun's method), which is
         what the phase-space solver's local step needs.
+    stabilised : use :func:`stabilised_etd_step`, stable at any step (the phase-space
+        solver's shift transport); the default plain ETD-RK2 needs h nu_max <= 2.
     """
 
     def __init__(self, params: Parameters, grid: VelocityGrid | None = None,
                  dt: float | None = None, rtol: float = DEFAULT_RTOL, *,
                  tail_tol: float = DEFAULT_TAIL_TOL, nv_max: int = DEFAULT_NV_MAX,
-                 parallel: bool = False, scaled_cooling: bool = True):
+                 parallel: bool = False, scaled_cooling: bool = True,
+                 stabilised: bool = False):
         if dt is not None and not (dt > 0 and math.isfinite(dt)):
             raise ParameterError(f"dt = {dt!r} is invalid; valid range (0, inf)")
         if not (0 < rtol < 1):
@@ -405,6 +439,7 @@ class HomogeneousSolver:
         self.tail_tol = tail_tol
         self.nv_max = int(nv_max)
         self.parallel = parallel
+        self.stabilised = stabilised
         self.extend = True        # follow the tails by extending the range (not in phase space)
         self.cooling = None
         if params.free_cooling and scaled_cooling:
@@ -438,6 +473,8 @@ class HomogeneousSolver:
             raise ParameterError("free cooling steps in scaled variables (kinetic.cooling)")
         seg = h if segment is None else segment
         E, phi1, phi2 = self.ladder.get(seg, level)
+        if self.stabilised and self.params.r < 1.0:
+            return stabilised_etd_step(E, phi1, phi2, self.equation, P, h)
         return etd_step(E, phi1, phi2, self.equation.collision, P, h)
 
     def first_level(self, P: np.ndarray, segment: float) -> int:

@@ -26,6 +26,7 @@ from .homogeneous import tail_fraction
 from .io import atomic_path
 from .operators import CollisionOperator
 from .params import ParameterError, Parameters
+from .phase_errors import companion_grids, estimate_grid_errors
 from .phase_snapshots import write_snapshots
 from .phase_space import (
     FokkerPlanckBoltzmannPDE,
@@ -35,7 +36,7 @@ from .phase_space import (
     homogeneous_initial_state,
     phase_space_grid,
 )
-from .splitting import COLLISION_STABILITY
+from .splitting import LONG_STEP_COLLISIONS
 
 KIND = "phase-space"
 #: the most steps a phase-space run accepts (1e8 steps of the smallest grid take days)
@@ -47,9 +48,13 @@ SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "v
 def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: dict,
                    P: np.ndarray, t: float, config_text: str, dt: float,
                    local_level: int | None = None, transport: str = "explicit",
-                   splitting: dict | None = None, snapshots: dict | None = None) -> None:
+                   splitting: dict | None = None, snapshots: dict | None = None,
+                   initial_density: np.ndarray | None = None,
+                   grid_errors: dict | None = None) -> None:
     """Write the whole file (atomically). ``snapshots``: {"every": K, "previous": the file
-    whose stored snapshots are kept (or None), "P": P to append (or None)}."""
+    whose stored snapshots are kept (or None), "P": P to append (or None)};
+    ``initial_density``: n(x) at t = 0 (the grid-error companions start from it);
+    ``grid_errors``: the per-record estimates of :mod:`kinetic.phase_errors`."""
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update({"format": "granular-fpb/kinetic", "kind": KIND, "version": __version__,
                         "created": _dt.datetime.now(_dt.UTC).isoformat(),
@@ -72,6 +77,12 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
         c.attrs["splitting"] = json.dumps(splitting or {})
         if snapshots is not None:
             write_snapshots(f, snapshots["previous"], snapshots["every"], snapshots["P"], t)
+        if initial_density is not None:
+            f.create_dataset("initial/density", data=initial_density)
+        if grid_errors is not None:
+            g = f.create_group("grid_errors")
+            for k, a in grid_errors.items():
+                g.create_dataset(k, data=np.asarray(a, dtype=np.float64))
 
 
 def load_phase_run(path) -> dict:
@@ -85,7 +96,10 @@ def load_phase_run(path) -> dict:
                 "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()],
                 "local_level": int(f["checkpoint"].attrs.get("local_level", -1)),
                 "transport": str(f["checkpoint"].attrs.get("transport", "explicit")),
-                "splitting": json.loads(f["checkpoint"].attrs.get("splitting", "{}"))}
+                "splitting": json.loads(f["checkpoint"].attrs.get("splitting", "{}")),
+                "initial_density": f["initial/density"][()] if "initial" in f else None,
+                "grid_errors": {k: f["grid_errors"][k][()] for k in f["grid_errors"]}
+                if "grid_errors" in f else None}
 
 
 class _CheckpointTracker(TrackerBase):
@@ -189,19 +203,26 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                                  f"step); valid: interval <= {MAX_STEPS * dt:.3g}")
         dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
     steps = (cfg.t_end - t0) / dt
-    if cfg.transport == "shift":            # the split step is bounded by the collisions
-        nu = CollisionOperator(params, cfg.grid).max_frequency(state.data) if params.r < 1 \
-            else 0.0
-        steps = (cfg.t_end - t0) * nu / COLLISION_STABILITY if nu > 0 else \
-            (cfg.t_end - t0) / cfg.interval
+    what = f"steps of dt = {dt:.3g} (the transport CFL step)"
+    if cfg.transport == "shift":            # the split steps follow the collisions' accuracy
+        rows = state.data
+        nu = float((CollisionOperator(params, cfg.grid).frequency(rows) * rows).sum()
+                   / rows.sum()) if params.r < 1 else 0.0
+        steps = max((cfg.t_end - t0) * nu / LONG_STEP_COLLISIONS, (cfg.t_end - t0) / cfg.interval)
+        what = (f"split steps (at most {LONG_STEP_COLLISIONS:g} mean collision times 1/nu = "
+                f"{1 / nu:.3g} each)" if nu > 0 else "records")
     if steps > MAX_STEPS:
-        raise ParameterError(f"t_end = {cfg.t_end:g} needs {steps:.3g} steps of dt = {dt:.3g} "
-                             f"(the transport CFL step); valid: at most {MAX_STEPS:.0e} steps")
+        raise ParameterError(f"t_end = {cfg.t_end:g} needs about {steps:.3g} {what}; valid: "
+                             f"at most {MAX_STEPS:.0e} steps")
     moments = MomentsTracker(params, interrupts=cfg.interval)
     series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
 
     # snapshots: kept from the resumed file, or from this run's own earlier writes
     snap_state = {"written": prev is not None}
+    initial_density = prev["initial_density"] if prev is not None else \
+        state.data.sum(axis=1) * grid.discretization[1]
+    errors = None
+    grid_errors, grid_errors_off = _grid_errors_wanted(cfg, grid, initial_density)
 
     def write(P: np.ndarray, t: float) -> None:
         s = moments.series()
@@ -214,7 +235,7 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                      "P": P if record % cfg.snapshots == 0 else None}
         save_phase_run(out, params, grid, merged, P, t, cfg.text, dt,
                        solver.info.get("local_level"), cfg.transport,
-                       solver.info.get("splitting"), snaps)
+                       solver.info.get("splitting"), snaps, initial_density, errors)
         snap_state["written"] = True
 
     trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
@@ -230,6 +251,12 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     final = controller.run(state, dt=dt)
     write(final.data, cfg.t_end)
     stored = load_phase_run(out)
+    if grid_errors:
+        profile = initial_density / initial_density.mean()
+        errors = estimate_grid_errors(params, grid, profile, stored["series"], cfg.t_end,
+                                      cfg.interval, cfg.rtol, cfg.transport)
+        write(final.data, cfg.t_end)
+        stored = load_phase_run(out)
     plot_phase_run(stored["series"], stored["x"], stored["v"], final.data, cfg.t_end,
                    out.with_name(out.stem + "-density.png"),
                    out.with_name(out.stem + "-P.png"))
@@ -242,6 +269,7 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                    local_substeps=int(solver.info.get("local_substeps", 0)),
                    step_error_estimate=float(solver.info.get("step_error_estimate", 0.0)),
                    rtol=cfg.rtol, warnings=warns, transport=cfg.transport)
+    summary.update(_grid_error_summary(errors, grid_errors_off, cfg))
     if cfg.transport == "shift":
         sp = solver.info["splitting"]
         summary["dt"] = None                # no fixed step: see splitting_*
@@ -250,6 +278,41 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                        splitting_rejected=int(sp["split_rejected"]),
                        splitting_floor_hits=int(sp["split_floor_hits"]))
     return summary
+
+
+def _grid_errors_wanted(cfg, grid: pde.CartesianGrid,
+                        initial_density: np.ndarray | None) -> tuple[bool, str]:
+    """(estimate the grid errors?, why not). Asked for explicitly on a grid that has no
+    companions: ParameterError; by default they are on wherever the grid has them."""
+    if cfg.grid_errors is False:
+        return False, "off ([output] grid_errors = false)"
+    if initial_density is None:
+        return False, "off: the resumed file does not hold the initial density"
+    try:
+        companion_grids(grid)
+    except ParameterError as exc:
+        if cfg.grid_errors:
+            raise
+        return False, f"off: {str(exc).split(';')[0]}"
+    return True, ""
+
+
+def _grid_error_summary(errors: dict | None, off: str, cfg) -> dict:
+    """The JSON's grid-error keys: the largest estimate over the records, per field and
+    direction, and their sum (x + v) as ``density_error``, ``energy_error`` and
+    ``dissipation_error``."""
+    if errors is None:
+        return {"grid_errors": off}
+    out: dict = {"grid_errors": "on"}
+    for key in ("density", "energy", "dissipation"):
+        ex, ev = np.asarray(errors[f"{key}_error_x"]), np.asarray(errors[f"{key}_error_v"])
+        out[f"{key}_error"] = float(np.max(ex + ev))
+        out[f"{key}_error_x"] = float(np.max(ex))
+        out[f"{key}_error_v"] = float(np.max(ev))
+    if "restart" in cfg.initial:
+        out["grid_errors"] = ("on; the companions start from the restart's density profile "
+                              "times their own steady state")
+    return out
 
 
 def _initial(cfg, grid: pde.CartesianGrid) -> pde.ScalarField:

@@ -63,7 +63,9 @@ def write_snapshots(f: h5py.File, previous: Path | None, every: int, P: np.ndarr
 class PhaseSpaceRun:
     """A stored phase-space run: the records (``series``: t, energy, dissipation, the energy
     balance residual per record; density, velocity, temperature per record and x cell), the
-    checkpoint P at ``t``, and the stored snapshots of P (if the run kept any)."""
+    checkpoint P at ``t``, the stored snapshots of P (if the run kept any) and the per-record
+    grid error estimates (``grid_errors``: density_error_x, ..., see
+    :mod:`kinetic.phase_errors`; None if the run made none)."""
 
     path: Path
     params: Parameters
@@ -77,6 +79,7 @@ class PhaseSpaceRun:
     snapshot_every: int | None = None
     version: str = ""
     config: str = ""
+    grid_errors: dict | None = None
 
     @classmethod
     def from_file(cls, path: str | os.PathLike) -> PhaseSpaceRun:
@@ -88,7 +91,7 @@ class PhaseSpaceRun:
             every = int(f["snapshots"].attrs["every"]) if "snapshots" in f else None
             version, config = str(f.attrs["version"]), str(f.attrs.get("config", ""))
         return cls(Path(path), d["params"], d["grid"], d["x"], d["v"], d["series"], d["P"],
-                   d["t"], times, every, version, config)
+                   d["t"], times, every, version, config, d["grid_errors"])
 
     @property
     def snapshots(self) -> int:

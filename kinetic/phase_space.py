@@ -264,9 +264,9 @@ class StrangSplittingSolver(SolverBase):
         vg = velocity_grid_of(grid)
         dx = float(grid.discretization[0])
         local = HomogeneousSolver(self.pde.params, vg, rtol=self.rtol,
-                                  parallel=self.pde.parallel, scaled_cooling=False)
+                                  parallel=self.pde.parallel, scaled_cooling=False,
+                                  stabilised=True)
         local.extend = False
-        collision = local.equation.collision
         info = self.info
         counts = {"steps": info["local_substeps"], "rejected": info["rejected_steps"],
                   "extensions": 0}
@@ -276,8 +276,6 @@ class StrangSplittingSolver(SolverBase):
             info["warnings"].append(message)
 
         def local_step(P: np.ndarray, h: float, st: dict) -> np.ndarray:
-            cap = st["local_cap"]
-            local.dt_max = cap if math.isfinite(cap) and cap < h else None
             lh = st["local_h"]
             local_state["P"] = P
             level = None if lh is None else max(0, math.ceil(math.log2(h / lh) - 1e-9))
@@ -294,9 +292,8 @@ class StrangSplittingSolver(SolverBase):
 
         params = self.pde.params
         controller = AdaptiveSplitting(
-            local_step, vg.v, dx, vg.dv,
-            (lambda P: collision.max_frequency(P)) if params.r < 1.0 else (lambda P: 0.0),
-            self.rtol, state=info["splitting"], cfl_step=dx / vg.vmax,
+            local_step, vg.v, dx, vg.dv, self.rtol, state=info["splitting"],
+            cfl_step=dx / vg.vmax,
             exact=params.r == 1.0 and params.free_cooling)
         info["splitting"] = controller.state
 

@@ -7,22 +7,14 @@ One split step of size h is
 with S the free streaming (:func:`kinetic.kernels.transport.stream_rows`: the integer part of
 the shift v h / dx exact, the fraction by the limited MUSCL-Hancock flux, so any CFL is stable,
 mass is conserved to round-off in every velocity column and positivity is kept) and L the local
-bath + collision step (the homogeneous solver's ETD-RK2 step on every x cell, error-controlled
-on its own; bath exact, collisions explicit).
+bath + collision step (the homogeneous solver's stabilised ETD-RK2 step on every x cell,
+error-controlled on its own; bath exact, collisions explicit and stabilised).
 
-The segment between two records is cut into the fewest equal pieces no longer than the local
-sub-step's cap (below), and each piece is advanced in dyadic steps h = piece / 2^level, so
-every record time is hit exactly. The two bounds:
-
-* **Stability of the explicit collisions.** The local sub-step is capped at
-  ``COLLISION_STABILITY / nu_max``, nu_max the largest loss frequency on the grid (about n vmax
-  for hard rods), which the embedded error estimate of ETD-RK2 does not see in time: it grows in
-  tail cells that hold next to no mass. Measured at r = 0.7, tau = 100 on nv = 128
-  (nu_max = 2.84): 400 steps from the steady state stay at round-off at h = 0.8 and overflow at
-  h = 1.0; the cap, 1.8 / nu_max = 0.63, keeps a margin. nu_max is taken at the start of
-  every segment (a state that clusters within one record interval raises it; the local
-  step's embedded error estimate is then what catches a tail that starts to grow).
-* **The splitting error**, by step doubling: one step of h against two of h/2; for order 2
+Each segment between two records is advanced in dyadic steps h = segment / 2^level, so every
+record time is hit exactly. The local step is stable at any h (its explicit collisions are
+stabilised where h nu > 1, :mod:`kinetic.kernels.stabiliser`) and controls its own error by
+sub-steps, so the split step is bounded only by the splitting error, estimated by step
+doubling: one step of h against two of h/2; for order 2
   their difference is 3/4 of the error of one step of h (the fine pair's is a quarter of it),
   and 4/3 of it is what the plain steps of h that follow are charged. Its norm is
   taken on the hydrodynamic fields that a run reports (the density, momentum and energy
@@ -37,8 +29,8 @@ every record time is hit exactly. The two bounds:
   is accepted when err <= rtol, and the step is refined by the usual factor
   0.9 (rtol / err)^(1/3) when not. The estimate is made at the first step and then after every
   ``CHECK_EVERY`` steps; between estimates the level holds, and it may coarsen by one at an
-  estimate where the next step's time is aligned to the coarser grid (level 0, h = piece, is
-  the coarsest).
+  estimate where the next step's time is aligned to the coarser grid (level 0, h = segment,
+  is the coarsest).
 
 The split step never refines below the explicit transport's step dx / vmax: there the
 difference of one and two steps is dominated by the transport's reconstruction error, which does
@@ -64,8 +56,10 @@ import numpy as np
 
 from .kernels.transport import stream_rows
 
-#: the local sub-step's cap, in units of 1 / nu_max (Heun's real stability bound is 2)
-COLLISION_STABILITY = 1.8
+#: the estimate of the fewest split steps a run can take, for refusing runs beyond MAX_STEPS:
+#: a split step of this many mean collision times (the longest measured at the paper's scale
+#: are about 2)
+LONG_STEP_COLLISIONS = 10.0
 #: steps between two estimates of the splitting error within one segment
 CHECK_EVERY = 16
 #: the perturbation below which the splitting error is measured against FLOOR |mean|
@@ -111,8 +105,7 @@ class AdaptiveSplitting:
     rtol : the splitting error accepted per step (norm above).
     """
 
-    def __init__(self, local_step: Callable, v: np.ndarray, dx: float, dv: float,
-                 max_frequency: Callable[[np.ndarray], float], rtol: float,
+    def __init__(self, local_step: Callable, v: np.ndarray, dx: float, dv: float, rtol: float,
                  state: dict | None = None, cfl_step: float = 0.0, exact: bool = False):
         self.local_step = local_step
         self.cfl_step = cfl_step
@@ -120,11 +113,10 @@ class AdaptiveSplitting:
         self.v = v
         self.dx = dx
         self.dv = dv
-        self.max_frequency = max_frequency
         self.rtol = rtol
         self.state = {"split_level": None, "local_h": None, "split_error_sum": 0.0,
                       "split_steps": 0, "split_rejected": 0, "split_estimates": 0,
-                      "local_cap": math.inf, "since_check": CHECK_EVERY,
+                      "since_check": CHECK_EVERY,
                       "split_floor_hits": 0, "split_error_step": 0.0}
         if state:
             self.state.update(state)
@@ -145,15 +137,7 @@ class AdaptiveSplitting:
     def advance(self, P: np.ndarray, segment: float) -> np.ndarray:
         """Advance P over one segment (from a record to the next): in m equal pieces, the
         fewest of length <= the local sub-step's cap, each in dyadic steps piece / 2^level."""
-        st = self.state
-        nu = float(self.max_frequency(P))
-        st["local_cap"] = COLLISION_STABILITY / nu if nu > 0 else math.inf
-        pieces = 1 if not math.isfinite(st["local_cap"]) else \
-            max(1, math.ceil(segment / st["local_cap"] * (1 - 1e-12)))
-        piece = segment / pieces
-        for _ in range(pieces):
-            P = self._advance_piece(P, piece)
-        return P
+        return self._advance_piece(P, segment)
 
     def _advance_piece(self, P: np.ndarray, piece: float) -> np.ndarray:
         st = self.state

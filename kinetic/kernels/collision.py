@@ -202,19 +202,30 @@ def collision_jacobian_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, J):
 
 @njit(cache=True, fastmath=False)
 def collision_frequency_rows(P, v, Lambda, kernel, nu):
-    """Loss frequency nu_k = Lambda int P(v') rate(|v_k - v'|) dv' (rate = |g| or 1)."""
+    """Loss frequency nu_k = Lambda int P(v') rate(|v_k - v'|) dv' (rate = |g| or 1), in
+    O(nv) per row: for hard rods nu_k = Lambda dv [v_k (S0_below - S0_above) - (S1_below -
+    S1_above)] with S0, S1 the sums of P and v P over the cells below and above k; for Maxwell
+    molecules nu_k = Lambda dv (sum P - P_k)."""
     nrows, nv = P.shape
     dv = v[1] - v[0]
     for row in range(nrows):
+        total0 = 0.0
+        total1 = 0.0
+        for m in range(nv):
+            total0 += P[row, m]
+            total1 += v[m] * P[row, m]
+        below0 = 0.0
+        below1 = 0.0
         for k in range(nv):
-            s = 0.0
-            for m in range(nv):
-                if kernel == HARD_RODS:
-                    s += abs(v[k] - v[m]) * P[row, m]
-                else:
-                    if m != k:
-                        s += P[row, m]
-            nu[row, k] = Lambda * s * dv
+            p = P[row, k]
+            if kernel == HARD_RODS:
+                above0 = total0 - below0 - p
+                above1 = total1 - below1 - v[k] * p
+                nu[row, k] = Lambda * dv * (v[k] * (below0 - above0) - (below1 - above1))
+            else:
+                nu[row, k] = Lambda * dv * (total0 - p)
+            below0 += p
+            below1 += v[k] * p
 
 
 @njit(cache=True, fastmath=False)
