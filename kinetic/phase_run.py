@@ -14,6 +14,7 @@ import datetime as _dt
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 import h5py
@@ -248,13 +249,17 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                                    transport=cfg.transport,
                                    splitting_state=prev["splitting"] if prev else None)
     controller = pde.Controller(solver, t_range=(t0, cfg.t_end), tracker=trackers)
+    started = time.perf_counter()
     final = controller.run(state, dt=dt)
+    wall = {"wall_s": time.perf_counter() - started}
     write(final.data, cfg.t_end)
     stored = load_phase_run(out)
     if grid_errors:
         profile = initial_density / initial_density.mean()
+        started = time.perf_counter()
         errors = estimate_grid_errors(params, grid, profile, stored["series"], cfg.t_end,
                                       cfg.interval, cfg.rtol, cfg.transport)
+        wall["grid_errors_wall_s"] = time.perf_counter() - started
         write(final.data, cfg.t_end)
         stored = load_phase_run(out)
     plot_phase_run(stored["series"], stored["x"], stored["v"], final.data, cfg.t_end,
@@ -269,7 +274,7 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                    local_substeps=int(solver.info.get("local_substeps", 0)),
                    step_error_estimate=float(solver.info.get("step_error_estimate", 0.0)),
                    rtol=cfg.rtol, warnings=warns, transport=cfg.transport)
-    summary.update(_grid_error_summary(errors, grid_errors_off, cfg))
+    summary.update(_grid_error_summary(errors, grid_errors_off, cfg), **wall)
     if cfg.transport == "shift":
         sp = solver.info["splitting"]
         summary["dt"] = None                # no fixed step: see splitting_*

@@ -185,6 +185,10 @@ class StrangSplittingSolver(SolverBase):
     ``info`` counts the local sub-steps and rejections and sums the local error estimates; a
     tail that reaches the outer tenth of the velocity range is reported in ``info["warnings"]``
     (the phase-space grid is fixed; it is not extended).
+
+    ``transport="shift"`` (:meth:`_make_shift_stepper`) streams at any CFL and takes the
+    steps of :class:`kinetic.splitting.AdaptiveSplitting`; its local step is the stabilised
+    ETD-RK2 (:func:`kinetic.homogeneous.stabilised_etd_step`), stable at any step.
     """
 
     name = "fpb-strang"
@@ -259,7 +263,8 @@ class StrangSplittingSolver(SolverBase):
 
     def _make_shift_stepper(self, state: pde.ScalarField):
         """Transport at any CFL (:mod:`kinetic.splitting`): the steps are set by the
-        splitting error and the local step, not by dx / vmax; ``dt`` is not used."""
+        splitting error and the local step's error (stabilised collisions, so no stability
+        bound), not by dx / vmax; ``dt`` is not used."""
         grid = state.grid
         vg = velocity_grid_of(grid)
         dx = float(grid.discretization[0])

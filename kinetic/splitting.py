@@ -14,23 +14,22 @@ Each segment between two records is advanced in dyadic steps h = segment / 2^lev
 record time is hit exactly. The local step is stable at any h (its explicit collisions are
 stabilised where h nu > 1, :mod:`kinetic.kernels.stabiliser`) and controls its own error by
 sub-steps, so the split step is bounded only by the splitting error, estimated by step
-doubling: one step of h against two of h/2; for order 2
-  their difference is 3/4 of the error of one step of h (the fine pair's is a quarter of it),
-  and 4/3 of it is what the plain steps of h that follow are charged. Its norm is
-  taken on the hydrodynamic fields that a run reports (the density, momentum and energy
-  densities, per x cell), relative to their departure from homogeneity (the splitting is exact
-  on a homogeneous state; the local step's own controller bounds the homogeneous error):
+doubling: one step of h against two of h/2. For order 2 their difference is 3/4 of the error
+of one step of h (the fine pair's is a quarter of it), and 4/3 of it is what the plain steps
+of h that follow are charged. Its norm is taken on the hydrodynamic fields that a run reports
+(the density, momentum and energy densities, per x cell), relative to their departure from
+homogeneity (the splitting is exact on a homogeneous state; the local step's own controller
+bounds the homogeneous error):
 
-      err = max_f || d_f - mean(d_f) ||_2 / (s_f a),
-      a = max(FLOOR, max_f || f - mean(f) ||_2 / s_f),
+    err = max_f || d_f - mean(d_f) ||_2 / (s_f a),
+    a = max(FLOOR, max_f || f - mean(f) ||_2 / s_f),
 
-  f in (n, j = n u, e = n <v^2>) with the scales s_n = mean(n), s_j = sqrt(mean(n) mean(e)),
-  s_e = mean(e): the error of every field against one inhomogeneity amplitude a. The pair
-  is accepted when err <= rtol, and the step is refined by the usual factor
-  0.9 (rtol / err)^(1/3) when not. The estimate is made at the first step and then after every
-  ``CHECK_EVERY`` steps; between estimates the level holds, and it may coarsen by one at an
-  estimate where the next step's time is aligned to the coarser grid (level 0, h = segment,
-  is the coarsest).
+f in (n, j = n u, e = n <v^2>) with the scales s_n = mean(n), s_j = sqrt(mean(n) mean(e)),
+s_e = mean(e): the error of every field against one inhomogeneity amplitude a. The pair is
+accepted when err <= rtol, and the step is refined by the usual factor 0.9 (rtol / err)^(1/3)
+when not. The estimate is made at the first step and then after every ``CHECK_EVERY`` steps;
+between estimates the level holds, and it may coarsen by one at an estimate where the next
+step's time is aligned to the coarser grid (level 0, h = segment, is the coarsest).
 
 The split step never refines below the explicit transport's step dx / vmax: there the
 difference of one and two steps is dominated by the transport's reconstruction error, which does
@@ -135,8 +134,8 @@ class AdaptiveSplitting:
         return out
 
     def advance(self, P: np.ndarray, segment: float) -> np.ndarray:
-        """Advance P over one segment (from a record to the next): in m equal pieces, the
-        fewest of length <= the local sub-step's cap, each in dyadic steps piece / 2^level."""
+        """Advance P over one segment (from a record to the next) in dyadic steps
+        segment / 2^level."""
         return self._advance_piece(P, segment)
 
     def _advance_piece(self, P: np.ndarray, piece: float) -> np.ndarray:

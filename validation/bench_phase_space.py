@@ -1,13 +1,19 @@
 """Benchmarks of the phase-space solver (not a test: machines are noisy).
 
-    python -m validation.bench_phase_space [--quick] [--json FILE]
+    python -m validation.bench_phase_space [--quick] [--json FILE] [--only PARTS] [--cache DIR]
 
-* cost of one Strang step against nx and nv (fitted exponents; expected O(nx nv^2));
-* pair-cell updates per second of the collision kernel on nx = 256 rows, serial and threaded;
-* at tau = 0.01 (stiff bath), our solver against py-pde's adaptive explicit Runge-Kutta at the
-  same accuracy: right-hand-side evaluations and wall time;
-* peak memory of an nx = 1024, nv = 256 run (in a subprocess);
-* the paper-scale ring, explicit against shift transport (:func:`paper_scale`).
+* ``kernels``: cost of one Strang step against nx and nv (fitted exponents; expected
+  O(nx nv^2)); pair-cell updates per second of the collision kernel, serial and threaded;
+* ``stiff``: at tau = 0.01 (stiff bath), our solver against py-pde's adaptive explicit
+  Runge-Kutta at the same accuracy: right-hand-side evaluations and wall time;
+* ``memory``: peak memory of an nx = 1024, nv = 256 run and of the L = 20000 ring
+  (nx = 32768), each in a subprocess;
+* ``threads``: the paper-scale shift run with numba's threads at 1 and 2 (:func:`thread_gain`);
+* ``paper``: the paper-scale ring, explicit against shift transport at three rtol, with the
+  errors of each against a converged run (:func:`paper_scale`; the converged runs are cached
+  in ``--cache``);
+* ``rings``: L = 2000 and 20000 to t = 100, the cost per unit time and its linearity in nx
+  (:func:`long_rings`).
 """
 
 from __future__ import annotations
@@ -115,55 +121,158 @@ def stiff_comparison(quick: bool) -> dict:
             "wall_ratio": rk_wall / o["wall_s"], "scan": ours}
 
 
-def paper_scale(t_end: float = 500.0) -> list[dict]:
+PAPER = {"r": 0.7, "tau": 100.0, "length": 200.0, "interval": 10.0}
+PERTURBATIONS = (("mode 3, 5 %", {"mode": 3, "amplitude": 0.05}),
+                 ("random 1 %", {"random": 0.01, "seed": 1}))
+
+
+def paper_run(nx: int, nv: int, transport: str, pert: dict, t_end: float,
+              rtol: float = 1e-4) -> dict:
+    """One paper-scale run: wall time, counts and the records (density, temperature per x
+    cell; energy and dissipation per particle)."""
+    p = Parameters(r=PAPER["r"], tau=PAPER["tau"])
+    grid = phase_space_grid(PAPER["length"], nx, VelocityGrid(nv, p.expected_vmax()))
+    state = homogeneous_initial_state(p, grid, **pert)
+    tracker = MomentsTracker(p, interrupts=PAPER["interval"])
+    solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), transport=transport, rtol=rtol)
+    iv = PAPER["interval"]
+    dt = iv / math.ceil(iv / default_dt(p, grid, state.data))
+    t0 = time.perf_counter()
+    pde.Controller(solver, t_range=t_end, tracker=[tracker]).run(state, dt=dt)
+    s = tracker.series()
+    return {"wall_s": time.perf_counter() - t0, "steps": int(solver.info["steps"]),
+            "local_substeps": int(solver.info["local_substeps"]),
+            **{k: np.asarray(s[k]) for k in ("t", "density", "temperature", "energy",
+                                               "dissipation")}}
+
+
+def reference_run(pert_label: str, pert: dict, t_end: float, cache: str | None) -> dict:
+    """The converged run (nx = 1024, nv = 256, explicit transport at its CFL step, whose
+    time error is below the shift run's at rtol = 1e-6), cached in ``cache`` (a directory)
+    because it takes about half an hour per perturbation on 2 cores."""
+    import pathlib
+
+    path = None
+    if cache:
+        key = "mode" if "mode" in pert else "random"
+        path = pathlib.Path(cache) / f"paper_reference_{key}_t{t_end:g}.npz"
+        if path.exists():
+            with np.load(path) as d:
+                return {k: d[k] for k in d.files}
+    ref = paper_run(1024, 256, "explicit", pert, t_end)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **{k: v for k, v in ref.items() if isinstance(v, np.ndarray)})
+    return ref
+
+
+def field_errors(run: dict, ref: dict) -> dict:
+    """Errors of a run against the reference at every record: the density field's rms over x
+    (the reference averaged onto the run's cells) relative to the initial perturbation's rms,
+    the temperature field's rms relative to the mean T, and E and W relative."""
+    nx = run["density"].shape[1]
+
+    def coarse(a: np.ndarray) -> np.ndarray:
+        return a.reshape(a.shape[0], nx, -1).mean(axis=2)
+
+    n_ref = coarse(ref["density"])
+    T_ref = coarse(ref["temperature"] * ref["density"]) / n_ref
+    amp = float(np.sqrt(np.mean((n_ref[0] - n_ref[0].mean()) ** 2)))
+    dn = np.sqrt(np.mean((run["density"] - n_ref) ** 2, axis=1)) / amp
+    dT = np.sqrt(np.mean((run["temperature"] - T_ref) ** 2, axis=1)) / T_ref.mean()
+    return {"density": float(dn.max()), "density_per_record": dn.tolist(),
+            "temperature": float(dT.max()),
+            "energy": float(np.max(np.abs(run["energy"] / ref["energy"] - 1))),
+            "dissipation": float(np.max(np.abs(run["dissipation"] / ref["dissipation"] - 1)))}
+
+
+def paper_scale(t_end: float = 500.0, cache: str | None = None,
+                shift_rtols: tuple[float, ...] = (1e-4, 1e-3, 1e-2)) -> list[dict]:
     """The paper-scale ring (r = 0.7, tau = 100, L = 200, nx = 512, nv = 128, records every
-    10) with either perturbation, explicit against shift transport, timed back to back in
-    this run: wall time, steps, local sub-steps, and the largest density difference between
-    the two over the records (relative to the initial perturbation)."""
+    10) with either perturbation: explicit transport and shift transport at each rtol, timed
+    back to back in this run, and each run's errors against the converged reference
+    (:func:`field_errors`)."""
+    rows = []
+    for label, pert in PERTURBATIONS:
+        ref = reference_run(label, pert, t_end, cache)
+        explicit = paper_run(512, 128, "explicit", pert, t_end)
+        base = {"perturbation": label, "t_end": t_end, "explicit_wall_s": explicit["wall_s"],
+                "explicit_local_substeps": explicit["local_substeps"],
+                "explicit_errors": field_errors(explicit, ref)}
+        for rtol in shift_rtols:
+            sh = paper_run(512, 128, "shift", pert, t_end, rtol)
+            rows.append({**base, "shift_rtol": rtol, "shift_wall_s": sh["wall_s"],
+                         "shift_steps": sh["steps"], "shift_local_substeps": sh["local_substeps"],
+                         "speedup": explicit["wall_s"] / sh["wall_s"],
+                         "shift_errors": field_errors(sh, ref)})
+    return rows
+
+
+def thread_gain(repeats: int) -> dict:
+    """Wall time of the paper-scale shift run to t = 20, with numba's threads set to 1 and to
+    2 (the collision kernel runs its x rows in parallel; the streaming, the stabiliser and the
+    small matrix products are serial), medians over ``repeats`` interleaved runs."""
+    import numba
+
     p = Parameters(r=0.7, tau=100.0)
     vg = VelocityGrid(128, p.expected_vmax())
     grid = phase_space_grid(200.0, 512, vg)
-    rows = []
-    for label, pert in (("mode 3, 5 %", {"mode": 3, "amplitude": 0.05}),
-                        ("random 1 %", {"random": 0.01, "seed": 1})):
-        out = {}
-        for transport in ("explicit", "shift"):
-            state = homogeneous_initial_state(p, grid, **pert)
-            tracker = MomentsTracker(p, interrupts=10.0)
-            solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), transport=transport)
-            dt = 10.0 / math.ceil(10.0 / default_dt(p, grid, state.data))
+    times: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(repeats):
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            state = homogeneous_initial_state(p, grid, mode=3, amplitude=0.05)
+            solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), transport="shift")
             t0 = time.perf_counter()
-            pde.Controller(solver, t_range=t_end, tracker=[tracker]).run(state, dt=dt)
-            out[transport] = {"wall_s": time.perf_counter() - t0,
-                              "steps": int(solver.info["steps"]),
-                              "local_substeps": int(solver.info["local_substeps"]),
-                              "density": tracker.series()["density"]}
-        n_e, n_s = out["explicit"]["density"], out["shift"]["density"]
-        pert0 = float(np.abs(n_e[0] - n_e[0].mean()).max())
-        rows.append({"perturbation": label, "t_end": t_end,
-                     **{f"{tr}_{k}": out[tr][k] for tr in out for k in
-                        ("wall_s", "steps", "local_substeps")},
-                     "speedup": out["explicit"]["wall_s"] / out["shift"]["wall_s"],
-                     "density_difference": float(np.abs(n_e - n_s).max()) / pert0})
+            pde.Controller(solver, t_range=20.0, tracker=None).run(state, dt=0.1)
+            times[threads].append(time.perf_counter() - t0)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    one, two = statistics.median(times[1]), statistics.median(times[2])
+    return {"one_thread_s": one, "two_threads_s": two, "gain": one / two}
+
+
+def long_rings(t_end: float = 100.0) -> list[dict]:
+    """Rings of L = 2000 (nx = 3277) and L = 20000 (nx = 32768) at dx = 0.61, r = 0.7,
+    tau = 100, nv = 128, random 1 % perturbation, shift transport to ``t_end``: wall time per
+    unit time, and its ratio to nx (linear cost: equal per cell)."""
+    p = Parameters(r=0.7, tau=100.0)
+    vg = VelocityGrid(128, p.expected_vmax())
+    rows = []
+    for length, nx in ((2000.0, 3277), (20000.0, 32768)):
+        grid = phase_space_grid(length, nx, vg)
+        state = homogeneous_initial_state(p, grid, random=0.01, seed=1)
+        solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), transport="shift")
+        tracker = MomentsTracker(p, interrupts=10.0)
+        t0 = time.perf_counter()
+        pde.Controller(solver, t_range=t_end, tracker=[tracker]).run(state, dt=0.1)
+        wall = time.perf_counter() - t0
+        rows.append({"length": length, "nx": nx, "t_end": t_end, "wall_s": wall,
+                     "wall_per_unit_time": wall / t_end,
+                     "split_steps": int(solver.info["steps"]),
+                     "local_substeps": int(solver.info["local_substeps"])})
+    rows[1]["ratio_to_10x_short"] = rows[1]["wall_per_unit_time"] / (
+        rows[0]["wall_per_unit_time"] * rows[1]["nx"] / rows[0]["nx"])
     return rows
 
 
 MEMORY_SCRIPT = """
-import resource, numpy as np
+import resource, sys
 from kinetic import Parameters, VelocityGrid
 from kinetic.phase_space import homogeneous_initial_state, phase_space_grid, solve
-p = Parameters()
-vg = VelocityGrid(256, p.expected_vmax())
-grid = phase_space_grid(1024.0, 1024, vg)
-st = homogeneous_initial_state(p, grid, mode=1, amplitude=0.05)
-solve(p, st, 2.0, dt=0.25)
+nx, nv, length, transport = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+p = Parameters(r=0.7, tau=100.0)
+grid = phase_space_grid(length, nx, VelocityGrid(nv, p.expected_vmax()))
+st = homogeneous_initial_state(p, grid, random=0.01, seed=1)
+solve(p, st, 2.0, transport=transport)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 """
 
 
-def memory_mb() -> float:
-    out = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT], capture_output=True, text=True,
-                         check=True)
+def memory_mb(nx: int = 1024, nv: int = 256, length: float = 1024.0,
+              transport: str = "explicit") -> float:
+    """Peak resident memory (MB) of a run to t = 2 in a fresh interpreter."""
+    out = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(nx), str(nv), str(length),
+                          transport], capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
@@ -171,40 +280,67 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--only", default=None,
+                    help="comma-separated parts: kernels, stiff, memory, paper, threads, rings")
+    ap.add_argument("--cache", default=None,
+                    help="directory for the paper-scale reference runs (half an hour each)")
     a = ap.parse_args(argv)
+    parts = set(a.only.split(",")) if a.only else \
+        {"kernels", "stiff", "memory", "paper", "threads", "rings"}
     reps = 3 if a.quick else 5
-    nx_rows = [(nx, 64, step_cost(nx, 64, reps)) for nx in (64, 256, 1024)]
-    nv_rows = [(64, nv, step_cost(64, nv, reps)) for nv in (64, 128, 256)]
-    ex_nx = float(np.polyfit(np.log([r[0] for r in nx_rows]), np.log([r[2] for r in nx_rows]),
-                             1)[0])
-    ex_nv = float(np.polyfit(np.log([r[1] for r in nv_rows]), np.log([r[2] for r in nv_rows]),
-                             1)[0])
-    res = {"step_cost": [{"nx": nx, "nv": nv, "seconds": s} for nx, nv, s in nx_rows + nv_rows],
-           "exponent_nx": ex_nx, "exponent_nv": ex_nv,
-           "pair_updates_serial": pair_updates(False, reps),
-           "pair_updates_parallel": pair_updates(True, reps),
-           "stiff": stiff_comparison(a.quick), "memory_mb_1024x256": memory_mb(),
-           "paper_scale": paper_scale(100.0 if a.quick else 500.0)}
-    print("| nx | nv | seconds per step |")
-    print("|---:|---:|---:|")
-    for r in res["step_cost"]:
-        print(f"| {r['nx']} | {r['nv']} | {r['seconds']:.3g} |")
-    print(f"\ncost ~ nx^{ex_nx:.2f}, nv^{ex_nv:.2f}")
-    print(f"pair-cell updates/s: serial {res['pair_updates_serial']:.3g}, "
-          f"2 threads {res['pair_updates_parallel']:.3g}")
-    s = res["stiff"]
-    print(f"tau = 0.01: py-pde RK (tol 1e-5) error {s['pde_rk_error']:.2e}, "
-          f"{s['pde_rk_rhs_evals']} rhs evals, {s['pde_rk_wall_s']:.2f} s; ours dt = "
-          f"{s['ours_dt']:g} error {s['ours_error']:.2e}, {s['ours_rhs_evals']} evals, "
-          f"{s['ours_wall_s']:.3f} s: {s['eval_ratio']:.0f}x fewer evaluations, "
-          f"{s['wall_ratio']:.0f}x faster")
-    print(f"peak memory, nx = 1024, nv = 256: {res['memory_mb_1024x256']:.0f} MB")
-    for r in res["paper_scale"]:
-        print(f"paper scale to t = {r['t_end']:g}, {r['perturbation']}: explicit "
-              f"{r['explicit_wall_s']:.1f} s ({r['explicit_local_substeps']} local sub-steps), "
-              f"shift {r['shift_wall_s']:.1f} s ({r['shift_local_substeps']}): "
-              f"{r['speedup']:.2f}x; density difference {r['density_difference']:.2e} of the "
-              "initial perturbation")
+    res: dict = {}
+    if "kernels" in parts:
+        nx_rows = [(nx, 64, step_cost(nx, 64, reps)) for nx in (64, 256, 1024)]
+        nv_rows = [(64, nv, step_cost(64, nv, reps)) for nv in (64, 128, 256)]
+        res["step_cost"] = [{"nx": nx, "nv": nv, "seconds": s}
+                            for nx, nv, s in nx_rows + nv_rows]
+        res["exponent_nx"] = float(np.polyfit(np.log([r[0] for r in nx_rows]),
+                                              np.log([r[2] for r in nx_rows]), 1)[0])
+        res["exponent_nv"] = float(np.polyfit(np.log([r[1] for r in nv_rows]),
+                                              np.log([r[2] for r in nv_rows]), 1)[0])
+        res["pair_updates_serial"] = pair_updates(False, reps)
+        res["pair_updates_parallel"] = pair_updates(True, reps)
+        print("| nx | nv | seconds per step |")
+        print("|---:|---:|---:|")
+        for r in res["step_cost"]:
+            print(f"| {r['nx']} | {r['nv']} | {r['seconds']:.3g} |")
+        print(f"\ncost ~ nx^{res['exponent_nx']:.2f}, nv^{res['exponent_nv']:.2f}")
+        print(f"pair-cell updates/s: serial {res['pair_updates_serial']:.3g}, "
+              f"2 threads {res['pair_updates_parallel']:.3g}")
+    if "stiff" in parts:
+        s = res["stiff"] = stiff_comparison(a.quick)
+        print(f"tau = 0.01: py-pde RK (tol 1e-5) error {s['pde_rk_error']:.2e}, "
+              f"{s['pde_rk_rhs_evals']} rhs evals, {s['pde_rk_wall_s']:.2f} s; ours dt = "
+              f"{s['ours_dt']:g} error {s['ours_error']:.2e}, {s['ours_rhs_evals']} evals, "
+              f"{s['ours_wall_s']:.3f} s: {s['eval_ratio']:.0f}x fewer evaluations, "
+              f"{s['wall_ratio']:.0f}x faster")
+    if "memory" in parts:
+        res["memory_mb_1024x256"] = memory_mb()
+        res["memory_mb_32768x128_shift"] = memory_mb(32768, 128, 20000.0, "shift")
+        print(f"peak memory, nx = 1024, nv = 256: {res['memory_mb_1024x256']:.0f} MB; "
+              f"nx = 32768, nv = 128 (L = 20000, shift): "
+              f"{res['memory_mb_32768x128_shift']:.0f} MB")
+    if "threads" in parts:
+        g = res["threads"] = thread_gain(3 if a.quick else 5)
+        print(f"paper-scale shift run to t = 20: 1 thread {g['one_thread_s']:.2f} s, 2 threads "
+              f"{g['two_threads_s']:.2f} s: {g['gain']:.2f}x")
+    if "paper" in parts:
+        res["paper_scale"] = paper_scale(100.0 if a.quick else 500.0, a.cache)
+        for r in res["paper_scale"]:
+            ee, es = r["explicit_errors"], r["shift_errors"]
+            print(f"paper scale to t = {r['t_end']:g}, {r['perturbation']}: explicit "
+                  f"{r['explicit_wall_s']:.1f} s ({r['explicit_local_substeps']} local "
+                  f"sub-steps, density error {ee['density']:.2e}, T {ee['temperature']:.1e}); "
+                  f"shift rtol {r['shift_rtol']:g} {r['shift_wall_s']:.1f} s "
+                  f"({r['shift_local_substeps']}, density error {es['density']:.2e}, T "
+                  f"{es['temperature']:.1e}): {r['speedup']:.2f}x")
+    if "rings" in parts:
+        res["long_rings"] = long_rings(20.0 if a.quick else 100.0)
+        for r in res["long_rings"]:
+            print(f"L = {r['length']:g}, nx = {r['nx']}: {r['wall_per_unit_time']:.3g} s per "
+                  f"unit time ({r['split_steps']} split steps)")
+        print(f"L = 20000 against 10 x L = 2000 per cell: "
+              f"{res['long_rings'][1]['ratio_to_10x_short']:.2f}")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(res, f, indent=1, default=float)
