@@ -330,6 +330,9 @@ def _double(E: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> tuple[np.ndarray, 
     return mats[0], mats[1], mats[2]
 
 
+#: rows of a batch stepped together (:meth:`HomogeneousSolver.step_with_error`)
+ROW_BLOCK = 1024
+
 #: the most steps a run accepts (1e8 steps take about a day on the smallest grid)
 MAX_STEPS = 1e8
 
@@ -474,8 +477,20 @@ class HomogeneousSolver:
         seg = h if segment is None else segment
         E, phi1, phi2 = self.ladder.get(seg, level)
         if self.stabilised and self.params.r < 1.0:
-            return stabilised_etd_step(E, phi1, phi2, self.equation, P, h)
-        return etd_step(E, phi1, phi2, self.equation.collision, P, h)
+            def one(rows):
+                return stabilised_etd_step(E, phi1, phi2, self.equation, rows, h)
+        else:
+            def one(rows):
+                return etd_step(E, phi1, phi2, self.equation.collision, rows, h)
+        if P.ndim == 1 or P.shape[0] <= ROW_BLOCK:
+            return one(P)
+        # rows in blocks: the step's temporaries of a block stay in the cache (at nx = 32768,
+        # nv = 128 whole-array temporaries made the cost per cell 1.5x that at nx = 3277)
+        out, err = np.empty_like(P), np.empty_like(P)
+        for start in range(0, P.shape[0], ROW_BLOCK):
+            block = slice(start, start + ROW_BLOCK)
+            out[block], err[block] = one(P[block])
+        return out, err
 
     def first_level(self, P: np.ndarray, segment: float) -> int:
         """Level of a cautious first step, h nu_max ~ 0.1, below dt."""

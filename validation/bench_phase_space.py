@@ -12,6 +12,8 @@
 * ``paper``: the paper-scale ring, explicit against shift transport at three rtol, with the
   errors of each against a converged run (:func:`paper_scale`; the converged runs are cached
   in ``--cache``);
+* ``griderrors``: the cost of the grid error companions at paper scale
+  (:func:`grid_error_cost`);
 * ``rings``: L = 2000 and 20000 to t = 100, the cost per unit time and its linearity in nx
   (:func:`long_rings`).
 """
@@ -187,13 +189,16 @@ def field_errors(run: dict, ref: dict) -> dict:
 
 
 def paper_scale(t_end: float = 500.0, cache: str | None = None,
-                shift_rtols: tuple[float, ...] = (1e-4, 1e-3, 1e-2)) -> list[dict]:
+                shift_rtols: tuple[float, ...] = (1e-4, 1e-3, 1e-2),
+                cases: tuple[str, ...] = ("mode", "random")) -> list[dict]:
     """The paper-scale ring (r = 0.7, tau = 100, L = 200, nx = 512, nv = 128, records every
     10) with either perturbation: explicit transport and shift transport at each rtol, timed
     back to back in this run, and each run's errors against the converged reference
     (:func:`field_errors`)."""
     rows = []
     for label, pert in PERTURBATIONS:
+        if ("mode" if "mode" in pert else "random") not in cases:
+            continue
         ref = reference_run(label, pert, t_end, cache)
         explicit = paper_run(512, 128, "explicit", pert, t_end)
         base = {"perturbation": label, "t_end": t_end, "explicit_wall_s": explicit["wall_s"],
@@ -205,6 +210,28 @@ def paper_scale(t_end: float = 500.0, cache: str | None = None,
                          "shift_steps": sh["steps"], "shift_local_substeps": sh["local_substeps"],
                          "speedup": explicit["wall_s"] / sh["wall_s"],
                          "shift_errors": field_errors(sh, ref)})
+    return rows
+
+
+def grid_error_cost(t_end: float = 100.0) -> list[dict]:
+    """The companions of the grid error estimates (:mod:`kinetic.phase_errors`) against the
+    run itself, paper scale (mode 3), for both transports: wall time ratio in this run."""
+    from kinetic.phase_errors import estimate_grid_errors
+
+    p = Parameters(r=PAPER["r"], tau=PAPER["tau"])
+    grid = phase_space_grid(PAPER["length"], 512, VelocityGrid(128, p.expected_vmax()))
+    x = grid.axes_coords[0]
+    profile = 1 + 0.05 * np.sin(2 * np.pi * 3 * x / PAPER["length"])
+    rows = []
+    for transport in ("explicit", "shift"):
+        run = paper_run(512, 128, transport, {"mode": 3, "amplitude": 0.05}, t_end)
+        t0 = time.perf_counter()
+        est = estimate_grid_errors(p, grid, profile, run, t_end, PAPER["interval"], 1e-4,
+                                   transport)
+        wall = time.perf_counter() - t0
+        rows.append({"transport": transport, "t_end": t_end, "run_wall_s": run["wall_s"],
+                     "companions_wall_s": wall, "cost": wall / run["wall_s"],
+                     **{k: float(np.max(v)) for k, v in est.items()}})
     return rows
 
 
@@ -234,11 +261,13 @@ def thread_gain(repeats: int) -> dict:
 def long_rings(t_end: float = 100.0) -> list[dict]:
     """Rings of L = 2000 (nx = 3277) and L = 20000 (nx = 32768) at dx = 0.61, r = 0.7,
     tau = 100, nv = 128, random 1 % perturbation, shift transport to ``t_end``: wall time per
-    unit time, and its ratio to nx (linear cost: equal per cell)."""
+    unit time, and the long ring's per cell against the short one's. The short ring runs
+    before and after the long one (their geometric mean is its figure), since this host's
+    speed drifts by up to 1.6x from one hour to the next."""
     p = Parameters(r=0.7, tau=100.0)
     vg = VelocityGrid(128, p.expected_vmax())
-    rows = []
-    for length, nx in ((2000.0, 3277), (20000.0, 32768)):
+
+    def one(length: float, nx: int) -> dict:
         grid = phase_space_grid(length, nx, vg)
         state = homogeneous_initial_state(p, grid, random=0.01, seed=1)
         solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), transport="shift")
@@ -246,13 +275,17 @@ def long_rings(t_end: float = 100.0) -> list[dict]:
         t0 = time.perf_counter()
         pde.Controller(solver, t_range=t_end, tracker=[tracker]).run(state, dt=0.1)
         wall = time.perf_counter() - t0
-        rows.append({"length": length, "nx": nx, "t_end": t_end, "wall_s": wall,
-                     "wall_per_unit_time": wall / t_end,
-                     "split_steps": int(solver.info["steps"]),
-                     "local_substeps": int(solver.info["local_substeps"])})
-    rows[1]["ratio_to_10x_short"] = rows[1]["wall_per_unit_time"] / (
-        rows[0]["wall_per_unit_time"] * rows[1]["nx"] / rows[0]["nx"])
-    return rows
+        return {"length": length, "nx": nx, "t_end": t_end, "wall_s": wall,
+                "wall_per_unit_time": wall / t_end, "split_steps": int(solver.info["steps"]),
+                "local_substeps": int(solver.info["local_substeps"])}
+
+    before, long_ring, after = one(2000.0, 3277), one(20000.0, 32768), one(2000.0, 3277)
+    short = dict(before, wall_s=math.sqrt(before["wall_s"] * after["wall_s"]),
+                 wall_s_before_after=[before["wall_s"], after["wall_s"]])
+    short["wall_per_unit_time"] = short["wall_s"] / t_end
+    long_ring["ratio_to_10x_short"] = long_ring["wall_per_unit_time"] / (
+        short["wall_per_unit_time"] * long_ring["nx"] / short["nx"])
+    return [short, long_ring]
 
 
 MEMORY_SCRIPT = """
@@ -281,12 +314,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
     ap.add_argument("--only", default=None,
-                    help="comma-separated parts: kernels, stiff, memory, paper, threads, rings")
+                    help="comma-separated parts: kernels, stiff, memory, paper, threads, "
+                    "griderrors, rings")
     ap.add_argument("--cache", default=None,
                     help="directory for the paper-scale reference runs (half an hour each)")
+    ap.add_argument("--paper-cases", default="mode,random",
+                    help="the paper-scale perturbations: mode, random (default both)")
     a = ap.parse_args(argv)
     parts = set(a.only.split(",")) if a.only else \
-        {"kernels", "stiff", "memory", "paper", "threads", "rings"}
+        {"kernels", "stiff", "memory", "paper", "threads", "griderrors", "rings"}
     reps = 3 if a.quick else 5
     res: dict = {}
     if "kernels" in parts:
@@ -325,7 +361,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"paper-scale shift run to t = 20: 1 thread {g['one_thread_s']:.2f} s, 2 threads "
               f"{g['two_threads_s']:.2f} s: {g['gain']:.2f}x")
     if "paper" in parts:
-        res["paper_scale"] = paper_scale(100.0 if a.quick else 500.0, a.cache)
+        res["paper_scale"] = paper_scale(100.0 if a.quick else 500.0, a.cache,
+                                         cases=tuple(a.paper_cases.split(",")))
         for r in res["paper_scale"]:
             ee, es = r["explicit_errors"], r["shift_errors"]
             print(f"paper scale to t = {r['t_end']:g}, {r['perturbation']}: explicit "
@@ -334,6 +371,12 @@ def main(argv: list[str] | None = None) -> int:
                   f"shift rtol {r['shift_rtol']:g} {r['shift_wall_s']:.1f} s "
                   f"({r['shift_local_substeps']}, density error {es['density']:.2e}, T "
                   f"{es['temperature']:.1e}): {r['speedup']:.2f}x")
+    if "griderrors" in parts:
+        res["grid_error_cost"] = grid_error_cost(50.0 if a.quick else 100.0)
+        for r in res["grid_error_cost"]:
+            print(f"grid errors, {r['transport']} to t = {r['t_end']:g}: run "
+                  f"{r['run_wall_s']:.1f} s, companions {r['companions_wall_s']:.1f} s "
+                  f"(+{100 * r['cost']:.0f} %)")
     if "rings" in parts:
         res["long_rings"] = long_rings(20.0 if a.quick else 100.0)
         for r in res["long_rings"]:

@@ -297,3 +297,36 @@ def test_cli_phase_space_snapshots_resume_figure_and_gif(tmp_path):
     out = run_cli("snapshots", "n.h5", cwd=tmp_path)
     assert out.returncode == 2 and "snapshots = K" in out.stderr
     assert not (tmp_path / "n-snapshots.png").exists()
+
+
+def test_cli_phase_space_grid_errors_on_by_default_off_by_option_and_resumed(tmp_path):
+    """The grid errors of a phase-space run (kinetic.phase_errors): in the JSON (the largest
+    over the records, x + v) and per record in the file; the same after a resume as in the
+    uninterrupted run (the companions start from the stored initial density); off with
+    [output] grid_errors = false; asked for on a grid without companions, a one-line error."""
+    pert = "{mode = 1, amplitude = 0.05}"
+    for name, t_end, file in (("full", 8.0, "f.h5"), ("part", 4.0, "p.h5"),
+                              ("rest", 8.0, "p.h5")):
+        (tmp_path / f"{name}.toml").write_text(PHASE.format(pert=pert, t_end=t_end,
+                                                            file=file))
+    d = json.loads(run_cli("run", "full.toml", "--json", cwd=tmp_path).stdout)
+    assert d["grid_errors"] == "on"
+    for key in ("density", "energy", "dissipation"):
+        ex, ev = d[f"{key}_error_x"], d[f"{key}_error_v"]
+        assert 0 < max(ex, ev) <= d[f"{key}_error"] <= ex + ev
+    assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
+    assert run_cli("run", "rest.toml", "--resume", cwd=tmp_path).returncode == 0
+    a, b = kinetic.load(tmp_path / "f.h5"), kinetic.load(tmp_path / "p.h5")
+    assert a.grid_errors.keys() == b.grid_errors.keys() and len(a.grid_errors) == 6
+    for key, series in a.grid_errors.items():
+        assert series.shape == (3,) and np.array_equal(series, b.grid_errors[key]), key
+    off = PHASE.format(pert=pert, t_end=4.0, file="o.h5") + "grid_errors = false\n"
+    (tmp_path / "off.toml").write_text(off)
+    d = json.loads(run_cli("run", "off.toml", "--json", cwd=tmp_path).stdout)
+    assert d["grid_errors"].startswith("off") and "density_error" not in d
+    assert kinetic.load(tmp_path / "o.h5").grid_errors is None
+    small = off.replace("nv = 48", "nv = 24").replace("false", "true")
+    (tmp_path / "small.toml").write_text(small)
+    out = run_cli("run", "small.toml", cwd=tmp_path)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+    assert "nv >= 32" in out.stderr

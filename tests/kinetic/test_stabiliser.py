@@ -93,3 +93,18 @@ def test_equals_the_plain_step_and_its_order_where_h_nu_is_small():
         assert np.abs(a - b).max() < 1e-3 * errors[-1]
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(orders > 1.7), (errors, orders)
+
+
+def test_damping_of_a_row_without_spread_is_finite():
+    """A row with all its mass in one cell (no spread: the mass-momentum system is singular)
+    or no mass at all gets the damped increment without the correction, never NaN."""
+    from kinetic.kernels import stabiliser
+
+    v = np.linspace(-1.0, 1.0, 8)
+    P = np.zeros((2, 8))
+    P[0, 3] = 1.0
+    inc = np.random.default_rng(0).normal(size=(2, 8))
+    W = np.full((2, 8), 2.0)
+    out = np.empty_like(inc)
+    stabiliser.damp_conservative_rows(inc, W, P, v, out)
+    assert np.all(np.isfinite(out)) and np.allclose(out, inc / 2.0)
