@@ -80,12 +80,17 @@ def companion_state(params: Parameters, profile: np.ndarray,
 
 
 def run_companion(params: Parameters, state: pde.ScalarField, t_end: float, interval: float,
-                  rtol: float, transport: str) -> dict[str, np.ndarray]:
-    """The companion's records (t, density per x cell, energy and dissipation per particle)."""
+                  rtol: float, transport: str, dt: float | None = None,
+                  cfl: float = 0.5) -> dict[str, np.ndarray]:
+    """The companion's records (t, density per x cell, energy and dissipation per particle).
+    ``dt`` and ``cfl`` as the run's ([run] dt, cfl; explicit transport): a given dt is used
+    as it is (the CFL condition of the coarser grids is looser), the default is the
+    companion's own CFL step, so the x companion refines at a fixed Courant number."""
     tracker = MomentsTracker(params, interrupts=interval)
     solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(params), rtol=rtol,
                                    transport=transport)
-    dt = default_dt(params, state.grid, state.data)
+    if dt is None:
+        dt = default_dt(params, state.grid, state.data, cfl)
     dt = interval / math.ceil(interval / dt * (1 - 1e-12))
     pde.Controller(solver, t_range=t_end, tracker=[tracker]).run(state, dt=dt)
     return tracker.series()
@@ -116,12 +121,13 @@ def grid_error_series(run: dict, fine_v: dict, coarse: dict) -> dict[str, np.nda
 
 def estimate_grid_errors(params: Parameters, grid: pde.CartesianGrid, profile: np.ndarray,
                          run: dict, t_end: float, interval: float, rtol: float,
-                         transport: str) -> dict[str, np.ndarray]:
+                         transport: str, dt: float | None = None,
+                         cfl: float = 0.5) -> dict[str, np.ndarray]:
     """Run both companions from the initial density ``profile`` (relative, on the run's x
     cells) to ``t_end`` and return :func:`grid_error_series` against the run's records."""
     grid_v, grid_xv = companion_grids(grid)
     fine_v = run_companion(params, companion_state(params, profile, grid_v), t_end, interval,
-                           rtol, transport)
+                           rtol, transport, dt, cfl)
     coarse = run_companion(params, companion_state(params, restrict_pairs(profile), grid_xv),
-                           t_end, interval, rtol, transport)
+                           t_end, interval, rtol, transport, dt, cfl)
     return grid_error_series(run, fine_v, coarse)

@@ -258,7 +258,7 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         profile = initial_density / initial_density.mean()
         started = time.perf_counter()
         errors = estimate_grid_errors(params, grid, profile, stored["series"], cfg.t_end,
-                                      cfg.interval, cfg.rtol, cfg.transport)
+                                      cfg.interval, cfg.rtol, cfg.transport, cfg.dt, cfg.cfl)
         wall["grid_errors_wall_s"] = time.perf_counter() - started
         write(final.data, cfg.t_end)
         stored = load_phase_run(out)

@@ -136,9 +136,7 @@ class AdaptiveSplitting:
     def advance(self, P: np.ndarray, segment: float) -> np.ndarray:
         """Advance P over one segment (from a record to the next) in dyadic steps
         segment / 2^level."""
-        return self._advance_piece(P, segment)
-
-    def _advance_piece(self, P: np.ndarray, piece: float) -> np.ndarray:
+        piece = segment
         st = self.state
         # the finest split step is the explicit transport's CFL step: below it the estimate
         # is dominated by the transport's reconstruction error, which does not fall with h

@@ -220,11 +220,10 @@ def grid_error_cost(t_end: float = 100.0) -> list[dict]:
 
     p = Parameters(r=PAPER["r"], tau=PAPER["tau"])
     grid = phase_space_grid(PAPER["length"], 512, VelocityGrid(128, p.expected_vmax()))
-    x = grid.axes_coords[0]
-    profile = 1 + 0.05 * np.sin(2 * np.pi * 3 * x / PAPER["length"])
     rows = []
     for transport in ("explicit", "shift"):
         run = paper_run(512, 128, transport, {"mode": 3, "amplitude": 0.05}, t_end)
+        profile = run["density"][0] / run["density"][0].mean()   # the run's own n0(x)
         t0 = time.perf_counter()
         est = estimate_grid_errors(p, grid, profile, run, t_end, PAPER["interval"], 1e-4,
                                    transport)

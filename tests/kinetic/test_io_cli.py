@@ -180,6 +180,17 @@ file = "{file}"
 interval = 4.0
 """
 
+WAVE = "{mode = 1, amplitude = 0.05}"
+
+
+def write_resume_configs(tmp_path, t_end: float, edit=lambda text: text) -> None:
+    """full.toml (to t_end, f.h5), part.toml (to t_end / 2, p.h5) and rest.toml (to t_end,
+    p.h5, for --resume) of the PHASE case with a mode-1 wave, each passed through ``edit``."""
+    for name, t, file in (("full", t_end, "f.h5"), ("part", t_end / 2, "p.h5"),
+                          ("rest", t_end, "p.h5")):
+        (tmp_path / f"{name}.toml").write_text(edit(PHASE.format(pert=WAVE, t_end=t,
+                                                                 file=file)))
+
 
 def test_cli_phase_space_run_and_resume(tmp_path):
     pert = "{mode = 1, amplitude = 0.05}"
@@ -206,12 +217,8 @@ def test_cli_phase_space_shift_transport_resume_equals_uninterrupted(tmp_path):
     """transport = "shift": the controller's state (split level, local sub-step, the step
     counter of the next estimate) is checkpointed, so a resumed run is the uninterrupted one
     bit for bit; the summary carries the splitting error estimate."""
-    pert = "{mode = 1, amplitude = 0.05}"
-    for name, t_end, file in (("full", 24.0, "f.h5"), ("part", 12.0, "p.h5"),
-                              ("rest", 24.0, "p.h5")):
-        text = PHASE.format(pert=pert, t_end=t_end, file=file).replace(
-            "[run]\n", "[run]\ntransport = \"shift\"\n")
-        (tmp_path / f"{name}.toml").write_text(text)
+    write_resume_configs(tmp_path, 24.0,
+                         lambda text: text.replace("[run]\n", "[run]\ntransport = \"shift\"\n"))
     out = run_cli("run", "full.toml", "--json", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     d = json.loads(out.stdout)
@@ -227,7 +234,7 @@ def test_cli_phase_space_shift_transport_resume_equals_uninterrupted(tmp_path):
     assert np.array_equal(a["P"], b["P"])
     assert np.array_equal(a["series"]["density"], b["series"]["density"])
     # an explicit-transport config cannot resume a shift run, nor take dt with shift
-    (tmp_path / "expl.toml").write_text(PHASE.format(pert=pert, t_end=30.0, file="p.h5"))
+    (tmp_path / "expl.toml").write_text(PHASE.format(pert=WAVE, t_end=30.0, file="p.h5"))
     bad = run_cli("run", "expl.toml", "--resume", cwd=tmp_path)
     assert bad.returncode == 2 and "transport" in bad.stderr
     (tmp_path / "dt.toml").write_text((tmp_path / "full.toml").read_text().replace(
@@ -263,12 +270,8 @@ def test_cli_phase_space_snapshots_resume_figure_and_gif(tmp_path):
     """[output] snapshots = K stores P every K records (chunked, compressed); load gives
     phase_snapshot(i); a resumed run keeps the snapshots and equals the uninterrupted one;
     `kinetic snapshots` writes the figure and a GIF; a file without snapshots is refused."""
-    pert = "{mode = 1, amplitude = 0.05}"
-    for name, t_end, file in (("full", 24.0, "f.h5"), ("part", 12.0, "p.h5"),
-                              ("rest", 24.0, "p.h5")):
-        text = PHASE.format(pert=pert, t_end=t_end, file=file).replace(
-            "interval = 4.0", "interval = 4.0\nsnapshots = 2")
-        (tmp_path / f"{name}.toml").write_text(text)
+    write_resume_configs(tmp_path, 24.0, lambda text: text.replace(
+        "interval = 4.0", "interval = 4.0\nsnapshots = 2"))
     assert run_cli("run", "full.toml", cwd=tmp_path).returncode == 0
     assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
     assert run_cli("run", "rest.toml", "--resume", cwd=tmp_path).returncode == 0
@@ -292,7 +295,7 @@ def test_cli_phase_space_snapshots_resume_figure_and_gif(tmp_path):
     assert json.loads(out.stdout)["snapshots"] == 4
     assert (tmp_path / "f-snapshots.png").exists()
     assert (tmp_path / "f.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
-    (tmp_path / "plain.toml").write_text(PHASE.format(pert=pert, t_end=8.0, file="n.h5"))
+    (tmp_path / "plain.toml").write_text(PHASE.format(pert=WAVE, t_end=8.0, file="n.h5"))
     assert run_cli("run", "plain.toml", cwd=tmp_path).returncode == 0
     out = run_cli("snapshots", "n.h5", cwd=tmp_path)
     assert out.returncode == 2 and "snapshots = K" in out.stderr
@@ -304,11 +307,8 @@ def test_cli_phase_space_grid_errors_on_by_default_off_by_option_and_resumed(tmp
     over the records, x + v) and per record in the file; the same after a resume as in the
     uninterrupted run (the companions start from the stored initial density); off with
     [output] grid_errors = false; asked for on a grid without companions, a one-line error."""
+    write_resume_configs(tmp_path, 8.0)
     pert = "{mode = 1, amplitude = 0.05}"
-    for name, t_end, file in (("full", 8.0, "f.h5"), ("part", 4.0, "p.h5"),
-                              ("rest", 8.0, "p.h5")):
-        (tmp_path / f"{name}.toml").write_text(PHASE.format(pert=pert, t_end=t_end,
-                                                            file=file))
     d = json.loads(run_cli("run", "full.toml", "--json", cwd=tmp_path).stdout)
     assert d["grid_errors"] == "on"
     for key in ("density", "energy", "dissipation"):
