@@ -7,7 +7,13 @@ import math
 import numpy as np
 
 from . import observables as obs
-from .models import Simulation, d2_bath_step
+from .models import (
+    Simulation,
+    collision_speed_unit,
+    d2_bath_step,
+    grazing_speed,
+    speed_octave_edges,
+)
 
 
 def d2_radii(length: float, n: int, dim: int = 1) -> tuple[np.ndarray, tuple[float, float]]:
@@ -34,6 +40,46 @@ def known_mean(sim: Simulation) -> float | None:
     :func:`particles.observables.temperature`."""
     tau = getattr(sim.params, "tau", math.inf)
     return 0.0 if sim.model in ("ring", "dsmc") and math.isfinite(tau) else None
+
+
+def collision_rates(sim: Simulation, sel: np.ndarray) -> dict:
+    """Collision events per particle and unit time over the records ``sel`` (an event involves
+    two particles: each particle collides twice as often), with blocking errors
+    over the records; for the ring also the resolved rate (approach speed above
+    :func:`particles.models.grazing_speed`), the grazing fraction and the speed spectrum."""
+    p = sim.params
+    rec = sim.records.arrays()
+    t = rec["t"]
+    start = np.concatenate(([0.0], t[:-1]))
+    span = float((t - start)[sel].sum())
+    width = (t - start)[sel] * p.n
+
+    def rate(counts: np.ndarray) -> tuple[float, float]:
+        mean = float(counts[sel].sum() / (p.n * span))
+        return mean, obs.blocking_error(counts[sel] / width)[1] if sel.sum() > 1 else math.nan
+
+    out: dict = {}
+    out["collision_rate_per_particle"], out["collision_rate_per_particle_err"] = \
+        rate(rec["collisions"])
+    if sim.model != "ring" or len(rec["grazing"]) != len(t):
+        return out
+    args = (p.density, p.r, p.tau, p.T_F)
+    grazing = rec["grazing"]
+    total = rec["collisions"][sel].sum()
+    out["grazing_speed"] = grazing_speed(*args)
+    out["grazing_collision_fraction"] = float(grazing[sel].sum() / total) if total > 0 \
+        else 0.0
+    if math.isfinite(p.tau):
+        out["collision_rate_resolved"], out["collision_rate_resolved_err"] = \
+            rate(rec["collisions"] - grazing)
+    spectrum = rec["speed_spectrum"][sel].sum(axis=0) / (p.n * span)
+    nz = np.flatnonzero(spectrum > 0)
+    lo, hi = (int(nz[0]), int(nz[-1]) + 1) if nz.size else (0, 0)
+    out["collision_speed_spectrum"] = {
+        "speed_unit": collision_speed_unit(*args),
+        "lower_edges_in_speed_unit": speed_octave_edges()[lo:hi].tolist(),
+        "rate_per_particle": spectrum[lo:hi].tolist()}
+    return out
 
 
 def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
@@ -86,10 +132,11 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
         else:
             out["energy_balance_residual"] = eb["residual"]
             out["energy_balance_residual_err"] = eb["residual_err"]
-        span = rec["t"][sel][-1] - (rec["t"][~sel][-1] if (~sel).any() else 0.0)
-        out["collision_rate_per_particle"] = float(rec["collisions"][sel].sum() / (p.n * span))
+        out.update(collision_rates(sim, sel))
     wall = sim.counters["wall_s"]
     out["wall_s"] = wall
+    # what a user pays for: simulated time per wall second (the run's whole history)
+    out["simulated_time_per_s"] = sim.t / wall if wall > 0 else None
     if sim.model in ("ring", "walls"):
         out["collisions"] = int(sim.counters["collisions"])
         out["collisions_per_s"] = sim.counters["collisions"] / wall if wall > 0 else None
@@ -126,4 +173,21 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
                 limit = d2_bath_step(p.n, p.length, p.r, p.tau, p.T_F)
                 out["d2_bath_step"] = limit
                 out["d2_resolved_by_bath_step"] = bool(p.dt_bath <= limit * (1 + 1e-9))
+    if sim.model == "ring":
+        out["unresolved"] = unresolved(sim, out)
     return out
+
+
+def unresolved(sim: Simulation, out: dict) -> dict[str, str]:
+    """The printed observables the run's step does not resolve, each with the reason."""
+    reasons = {}
+    if "collision_rate_per_particle" in out:
+        reasons["collision_rate_per_particle"] = (
+            "counts grazing collisions (approach speed below grazing_speed), whose number "
+            "depends on delta and dt_bath; collision_rate_resolved is the resolved rate"
+            if math.isfinite(sim.params.tau) else
+            "counts grazing collisions, whose number depends on delta")
+    if out.get("d2_resolved_by_bath_step") is False:
+        reasons["d2"] = (f"first order in dt_bath; resolved to 0.01 at dt_bath <= "
+                         f"d2_bath_step = {out['d2_bath_step']:.4g}")
+    return reasons

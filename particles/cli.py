@@ -200,9 +200,10 @@ def main(argv: list[str] | None = None) -> int:
             return 3
         summary = _clean(summarize(sim, t_equil))
         if summary.get("d2_resolved_by_bath_step") is False:
-            print(f"particles: note: dt_bath = {params.dt_bath:g} resolves T and the kurtosis "
-                  f"(0.2 %), not d2 (first order in dt_bath); --dt-bath "
-                  f"{summary['d2_bath_step']:g} resolves d2 to 0.01", file=sys.stderr)
+            print(f"particles: note: dt_bath = {params.dt_bath:g} resolves T, the kurtosis "
+                  f"and the resolved collision rate, not d2 (first order in dt_bath); "
+                  f"--dt-bath {summary['d2_bath_step']:g} resolves d2 to 0.01",
+                  file=sys.stderr)
         io.save(sim, out, summary)
         summary["output"] = str(out)
     except UsageError as exc:
@@ -221,10 +222,18 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(summary))
     else:
         keys = ("temperature", "kurtosis", "energy", "dissipation", "energy_balance_residual",
-                "d2", "collisions", "collisions_per_s", "particle_steps_per_s", "wall_s")
+                "collision_rate_resolved", "collision_rate_per_particle",
+                "grazing_collision_fraction", "d2", "collisions", "simulated_time_per_s",
+                "collisions_per_s", "particle_steps_per_s", "wall_s")
         for k in keys:
             if k in summary:
-                print(f"  {k:26s} {summary[k]}")
+                err = summary.get(k + "_err")
+                value = summary[k]
+                if isinstance(value, float):
+                    value = f"{value:.6g}" + (f" ± {err:.2g}" if isinstance(err, float) else "")
+                print(f"  {k:28s} {value}")
+        for k, why in summary.get("unresolved", {}).items():
+            print(f"  not resolved: {k}: {why}")
         print(f"  wrote {out}")
     return 0
 

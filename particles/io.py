@@ -23,7 +23,8 @@ import h5py
 import numpy as np
 
 from . import __version__
-from .models import MODELS, Records, Simulation
+from .kernels.ring import SPEED_OCTAVES
+from .models import MODELS, Records, Simulation, collision_speed_unit, speed_octave_edges
 
 FORMAT = "granular-fpb/particles"
 
@@ -88,6 +89,14 @@ def save(sim: Simulation, path: str | os.PathLike, summary: dict | None = None) 
         for k in ("coll_box", "occupancy"):
             g.create_dataset(k, data=np.asarray(getattr(rec, k), dtype=np.int64).reshape(
                 len(getattr(rec, k)), sim.params.n_boxes))
+        if rec.speed_spectrum:
+            # the ring: grazing collisions and the collision-speed spectrum per interval
+            g.create_dataset("grazing", data=np.asarray(rec.grazing, dtype=np.float64))
+            g.create_dataset("speed_spectrum", data=np.asarray(rec.speed_spectrum,
+                                                               dtype=np.float64))
+            g["speed_spectrum"].attrs["lower_edges_in_speed_unit"] = speed_octave_edges()
+            g["speed_spectrum"].attrs["speed_unit"] = collision_speed_unit(
+                sim.params.density, sim.params.r, sim.params.tau, sim.params.T_F)
         s = f.create_group("snapshots")
         s.create_dataset("t", data=np.asarray(rec.snap_t, dtype=np.float64))
         shape = (len(rec.snap_x),) + sim.x.shape
@@ -131,6 +140,13 @@ def restore(path: str | os.PathLike) -> Simulation:
             setattr(rec, k, list(g[k][()]))
         rec.coll_box = list(g["coll_box"][()])
         rec.occupancy = list(g["occupancy"][()])
+        if "speed_spectrum" in g:
+            rec.grazing = list(g["grazing"][()])
+            rec.speed_spectrum = list(g["speed_spectrum"][()])
+        elif model == "ring":
+            # a file written before the spectrum was recorded: its intervals are unknown
+            rec.grazing = [np.nan] * len(rec.t)
+            rec.speed_spectrum = [np.full(SPEED_OCTAVES, np.nan) for _ in rec.t]
         s = f["snapshots"]
         rec.snap_t = list(s["t"][()])
         rec.snap_x = list(s["x"][()])

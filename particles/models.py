@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .kernels.dsmc import dsmc_homogeneous_chunk, dsmc_plane_chunk, dsmc_ring_chunk
-from .kernels.ring import ring_chunk
+from .kernels.ring import SPEED_OCTAVE_OFFSET, SPEED_OCTAVES, ring_chunk
 from .kernels.walls import walls_chunk
 
 
@@ -114,6 +114,45 @@ def mean_free_time(density: float, T: float) -> float:
 #: meet no kick between their collisions), far more sensitive than T and the kurtosis; the
 #: study's smallest largest-accurate step is 0.015 (tau = 1, r = 0.3)
 D2_STEP_FRACTION = 0.01
+
+
+#: collisions slower than this fraction of the thermal speed sqrt(T_mf) are grazing (see
+#: :func:`grazing_speed`)
+GRAZING_SPEED_FRACTION = 0.1
+
+
+def collision_speed_unit(density: float, r: float, tau: float, T_F: float) -> float:
+    """sqrt(T_mf) (:func:`mean_field_temperature`): the unit of the ring's collision-speed
+    spectrum, known before the run (sqrt(T_F), the initial thermal speed, without a bath)."""
+    return math.sqrt(mean_field_temperature(density, r, tau, T_F))
+
+
+def grazing_speed(density: float, r: float, tau: float, T_F: float) -> float:
+    """g_c = GRAZING_SPEED_FRACTION sqrt(T_mf): collisions approaching slower than g_c are
+    grazing, and the ring reports the collision rate above it as its resolved rate.
+
+    Why: the number of grazing collisions is not a property of the model. A pair near contact
+    with a small relative speed, driven by the bath's white noise, bounces again and again
+    (the randomly forced inelastic particle: Cornell, Swift and Bray, PRL 81, 1142 (1998);
+    for r > r_c = exp(-pi / sqrt 3) bounces accumulate when a pair reaches contact at zero
+    relative speed, Jacob, arXiv:1004.1953). In the ring at N = 2000, L = 2000, r = 0.6,
+    tau = 100, dt_bath = 0.003, the rate of all collisions is 0.78 per particle and unit time
+    at delta = 1e-3 and 1.29 at delta = 1e-5; it moves non-monotonically with dt_bath (1.09,
+    0.91, 0.70, 0.78, 0.70 at dt_bath = 0.2, 0.05, 0.0125, 0.003, 0.0008). The rate above g_c
+    is 0.566, 0.568, 0.564, 0.563, 0.543 there and the same at both deltas: it is what the
+    step resolves. A molecularly chaotic gas at temperature T has the fraction g_c^2 / (4 T)
+    of its collisions below g_c (0.25 % at T = T_mf), so the rate above g_c is kinetic
+    theory's collision frequency to that accuracy. Without a bath, T falls and g_c (from the
+    initial temperature) stops meaning anything: free cooling reports no resolved rate."""
+    return GRAZING_SPEED_FRACTION * collision_speed_unit(density, r, tau, T_F)
+
+
+def speed_octave_edges() -> np.ndarray:
+    """Lower edges, in units of :func:`collision_speed_unit`, of the collision-speed
+    spectrum's bins (:data:`particles.kernels.ring.SPEED_OCTAVES`; the first is 0)."""
+    edges = 2.0 ** (np.arange(SPEED_OCTAVES, dtype=np.float64) - 1 - SPEED_OCTAVE_OFFSET)
+    edges[0] = 0.0
+    return edges
 
 
 def reference_time(density: float, r: float, tau: float, T_F: float) -> float:
@@ -298,6 +337,8 @@ class Records:
     injection: list = field(default_factory=list)   # walls: energy injected per particle
     collisions: list = field(default_factory=list)  # collisions in the interval
     coll_box: list = field(default_factory=list)    # collisions per box in the interval
+    grazing: list = field(default_factory=list)     # ring: grazing collisions in the interval
+    speed_spectrum: list = field(default_factory=list)  # ring: collisions per speed octave
     occupancy: list = field(default_factory=list)   # particles per box at interval start
     snap_t: list = field(default_factory=list)
     snap_x: list = field(default_factory=list)
@@ -308,6 +349,12 @@ class Records:
         ``snap_x``, ``snap_v``: stacking them would copy every one (GBs for long runs)."""
         return {f.name: np.asarray(getattr(self, f.name), dtype=np.float64)
                 for f in fields(self) if f.name not in ("snap_x", "snap_v")}
+
+    def extend_speeds(self, grazing: float, spectrum: np.ndarray | None) -> None:
+        """Append one interval's grazing count and speed spectrum (the ring only)."""
+        if spectrum is not None:
+            self.grazing.append(grazing)
+            self.speed_spectrum.append(spectrum)
 
 
 class Simulation:
@@ -393,6 +440,7 @@ class Simulation:
             rec.injection.append(out.get("injected", 0.0) / (n * duration))
             rec.collisions.append(out["collisions"])
             rec.coll_box.append(out["coll_box"])
+            rec.extend_speeds(out.get("grazing", math.nan), out.get("speed_spectrum"))
             rec.occupancy.append(occ)
             self.counters["collisions"] += out["collisions"]
             index += 1
@@ -470,10 +518,13 @@ class RingMD(Simulation):
     def _advance(self, duration: float, seed: int) -> dict:
         p = self.params
         n_steps = max(1, round(duration / p.dt_bath))
-        stats = np.zeros(5)
+        stats = np.zeros(6)
         coll_box = np.zeros(p.n_boxes, dtype=np.int64)
+        spectrum = np.zeros(SPEED_OCTAVES, dtype=np.int64)
+        args = (p.density, p.r, p.tau, p.T_F)
         status = ring_chunk(self.x, self.v, p.length, p.r, p.delta, p.tau, p.T_F, p.dt_bath,
-                            n_steps, self.t, seed, p.n_boxes, p.max_collisions, coll_box, stats)
+                            n_steps, self.t, seed, p.n_boxes, p.max_collisions, coll_box, stats,
+                            grazing_speed(*args), collision_speed_unit(*args), spectrum)
         if status != 0:
             raise CollapseError(
                 f"more than {p.max_collisions} collisions in one bath step at t = {self.t:g} "
@@ -483,7 +534,7 @@ class RingMD(Simulation):
         self.counters["max_collisions_per_step"] = max(
             self.counters["max_collisions_per_step"], stats[4])
         return {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
-                "coll_box": coll_box}
+                "coll_box": coll_box, "grazing": stats[5], "speed_spectrum": spectrum}
 
 
 class WallsMD(Simulation):

@@ -183,6 +183,22 @@ def correlation_integral(snapshots: Sequence[np.ndarray], length: float,
     return total / len(snapshots)
 
 
+def close_pair_excess(snapshots_x: Sequence[np.ndarray], length: float,
+                      radius: float) -> np.ndarray:
+    """Per snapshot of a ring, the number of pairs closer than ``radius`` over its value for
+    uniform independent positions, N (N - 1) radius / L: g(r) averaged over [0, radius), the
+    short-distance pair correlation (1 for an ideal gas; > 1 where the gas clusters).
+    Pairs come from the sorted positions (O(N log N) per snapshot, no tree)."""
+    out = np.empty(len(snapshots_x))
+    for k, x in enumerate(snapshots_x):
+        xs = np.sort(np.mod(np.asarray(x, dtype=np.float64).ravel(), length))
+        n = xs.size
+        ext = np.concatenate((xs, xs + length))          # the ring unrolled once
+        pairs = np.searchsorted(ext, xs + radius, side="left") - np.arange(n) - 1
+        out[k] = pairs.sum() / (0.5 * n * (n - 1) * 2.0 * radius / length)
+    return out
+
+
 def correlation_dimension(radii: np.ndarray, C: np.ndarray,
                           fit_range: tuple[float, float]) -> tuple[float, float]:
     """d2 and its standard error: the least-squares slope of log C against log R on

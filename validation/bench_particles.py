@@ -32,6 +32,7 @@ import time
 import numpy as np
 from numba import njit
 
+from particles.analysis import collision_rates
 from particles.kernels.rng import fill_standard_normal, seed_state
 from particles.kernels.tournament import tree_build, tree_leaves
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters
@@ -138,9 +139,10 @@ def bench_bath_step(quick: bool) -> list[dict]:
 def bench_bath_default(quick: bool) -> list[dict]:
     """Ring MD at the paper's tau = 100, r = 0.6, n = 1: the default bath step against the old
     0.02 in the same run. One state equilibrated for 6 tau at the default step starts two
-    chains, one per step; they run alternately in 3 timed segments each (collisions/s: the
-    median over the segments), and T and the kurtosis come from each chain's snapshots (the
-    symmetric point, every 2), with blocking errors."""
+    chains, one per step; they run alternately in 3 timed segments each (simulated time per
+    wall second and collisions/s: the medians over the segments), and T and the kurtosis come
+    from each chain's snapshots (the symmetric point, every 2), the collision rates from its
+    records, with blocking errors."""
     rows = []
     for n in (200, 2000, 20000):
         p = RingParameters(n=n, length=float(n), r=0.6, tau=100.0)
@@ -158,16 +160,20 @@ def bench_bath_default(quick: bool) -> list[dict]:
             for sim, rates in chains.values():
                 c0, t0 = sim.counters["collisions"], time.perf_counter()
                 sim.run(sim.t + segment, 1.0, snapshot_interval=2.0, progress=False)
-                rates.append((sim.counters["collisions"] - c0) / (time.perf_counter() - t0))
+                wall = time.perf_counter() - t0
+                rates.append(((sim.counters["collisions"] - c0) / wall, segment / wall))
         for dt, (sim, rates) in chains.items():
+            rec = sim.records.arrays()
+            counted = collision_rates(sim, rec["t"] > 602.0)
             vs = [v for t, v in zip(sim.records.snap_t, sim.records.snap_v, strict=True)
                   if t > 602.0]
             T, dT = blocking_error(np.array([temperature(v, 0.0) for v in vs]))
             dK = blocking_error(np.array([kurtosis(v, 0.0) for v in vs]))[1]
             rows.append({"N": n, "dt_bath": dt, "default": dt == p.dt_bath,
-                         "collisions_per_s": statistics.median(rates), "T": T, "T_err": dT,
-                         "K": pooled_kurtosis(vs, 0.0), "K_err": dK,
-                         "t": 3 * segment})
+                         "collisions_per_s": statistics.median(c for c, _ in rates),
+                         "simulated_time_per_s": statistics.median(s_ for _, s_ in rates),
+                         "T": T, "T_err": dT, "K": pooled_kurtosis(vs, 0.0), "K_err": dK,
+                         "t": 3 * segment, **counted})
     return rows
 
 
@@ -193,10 +199,15 @@ def main(argv: list[str] | None = None) -> int:
     if a.default_step:
         res = {"machine": machine_info(), "bath_default": bench_bath_default(a.quick)}
         print(f"CPU: {res['machine']['cpu']}")
-        print("| N | dt_bath | collisions/s | T | kurtosis |")
-        print("|---:|---:|---:|---:|---:|")
+        print("| N | dt_bath | simulated time/s | collisions/s | resolved collision rate | "
+              "all collisions | T | kurtosis |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|")
         for r in res["bath_default"]:
-            print(f"| {r['N']} | {r['dt_bath']:g} | {r['collisions_per_s']:.3g} | "
+            print(f"| {r['N']} | {r['dt_bath']:g} | {r['simulated_time_per_s']:.4g} | "
+                  f"{r['collisions_per_s']:.3g} | {r['collision_rate_resolved']:.4f} ± "
+                  f"{r['collision_rate_resolved_err']:.4f} | "
+                  f"{r['collision_rate_per_particle']:.4f} ± "
+                  f"{r['collision_rate_per_particle_err']:.4f} | "
                   f"{r['T']:.4f} ± {r['T_err']:.4f} | {r['K']:.3f} ± {r['K_err']:.3f} |")
     elif a.bath:
         res = {"machine": machine_info(), "bath_step": bench_bath_step(a.quick)}

@@ -984,19 +984,27 @@ class Performance(Group):
         for n in sorted({b["N"] for b in bath}):
             old, new = (next(b for b in bath if b["N"] == n and b["default"] is d)
                         for d in (False, True))
-            ratio = new["collisions_per_s"] / old["collisions_per_s"]
+            ratio = new["simulated_time_per_s"] / old["simulated_time_per_s"]
             checked = n == t["bath_default_N"]
+
+            def rates(b: dict) -> str:
+                return (f"dt_bath = {b['dt_bath']:g}: {b['simulated_time_per_s']:.4g} "
+                        f"simulated time/s ({b['collisions_per_s']:.3g} collisions/s), "
+                        f"resolved collision rate {b['collision_rate_resolved']:.4f} ± "
+                        f"{b['collision_rate_resolved_err']:.4f} (all collisions "
+                        f"{b['collision_rate_per_particle']:.4f} ± "
+                        f"{b['collision_rate_per_particle_err']:.4f}), T = {b['T']:.4f} ± "
+                        f"{b['T_err']:.4f}, kurtosis {b['K']:.3f} ± {b['K_err']:.3f}")
             rows.append(row(
                 g, f"ring MD N={n} tau=100 r=0.6: default bath step against 0.02",
-                "collisions/s ratio (the same run)", t["bath_default_speedup"] if checked
-                else None, "target (performance.toml)" if checked else "", ratio, None,
+                "simulated time per wall second, ratio (the same run)",
+                t["bath_default_speedup"] if checked else None,
+                "target (performance.toml)" if checked else "", ratio, None,
                 0.0 if checked else None, "above" if checked else "info",
-                f"dt_bath = {new['dt_bath']:g}: {new['collisions_per_s']:.3g}/s, T = "
-                f"{new['T']:.4f} ± {new['T_err']:.4f}, kurtosis {new['K']:.3f} ± "
-                f"{new['K_err']:.3f}; dt_bath = 0.02: {old['collisions_per_s']:.3g}/s, T = "
-                f"{old['T']:.4f} ± {old['T_err']:.4f}, kurtosis {old['K']:.3f} ± "
-                f"{old['K_err']:.3f} (t = {new['t']:g} per chain from one state; the "
-                "accuracy check is md_bath_step's)", inputs={"old": old, "new": new}))
+                f"{rates(new)}; {rates(old)}; collisions/s ratio "
+                f"{new['collisions_per_s'] / old['collisions_per_s']:.3g} (t = {new['t']:g} "
+                "per chain from one state; the accuracy checks are md_bath_step's; d2 is not "
+                "resolved by the default step)", inputs={"old": old, "new": new}))
         for name, rate, unit in (("collision kernel nv=256", c256["pair_updates_per_s"],
                                   "pair updates/s"),
                                  ("ring MD N=200 (event engine)", ring200["collisions_per_s"],
@@ -2035,6 +2043,8 @@ class MDBathStep(Group):
                         + ", ".join(f"{v:.3g} ± {u:.2g}" for v, u in zip(y, e, strict=True))
                         + f" at dt_bath / t_ref = {[round(d / t_ref, 4) for d in dts]}",
                         inputs={"dt_bath": dts, "values": y.tolist(), "errors": e.tolist()}))
+        for key, what in self.ORDER_ROWS:
+            rows.append(self._order_row(key, what, outs, dt, first, default, t_ref, label))
         res_y, res_e = (np.array(v) for v in zip(
             *(self._pooled(os_, "residual") for os_ in outs), strict=True))
         rows.append(row(g, f"bath step {label} energy balance",
@@ -2052,6 +2062,44 @@ class MDBathStep(Group):
         ax.set_xlabel("dt_bath / t_ref")
         ax.set_title(label, fontsize=9)
         return rows
+
+    #: observables whose order in dt_bath and error at the default get one row per case: the
+    #: resolved collision rate is checked (md_bath.toml's rate_target), the rest are info
+    ORDER_ROWS = (("rate_resolved", "the resolved collision rate (approach speed above "
+                   "grazing_speed)"),
+                  ("rate", "the rate of all collisions (grazing ones included)"),
+                  ("pairs_001", "the pair excess below 0.01 spacing"),
+                  ("pairs_01", "the pair excess below 0.1 spacing"),
+                  ("alpha", "the box exponent alpha"))
+
+    def _order_row(self, key, what, outs, dt, first, default, t_ref, label):
+        """One observable's first-order fit X0 + c1 dt + c2 dt^2 over the first-order range:
+        its relative error e / X0 at the default step, as the bound |e| + k sigma_e (checked
+        against rate_target for the resolved collision rate, info otherwise), with c1 / X0
+        (the order: 1 where c1 differs from 0 by more than ``sigmas`` errors)."""
+        c, g = self.case, self.name
+        y, e = (np.array(v) for v in zip(*(self._pooled(os_, key) for os_ in outs),
+                                           strict=True))
+        coef, cov, chi2, dof = power_fit(dt[first], y[first], e[first], self.FIRST)
+        err_def, bound = error_bound(coef, cov, self.FIRST, default, c["bound_sigmas"])
+        c1, dc1 = coef[1] / coef[0], math.sqrt(cov[1][1]) / abs(coef[0])
+        order = "first order" if abs(c1) > c["sigmas"] * dc1 else \
+            f"no first-order term within {c['sigmas']:g} sigma"
+        checked = key == "rate_resolved"
+        return row(g, f"bath step {label} {key} at the default step",
+                   f"|e| + {c['bound_sigmas']:g} sigma_e of {what}: its error e / X0 at the "
+                   f"default dt_bath = {default:.4g} ({default / t_ref:.3g} t_ref)",
+                   c["rate_target"] if checked else None,
+                   "the target (md_bath.toml)" if checked else "", bound, None,
+                   0.0 if checked else None, "below" if checked else "info",
+                   f"e = {100 * err_def:+.2f} %; {order}: c1 / X0 = {c1:.3g} ± {dc1:.2g} per "
+                   f"unit dt_bath; fit over dt_bath <= {c['first_order_max']:g} t_ref: X0 = "
+                   f"{coef[0]:.5g}, chi^2/dof = {chi2:.1f}/{dof}; values "
+                   + ", ".join(f"{v:.4g} ± {u:.2g}" for v, u in zip(y, e, strict=True))
+                   + f" at dt_bath / t_ref = {[round(d / t_ref, 4) for d in dt]}",
+                   inputs={"dt_bath": dt.tolist(), "values": y.tolist(), "errors": e.tolist(),
+                           "coefficients": coef.tolist(), "covariance": cov.tolist(),
+                           "error": err_def, "chi2": chi2, "dof": dof})
 
     def _reference_rows(self, res):
         c, g = self.case, self.name
@@ -2088,6 +2136,53 @@ class MDBathStep(Group):
                                                            "uncertainty": err}
                                 if rule != "info" else {},
                                 inputs={"dt_bath": steps, "collisions_per_s": rate}))
+            rows.extend(self._reference_rate_rows(label, ref, steps, outs, j, which))
+        return rows
+
+    def _reference_rate_rows(self, label, ref, steps, outs, j, which):
+        """At one step of the reference scan: the resolved collision rate's relative error
+        against the smallest step, as the bound |e| + k sigma (checked against rate_target
+        at the default and the old default), and, as info, the rate of all collisions, the
+        grazing fraction, the close-pair excess, the box exponent and the simulated time
+        per wall second."""
+        c, g = self.case, self.name
+        dt = steps[j]
+        rows = []
+        for key, name in (("rate_resolved", "resolved collision rate"),
+                          ("rate", "rate of all collisions"), ("grazing", "grazing fraction"),
+                          ("pairs_001", "pair excess below 0.01 spacing"),
+                          ("pairs_01", "pair excess below 0.1 spacing"),
+                          ("alpha", "box exponent alpha")):
+            if key == "grazing":
+                X, dX = float(np.mean([o[key] for o in outs[j]])), 0.0
+                R, dR = float(np.mean([o[key] for o in outs[0]])), 0.0
+            else:
+                X, dX = self._pooled(outs[j], key)
+                R, dR = self._pooled(outs[0], key)
+            e = X / R - 1.0
+            de = math.hypot(dX / R, X * dR / R ** 2)
+            checked = key == "rate_resolved" and which != "scan"
+            bound = abs(e) + c["bound_sigmas"] * de
+            rows.append(row(g, f"bath step {label} {name} at dt_bath={dt:g} ({which})",
+                            f"|e| + {c['bound_sigmas']:g} sigma of the {name}'s relative "
+                            f"error e against dt_bath = {steps[0]:g}" if checked else
+                            f"{name}, relative to dt_bath = {steps[0]:g}",
+                            c["rate_target"] if checked else None,
+                            "the target (md_bath.toml)" if checked else "",
+                            bound if checked else e, None if checked else de,
+                            0.0 if checked else None, "below" if checked else "info",
+                            f"{X:.4g} ± {dX:.2g} against {R:.4g} ± {dR:.2g}: e = "
+                            f"{100 * e:+.2f} % ± {100 * de:.2f} %; {ref['seeds']} seeds of "
+                            f"t = {ref['t_end']:g} each",
+                            inputs={"dt_bath": steps, "value": X, "error": dX,
+                                    "reference": R, "reference_error": dR}))
+        speed = [float(np.median([o["simulated_time_per_s"] for o in os_])) for os_ in outs]
+        rows.append(row(g, f"bath step {label} simulated time per second at dt_bath={dt:g} "
+                        f"({which})", f"simulated time per wall second, ratio to dt_bath = "
+                        f"{steps[0]:g}", None, "", speed[j] / speed[0], None, None, "info",
+                        f"{speed[j]:.4g} against {speed[0]:.4g} (runs sharing the machine; "
+                        "timed alone in the performance group)",
+                        inputs={"dt_bath": steps, "simulated_time_per_s": speed}))
         return rows
 
     def rows(self, res, figdir):

@@ -21,7 +21,7 @@ from particles.models import (
 )
 
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
-TASK_VERSION = 8
+TASK_VERSION = 9
 
 
 def _hist(vs, scale: bool, bins: int = 61, vrange=None, mean=None) -> dict:
@@ -66,7 +66,9 @@ def md_bath(spec: dict) -> dict:
     """Ring MD at one bath step dt_bath: T and the kurtosis sampled where the run takes its
     snapshots (the end of a flight, before the next kick), at the symmetric point of the
     splitting (half a kick later, in expectation over the kick: no event changes) and after the
-    kick; T from the flight-averaged E; the energy-balance residual; collisions per second."""
+    kick; T from the flight-averaged E; the energy-balance residual; the collision rates (all,
+    and resolved: above the grazing speed), the grazing fraction, d2, the close-pair excess,
+    S(k), the box exponent alpha; simulated time and collisions per second."""
     p = RingParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"],
                        dt_bath=spec["dt_bath"])
     # the state itself at the snapshots; the symmetric point from it, in expectation
@@ -82,7 +84,22 @@ def md_bath(spec: dict) -> dict:
            "residual": s["energy_balance_residual"],
            "residual_err": s["energy_balance_residual_err"],
            "collisions_per_s": s["collisions_per_s"], "d2": s.get("d2"),
-           "d2_err": s.get("d2_err")}
+           "d2_err": s.get("d2_err"), "simulated_time_per_s": s["simulated_time_per_s"],
+           "rate": s["collision_rate_per_particle"],
+           "rate_err": s["collision_rate_per_particle_err"],
+           "rate_resolved": s["collision_rate_resolved"],
+           "rate_resolved_err": s["collision_rate_resolved_err"],
+           "grazing": s["grazing_collision_fraction"]}
+    # the short-distance pair correlation: pairs closer than 0.01 and 0.1 mean spacings over
+    # the ideal gas's number
+    xs = [sim.records.snap_x[k] for k in keep]
+    for name, frac in (("pairs_001", 0.01), ("pairs_01", 0.1)):
+        out[name], out[name + "_err"] = obs.blocking_error(
+            obs.close_pair_excess(xs, p.length, frac * p.length / p.n))
+    # the box statistics' exponent alpha (N_box(m) ~ exp(-alpha m) / m), on every 5th
+    # snapshot (neighbouring ones are correlated)
+    fit = obs.fit_box_exponents(obs.box_statistics(xs[::5], vs[::5], p.length, p.n_boxes))
+    out.update(alpha=fit["alpha"], alpha_err=fit["alpha_err"])
     # S(k) at k = 2 pi / (100 mean spacings): the long-wave density fluctuations
     S, dS = obs.structure_factor([sim.records.snap_x[k] for k in keep], p.length,
                                  [max(1, round(p.n / 100))])

@@ -12,6 +12,12 @@ Collision rule: g = v_i - v_j > 0 (approaching),
 Regularisation of inelastic collapse: if g < delta the collision is elastic (velocities
 exchanged). A bath step with more than ``max_collisions`` collisions stops the run (status 1).
 
+Collision speeds: each collision's approach speed g is counted in an octave of g / speed_unit
+(:func:`speed_octave`), and those below ``grazing_speed`` separately. The count of these
+grazing collisions is not a property of the model: it grows by a near constant amount per
+octave of delta and moves with dt (noise-driven accumulation of bounces near contact, see
+:mod:`particles.models`); the count above it is step-independent.
+
 Bath: every dt the exact Ornstein-Uhlenbeck update
     v <- v e^{-dt/tau} + sqrt(T_F (1-e^{-2dt/tau})) xi,
 with xi from the kernel's generator (:mod:`.rng`) seeded once per chunk.
@@ -67,16 +73,32 @@ def collide(vi, vj, r, delta):
     return vi - h, vj + h, 0.25 * (1.0 - r * r) * g * g, False
 
 
+#: octaves of the collision-speed spectrum: bin 0 holds g / unit < 2^-SPEED_OCTAVE_OFFSET, bin
+#: b in 1 .. SPEED_OCTAVES - 2 holds [2^(b - 1 - offset), 2^(b - offset)), the last bin the rest
+SPEED_OCTAVES = 40
+SPEED_OCTAVE_OFFSET = 34
+
+
+@njit(inline="always")
+def speed_octave(g, speed_unit):
+    """The spectrum bin of approach speed g > 0 (see SPEED_OCTAVES): frexp's exponent e,
+    g / unit in [2^(e-1), 2^e), shifted and clipped."""
+    _m, e = math.frexp(g / speed_unit)
+    return min(max(e + SPEED_OCTAVE_OFFSET, 0), SPEED_OCTAVES - 1)
+
+
 @njit(cache=True, error_model="numpy")     # x / 0 -> inf: the pair times divide freely
 def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
-               max_collisions, coll_box, stats):
+               max_collisions, coll_box, stats, grazing_speed, speed_unit, speed_hist):
     """Advance ``n_steps`` bath steps from time t0, the OU kicks drawn from a generator
     seeded with ``seed`` (when tau = inf there is no bath and the chunk is a single ballistic
     segment with collisions).
 
     stats (in/out, accumulated): [0] collisions, [1] energy dissipated (total, not per
     particle), [2] time integral of E = sum v^2/2, [3] elastic (regularised) collisions,
-    [4] max collisions in one bath step. coll_box[b] counts collisions in box b.
+    [4] max collisions in one bath step, [5] grazing collisions (approach speed below
+    ``grazing_speed``). coll_box[b] counts collisions in box b, speed_hist[b] those in speed
+    octave b (:func:`speed_octave` of g / ``speed_unit``).
     Returns 0, or 1 when a bath step exceeded ``max_collisions`` (inelastic collapse).
     """
     n = x.shape[0]
@@ -96,6 +118,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
     dissipated = 0.0          # accumulated locally: stores to stats would alias x and v
     energy_integral = 0.0
     elastic = 0.0
+    grazing = 0.0
     segments = n_steps if kick > 0.0 else 1
     seg_dt = dt if kick > 0.0 else dt * n_steps
     for step in range(segments):
@@ -131,6 +154,10 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
             tl[j] = tc
             energy_integral += energy * (tc - t_last)
             t_last = tc
+            g = v[i] - v[j]
+            speed_hist[speed_octave(g, speed_unit)] += 1
+            if g < grazing_speed:
+                grazing += 1.0
             vi, vj, loss, regularised = collide(v[i], v[j], r, delta)
             energy += 0.5 * (vi * vi + vj * vj - v[i] * v[i] - v[j] * v[j])
             v[i] = vi
@@ -149,6 +176,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
                 stats[1] += dissipated
                 stats[2] += energy_integral
                 stats[3] += elastic
+                stats[5] += grazing
                 return 1
             # the pair now recedes (v_i' - v_j' = -r g or -g < 0): no further event
             pm = p - 1 if p > 0 else n - 1
@@ -166,4 +194,5 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
     stats[1] += dissipated
     stats[2] += energy_integral
     stats[3] += elastic
+    stats[5] += grazing
     return 0

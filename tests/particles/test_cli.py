@@ -12,7 +12,10 @@ def run_cli(*args, cwd):
 
 
 @pytest.mark.parametrize("model, extra, keys", [
-    ("ring", [], ["collisions", "collisions_per_s", "d2"]),
+    ("ring", [], ["collisions", "collisions_per_s", "d2", "collision_rate_resolved",
+                  "collision_rate_resolved_err", "collision_rate_per_particle_err",
+                  "grazing_collision_fraction", "collision_speed_spectrum", "unresolved",
+                  "simulated_time_per_s"]),
     ("walls", [], ["collisions", "collisions_per_s"]),
     ("dsmc", [], ["particle_steps_per_s", "d2"]),
     ("dsmc", ["--homogeneous", "--kernel", "maxwell"], ["particle_steps_per_s"]),
@@ -74,3 +77,17 @@ def test_d2_note_when_the_step_does_not_resolve_d2(tmp_path):
                   cwd=tmp_path)
     assert out.returncode == 0 and "note" not in out.stderr
     assert json.loads(out.stdout)["d2_resolved_by_bath_step"] is True
+
+
+def test_text_output_gives_the_collision_rates_with_their_errors(tmp_path):
+    """Without --json the ring prints the resolved and the total collision rate, each with its
+    error bar, and names what the step does not resolve (the total rate, d2)."""
+    out = run_cli("ring", "--t-end", "60", "--out", "a.h5", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    lines = {ln.split()[0]: ln for ln in out.stdout.splitlines() if ln.strip()}
+    for key in ("collision_rate_resolved", "collision_rate_per_particle"):
+        value, err = (float(w) for w in lines[key].split()[1::2])
+        assert 0 < err < value
+    unresolved = [ln for ln in out.stdout.splitlines() if "not resolved:" in ln]
+    assert any("collision_rate_per_particle" in ln for ln in unresolved)
+    assert any(" d2:" in ln for ln in unresolved)

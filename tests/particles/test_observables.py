@@ -216,3 +216,21 @@ def test_moments_after_an_ou_kick_equal_an_explicit_kick():
     T0, _, K0, _ = obs.after_ou_kick(snaps, 1.0, T_F)
     assert T0 == pytest.approx(np.mean([np.mean(v * v) for v in snaps]), rel=1e-12)
     assert K0 == pytest.approx(obs.pooled_kurtosis(snaps, 0.0), rel=1e-12)
+
+
+def test_close_pair_excess_of_the_ideal_gas_and_of_doublets():
+    """Uniform independent points: pairs closer than R number N (N - 1) R / L on average, so
+    the excess is 1 (within its error, on the ring's seam too). Points in doublets of spacing
+    s < R (and doublets farther apart than R) hold exactly N / 2 close pairs: the excess is
+    (N / 2) / (N (N - 1) R / L), whatever R in (s, the doublets' distance)."""
+    rng = np.random.default_rng(4)
+    L, n = 50.0, 500
+    xs = [rng.uniform(0.0, L, n) for _ in range(400)]
+    for R in (0.01, 0.5, 3.0):
+        e = obs.close_pair_excess(xs, L, R)
+        assert abs(e.mean() - 1.0) < 4 * e.std() / math.sqrt(e.size)
+    centres = np.arange(n // 2) * (2 * L / n) - 0.01      # the first one crosses 0
+    doublets = np.mod(np.concatenate((centres, centres + 0.02)), L)
+    for R in (0.03, 0.1):
+        e = obs.close_pair_excess([doublets], L, R)[0]
+        assert e == pytest.approx((n / 2) / (n * (n - 1) * R / L), rel=1e-12)

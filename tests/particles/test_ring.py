@@ -172,3 +172,73 @@ def test_bad_snapshot_point():
     from particles.models import ParticleParameterError
     with pytest.raises(ParticleParameterError, match="snapshot_point"):
         RingMD(RingParameters(), seed=0, snapshot_point="middle")
+
+
+def test_speed_octave_bins_hold_their_speeds():
+    """Bin b of the spectrum holds g / unit in [edge[b], edge[b + 1]): frexp's exponent."""
+    from particles.kernels.ring import SPEED_OCTAVES, speed_octave
+    from particles.models import speed_octave_edges
+    edges = speed_octave_edges()
+    for b in range(1, SPEED_OCTAVES - 1):
+        for frac in (1.0, 1.5, np.nextafter(2.0, 0.0)):
+            assert speed_octave(edges[b] * frac * 0.3, 0.3) == b
+    assert speed_octave(1e-300, 1.0) == 0
+    assert speed_octave(1e300, 1.0) == SPEED_OCTAVES - 1
+
+
+def test_elastic_ring_collision_rate_and_speed_spectrum_are_exact():
+    """r = 1 at the bath temperature: positions uniform and independent, velocities Gaussian
+    at T_F at every dt_bath (the kick and the elastic flight each keep that law). Point
+    particles then collide at n <|g|> = 2 n sqrt(T_F / pi) per particle and unit time, so the
+    rate of collision events per particle (two particles each) is n sqrt(T_F / pi), with
+    approach speeds distributed as g exp(-g^2 / 4 T_F) / (2 T_F): the fraction of collisions
+    in [a, b) is exp(-a^2 / 4 T_F) - exp(-b^2 / 4 T_F), and the grazing fraction (below g_c =
+    0.1 sqrt(T_F)) is 1 - exp(-g_c^2 / 4 T_F) = 0.25 %."""
+    from particles.models import grazing_speed, speed_octave_edges
+    T_F = 1.5
+    p = RingParameters(n=400, length=400.0, r=1.0, tau=2.0, T_F=T_F)
+    sim = RingMD(p, seed=5)
+    sim.run(300.0, 1.0, progress=False)
+    s = summarize(sim, t_equil=20.0)
+    exact = p.density * math.sqrt(T_F / math.pi)
+    err = s["collision_rate_per_particle_err"]
+    assert abs(s["collision_rate_per_particle"] - exact) < 4 * err and err < 0.01 * exact
+    g_c = grazing_speed(p.density, p.r, p.tau, T_F)
+    assert g_c == pytest.approx(0.1 * math.sqrt(T_F))
+    below = 1.0 - math.exp(-g_c ** 2 / (4 * T_F))
+    assert s["collision_rate_resolved"] == pytest.approx(exact * (1 - below), abs=4 * err)
+    total = s["collisions"] * (1 - 20.0 / 300.0)         # about: the counted intervals
+    assert abs(s["grazing_collision_fraction"] - below) < 5 * math.sqrt(below / total)
+    spec = s["collision_speed_spectrum"]
+    unit = spec["speed_unit"]
+    lo = np.asarray(spec["lower_edges_in_speed_unit"]) * unit
+    hi = np.append(lo[1:], np.inf)
+    share = np.asarray(spec["rate_per_particle"]) / s["collision_rate_per_particle"]
+    expect = np.exp(-lo ** 2 / (4 * T_F)) - np.exp(-hi ** 2 / (4 * T_F))
+    big = expect > 0.02        # the octaves holding the bulk: each within 5 % (Poisson 1 %)
+    assert big.sum() >= 4 and np.allclose(share[big], expect[big], rtol=0.05)
+    assert np.allclose(share.sum(), 1.0) and lo[0] >= 0 and speed_octave_edges()[0] == 0.0
+
+
+def test_collision_spectrum_adds_up_and_survives_resume(tmp_path):
+    """Every collision is in one octave; the grazing count lies between the octaves wholly
+    below g_c and those starting below it; records and spectrum resume bit for bit."""
+    from particles.models import grazing_speed
+    p = RingParameters(n=100, length=100.0, r=0.6, tau=50.0)
+    a = RingMD(p, seed=3).run(40.0, 1.0, progress=False)
+    rec = a.records.arrays()
+    assert np.array_equal(rec["speed_spectrum"].sum(axis=1), rec["collisions"])
+    unit = summarize(a)["collision_speed_spectrum"]["speed_unit"]
+    from particles.models import speed_octave_edges
+    edges = speed_octave_edges() * unit
+    g_c = grazing_speed(p.density, p.r, p.tau, p.T_F)
+    upper = np.append(edges[1:], np.inf)
+    wholly = rec["speed_spectrum"][:, upper <= g_c].sum(axis=1)
+    partly = rec["speed_spectrum"][:, edges < g_c].sum(axis=1)
+    assert np.all(wholly <= rec["grazing"]) and np.all(rec["grazing"] <= partly)
+    assert rec["grazing"].sum() > 0
+    half = RingMD(p, seed=3).run(20.0, 1.0, progress=False)
+    io.save(half, tmp_path / "h.h5")
+    resumed = io.restore(tmp_path / "h.h5").run(40.0, 1.0, progress=False).records.arrays()
+    for key in ("grazing", "speed_spectrum", "collisions"):
+        assert np.array_equal(resumed[key], rec[key])
