@@ -121,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "integral)")
     md.add_argument("--length", type=_float, default=None,
                     help="ring length for --mean-shift (default: the infinite line)")
+    md.add_argument("--critical", action="store_true",
+                    help="tau = inf: also the critical wavenumber k_c of the cooling state, with "
+                    "its grid error")
     md.add_argument("--out", default="kinetic-modes.h5",
                     help="HDF5 output (a PNG of the dispersion relation is written beside it)")
     md.add_argument("--no-plot", action="store_true", help="skip the PNG")
@@ -288,6 +291,76 @@ def params_grid_check(params: Parameters, grid: VelocityGrid) -> None:
     BathOperator(params, grid)
 
 
+def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
+    """``kinetic modes --tau inf``: L_k of the homogeneous cooling state in scaled variables
+    (k in 1/l, eigenvalues in units of the collision frequency), its exact k = 0 values and,
+    with --critical, k_c and its grid error."""
+    from .cooling import scaled_grid
+    from .hcs_linear import (
+        critical_wavenumber,
+        exact_k0_eigenvalues,
+        hcs_operator,
+        k0_eigenvalues,
+    )
+    from .io import check_writable, save_modes
+    from .linear import LinearizedFPB
+    from .plotting import plot_dispersion
+    from .steady import check_memory
+
+    if args.structure_factor or args.mean_shift:
+        raise ParameterError("--structure-factor and --mean-shift are for finite tau (around "
+                             "a steady state)")
+    grid = scaled_grid(params, args.nv, args.vmax)
+    check_memory(grid.nv)
+    out = check_writable(args.out)
+    png = out.with_suffix(".png")
+    if not args.no_plot:
+        check_writable(png)
+    op = hcs_operator(params, grid)
+    count = min(args.count, grid.nv)
+    eigenvalues, labels, responses = [], [], []
+    for k in args.k:
+        lin = LinearizedFPB(params, k, steady=op)
+        ms = lin.modes(count)
+        eigenvalues.append([m.eigenvalue for m in ms])
+        labels.append([m.label for m in ms])
+        if args.times is not None:
+            responses.append(lin.density_response(args.times))
+    growth = [max(w.real for w in ws) for ws in eigenvalues]
+    exact = exact_k0_eigenvalues(params.kernel, op.zeta)
+    at_k0 = k0_eigenvalues(op)
+    summary = {
+        "k": list(args.k),
+        "eigenvalues": [[[w.real, w.imag] for w in ws] for ws in eigenvalues],
+        "labels": labels, "growth_rate": growth,
+        "units": "scaled variables of the cooling state: c = v / sqrt(T), k in 1/l "
+                 "(l = 1/(Lambda n)), rates per collision time (Lambda n sqrt(T); Lambda n "
+                 "for Maxwell molecules)",
+        "zeta": op.zeta, "kurtosis": op.state.kurtosis,
+        "k0_exact": exact, "k0_eigenvalues": at_k0,
+        "k0_deviation_over_zeta": {m: (at_k0[m] - exact[m]) / op.zeta for m in exact},
+        "nv": grid.nv, "cmax": grid.vmax, **params.to_dict()}
+    if args.critical:
+        summary.update(critical_wavenumber(params, op=op).summary())
+    if args.times is not None:
+        summary["times"] = list(args.times)
+        summary["density_response"] = [[[z.real, z.imag] for z in resp] for resp in responses]
+    save_modes(summary, op, out)
+    if not args.no_plot:
+        plot_dispersion(args.k, eigenvalues, labels, png,
+                        title=f"HCS, r = {params.r:g}: zeta* = {op.zeta:.4g}")
+    summary = _clean(summary)
+    summary["output"] = str(out)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        kc = (f"; k_c = {summary['critical_wavenumber']:.5g} ± "
+              f"{summary['critical_wavenumber_error']:.2g} / l" if args.critical else "")
+        print(f"HCS linear modes at {len(args.k)} k (zeta* = {op.zeta:.6g}): largest growth "
+              f"rate {max(growth):.4g} per collision time{kc}; wrote {out}")
+    return 0
+
+
 def _cmd_modes(args: argparse.Namespace) -> int:
     from .io import check_writable, save_modes
     from .linear import LinearizedFPB, closure_diffusion, linear_base
@@ -296,8 +369,6 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
     params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
                         Lambda=args.Lambda, kernel=args.kernel)
-    if params.free_cooling:
-        raise ParameterError("tau = inf has no steady state to linearise around")
     if any(not math.isfinite(k) for k in args.k):
         raise ParameterError("k must be finite")
     if args.times is not None and any(not (t >= 0 and math.isfinite(t)) for t in args.times):
@@ -308,6 +379,10 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         raise ParameterError(f"window = {args.window!r} is invalid; valid range [0, inf)")
     if args.length is not None and not (args.length > 0 and math.isfinite(args.length)):
         raise ParameterError(f"length = {args.length!r} is invalid; valid range (0, inf)")
+    if params.free_cooling:
+        return _cmd_modes_cooling(args, params)
+    if args.critical:
+        raise ParameterError("--critical is for tau = inf (a driven gas is linearly stable)")
     grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
     check_memory(grid.nv)
     params_grid_check(params, grid)

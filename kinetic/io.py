@@ -275,7 +275,9 @@ def save_modes(summary: dict, steady, path: str | os.PathLike) -> Path:
             resp = np.asarray(summary["density_response"], dtype=float)
             f.create_dataset("times", data=np.asarray(summary["times"], dtype=float))
             f.create_dataset("density_response", data=resp[..., 0] + 1j * resp[..., 1])
-        f.create_dataset("P0", data=steady.P).attrs["description"] = "the steady state"
+        f.create_dataset("P0", data=steady.P).attrs["description"] = (
+            "the HCS shape f(c), c = v / sqrt(T), in scaled variables" if
+            steady.params.free_cooling else "the steady state")
         _write_results(f, {k: v for k, v in summary.items()
                            if k not in ("eigenvalues", "labels", "density_response", "k",
                                         "times")})

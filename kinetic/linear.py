@@ -26,6 +26,10 @@ and the moment closure (continuity, the exact 1D momentum balance d_t j + d_x (n
 and the temperature slaved to the local density, T = T_s(n)) predicts D = tau d(n T_s(n))/dn,
 exact at order k^2 (the heat flux and the shape enter at k^4).
 
+Free cooling (tau = inf) has no steady state: there L_k is the operator of the homogeneous
+cooling state in the cooling solver's scaled variables (:mod:`kinetic.hcs_linear`), with k in
+units of the mean free path's inverse and eigenvalues in units of the collision frequency.
+
 Time response (:meth:`LinearizedFPB.density_response`): exp(L_k t) applied to the initial
 perturbation by ``scipy.linalg.expm`` over the successive time intervals, not by the
 eigen-expansion: L_k is far from normal (streaming against a diffusion in v), its eigenvectors
@@ -78,22 +82,26 @@ class LinearizedFPB:
 
     Parameters
     ----------
-    params : physical parameters (finite tau: the steady state must exist).
-    k : wavenumber (any real; L_{-k} is the complex conjugate of L_k).
-    grid : velocity grid (default :meth:`VelocityGrid.for_parameters`).
-    steady : a steady state already solved on that grid (it is reused, not recomputed).
+    params : physical parameters. Finite tau: around the steady state. tau = inf: around the
+        homogeneous cooling state, in scaled variables (:mod:`kinetic.hcs_linear`).
+    k : wavenumber (any real; L_{-k} is the complex conjugate of L_k); for tau = inf in units
+        of 1/l, l = 1/(Lambda n).
+    grid : velocity grid (default :meth:`VelocityGrid.for_parameters`; for tau = inf the
+        cooling solver's scaled grid, :func:`kinetic.cooling.scaled_grid`).
+    steady : a steady state already solved on that grid (it is reused, not recomputed); for
+        tau = inf an :class:`kinetic.hcs_linear.HCSOperator`.
     base : B + J(P0) of that steady state (:func:`linear_base`), to share between many k.
     """
 
     def __init__(self, params: Parameters, k: float, grid: VelocityGrid | None = None,
                  steady=None, base: np.ndarray | None = None):
-        if params.free_cooling:
-            raise ParameterError("linear modes are around a driven steady state; tau = inf "
-                                 "has none")
         if not math.isfinite(k):
             raise ParameterError(f"k = {k!r} is invalid; valid: a finite number")
         self.params = params
         self.k = float(k)
+        if params.free_cooling:
+            self._init_cooling(grid, steady)
+            return
         if steady is None:
             from .steady import steady_state
 
@@ -108,6 +116,24 @@ class LinearizedFPB:
                 "round-off of the streaming term, eps |k| vmax, exceeds 1e-6 of the slowest "
                 "relaxation rate min(1/tau, Lambda n sqrt(T)))")
         self.base = linear_base(params, self.grid, self.P0) if base is None else base
+        self.temperature = steady.temperature
+
+    def _init_cooling(self, grid: VelocityGrid | None, hcs) -> None:
+        """tau = inf: L_k of the HCS (scaled variables: <c^2> = 1, so T = 1 here)."""
+        from .hcs_linear import hcs_operator
+
+        self.steady = hcs if hcs is not None else hcs_operator(self.params, grid)
+        self.grid = self.steady.grid
+        self.P0 = self.steady.f
+        self.base = self.steady.base
+        self.temperature = 1.0
+        rate = 0.5 * self.steady.zeta        # the slowest rates are of order zeta* / 2
+        k_max = STREAMING_ROUNDOFF * rate / (np.finfo(float).eps * self.grid.vmax)
+        if abs(self.k) > k_max:
+            raise ParameterError(
+                f"k = {self.k:g} is out of range; valid range |k| <= {k_max:.3g} / l (beyond "
+                "it the round-off of the streaming term, eps |k| cmax, exceeds 1e-6 of "
+                "zeta*/2)")
 
     @property
     def matrix(self) -> np.ndarray:
@@ -120,21 +146,41 @@ class LinearizedFPB:
         return w[np.argsort(-w.real, kind="stable")]
 
     def modes(self, count: int | None = None) -> list[Mode]:
-        """The ``count`` least damped modes (all by default) with their labels."""
-        w, V = scipy.linalg.eig(self.matrix, check_finite=False)
+        """The ``count`` least damped modes (all by default) with their labels.
+
+        Driven gas: a mode is named by the overlap of its perturbation (right eigenvector)
+        with the fields. HCS (tau = inf): by the overlap of its left eigenvector, the
+        observable it carries, with those of L_0's three hydrodynamic modes (1, c and the
+        temperature mode's; :meth:`kinetic.hcs_linear.HCSOperator.hydrodynamic_observables`),
+        so each is named exactly at k = 0. The right eigenvector of the density mode there,
+        f* + d(c f*)/dc, is mostly a temperature change (a denser gas collides and cools
+        faster), so the right-eigenvector overlaps would misname it."""
+        cooling = self.params.free_cooling
+        if cooling:
+            w, U, V = scipy.linalg.eig(self.matrix, left=True, check_finite=False)
+        else:
+            w, V = scipy.linalg.eig(self.matrix, check_finite=False)
         order = np.argsort(-w.real, kind="stable")[:count]
         v, dv = self.grid.v, self.grid.dv
-        T = self.steady.temperature
-        fields = (np.ones_like(v), v / math.sqrt(T), (v * v - T) / T)
+        T = self.temperature
+        fields = self.steady.hydrodynamic_observables() if cooling else (
+            np.ones_like(v), v / math.sqrt(T), (v * v - T) / T)
         norms = [math.sqrt(float(np.sum(f * f * self.P0) * dv)) for f in fields]
         out = []
         for i in order:
             phi = V[:, i]
-            # the overlap of a perturbation with a field, in the metric of P0: a mode whose
-            # perturbation dP = P0 f has overlap 1 with the field f
-            size = math.sqrt(float(np.sum(np.abs(phi) ** 2 / self.P0) * dv))
-            ov = {name: float(abs(np.sum(f * phi) * dv) / (nf * size))
-                  for name, f, nf in zip(MODE_NAMES, fields, norms, strict=True)}
+            if cooling:
+                # an observable psi against a field f, in the metric of P0
+                psi = U[:, i]
+                size = math.sqrt(float(np.sum(np.abs(psi) ** 2 * self.P0) * dv))
+                ov = {name: float(abs(np.sum(np.conj(psi) * f * self.P0) * dv) / (nf * size))
+                      for name, f, nf in zip(MODE_NAMES, fields, norms, strict=True)}
+            else:
+                # the overlap of a perturbation with a field, in the metric of P0: a mode
+                # whose perturbation dP = P0 f has overlap 1 with the field f
+                size = math.sqrt(float(np.sum(np.abs(phi) ** 2 / self.P0) * dv))
+                ov = {name: float(abs(np.sum(f * phi) * dv) / (nf * size))
+                      for name, f, nf in zip(MODE_NAMES, fields, norms, strict=True)}
             best = max(ov, key=ov.get)
             out.append(Mode(complex(w[i]), phi, ov, best if ov[best] > 0.5 else "kinetic"))
         return out
@@ -170,6 +216,9 @@ class LinearizedFPB:
 
     def null_vector(self) -> np.ndarray:
         """r0 = dP_s/dn, the k = 0 density mode, with unit mass (L_0 r0 = 0)."""
+        if self.params.free_cooling:
+            raise ParameterError("the density derivative of the steady state is for finite "
+                                 "tau (the HCS's density mode mixes with its temperature)")
         return _solve_constrained(self.base, np.zeros(self.grid.nv), self.P0, 1.0 /
                                   self.grid.dv)
 

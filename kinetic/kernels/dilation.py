@@ -27,6 +27,12 @@ Discrete identities (all exact): sum_k (A f)_k dc = 0 (mass); the energy functio
 sum_k c_k^2 (A f)_k dc = w . f with w = A^T (c^2 dc) (linear in f; the solvers fix the cooling
 rate with it so that the second moment is held exactly).
 
+The momentum identity of the continuum, sum_k c_k (A f)_k dc = (1/2) sum_k c_k f_k dc, holds in
+the bulk (the face weights of every kappa sum to the cell's c), not where kappa or the upwind
+side changes, at rough faces, or at the zero-flux edges. :func:`with_momentum_identity` restores
+it exactly by a rank-one odd term that vanishes on every even f (the linear modes of the HCS
+use it: their momentum eigenvalue is then zeta / 2 to round-off).
+
 The operator is a 5-band matrix; :func:`dilation_matrix` returns it as a scipy sparse matrix and
 :func:`banded_form` in the layout of ``scipy.linalg.solve_banded`` (l = u = 2).
 """
@@ -85,3 +91,13 @@ def banded_form(A: sparse.spmatrix, theta: float) -> np.ndarray:
     np.add.at(ab, (2 + coo.row - coo.col, coo.col), -theta * coo.data)
     ab[2] += 1.0
     return ab
+
+
+def with_momentum_identity(A: np.ndarray, c: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """A' = A + g (c / 2 - A^T c)^T with g = c f / sum(c^2 f), for a state f > 0 that is even
+    in c: then c^T A' = c^T / 2 exactly (c^T g = 1), while 1^T A' = 1^T A = 0 and
+    (c^2)^T A' = (c^2)^T A (g is odd), and A' h = A h for every even h ((c/2 - A^T c) . h
+    = 0 when A keeps parity). Dense in, dense out."""
+    A = np.asarray(A, dtype=np.float64)
+    g = c * f / float(np.sum(c * c * f))
+    return A + np.outer(g, 0.5 * c - c @ A)
