@@ -104,8 +104,9 @@ def test_cli_modes_json_and_bad_input(tmp_path):
     assert out.returncode == 0 and d["stable"] and len(d["density_response"][1]) == 2
     assert abs(d["density_response"][0][1][0] - 1) < 1e-9       # k = 0: mass conserved
     assert (tmp_path / "m.h5").exists() and (tmp_path / "m.png").exists()
+    # (tau = inf is the cooling state's operator, tests/kinetic/test_hcs_linear.py)
     for bad in (["--k", "abc"], [], ["--k", "0.1", "--times", "-1"], ["--k", "0.1",
-                                                                        "--tau", "inf"]):
+                                                                        "--critical"]):
         out = run(*bad)
         lines = out.stderr.strip().splitlines()
         assert out.returncode == 2 and len(lines) == 1 and "Traceback" not in out.stderr, bad
