@@ -25,7 +25,7 @@ from kinetic.hcs_linear import (
 from kinetic.params import Parameters
 from validation.machine import machine_info
 
-DEFAULT_R = (0.1, 0.2, 0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 0.99)
+DEFAULT_R = (0.1, 0.2, 0.3, 0.5, 0.7, 0.8, 0.9, 0.95)
 
 
 def critical_row(r: float) -> dict:
