@@ -95,7 +95,10 @@ def hcs_operator(params: Parameters, grid: VelocityGrid | None = None,
     if not params.free_cooling:
         raise ParameterError("the HCS operator is for tau = inf")
     if state is None:
-        state = cooling_state(params, grid if grid is not None else scaled_grid(params))
+        # the state's own error estimates are kinetic steady --tau inf's; the operator's
+        # come from companion operators (critical_wavenumber, the tests)
+        state = cooling_state(params, grid if grid is not None else scaled_grid(params),
+                              error_estimate=False)
     if not state.converged:
         raise ParameterError(f"the HCS did not converge on this grid: {state.message}")
     eq = CoolingEquation(params, state.grid)

@@ -2,8 +2,6 @@
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -122,21 +120,22 @@ def test_linearized_fpb_for_tau_inf(rods_coarse):
         LinearizedFPB(rods.params, 1e300, steady=rods)
 
 
-def _cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "kinetic", "modes", *args], cwd=cwd,
-                          capture_output=True, text=True, timeout=300)
+def test_cli_modes_tau_inf(tmp_path, capsys, monkeypatch):
+    """In process (the subprocess contract is tests/kinetic/test_contract.py's)."""
+    from kinetic.cli import main
 
-
-def test_cli_modes_tau_inf(tmp_path):
-    out = _cli("--tau", "inf", "--r", "0.7", "--nv", "292", "--k", "0,0.2", "--json",
-               "--no-plot", cwd=tmp_path)
-    assert out.returncode == 0, out.stderr
-    d = json.loads(out.stdout)
+    monkeypatch.chdir(tmp_path)
+    code = main(["modes", "--tau", "inf", "--r", "0.7", "--nv", "292", "--k", "0,0.2",
+                 "--json", "--no-plot"])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    d = json.loads(out.out)
     dev = d["k0_deviation_over_zeta"]
     assert abs(dev["density"]) < 1e-10 and abs(dev["momentum"]) < 1e-10
     assert d["growth_rate"][0] == pytest.approx(0.5 * d["zeta"], rel=1e-10)
     assert d["labels"][0][:3] == ["momentum", "density", "energy"]
     for bad in (["--tau", "inf", "--k", "0.1", "--structure-factor"],
                 ["--tau", "10", "--k", "0.1", "--critical"]):
-        out = _cli(*bad, "--no-plot", cwd=tmp_path)
-        assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+        code = main(["modes", *bad, "--no-plot"])
+        err = capsys.readouterr().err
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
