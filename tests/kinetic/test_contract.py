@@ -67,8 +67,29 @@ def test_steady_contract(opts):
             assert key in doc, f"{key} missing from a converged state"
 
 
+#: the driven gas's modes; tau = inf (the cooling state's operator, a Newton solve and dense
+#: eigenproblems on its own grid) has a contract test of its own, with fewer examples
+driven_tau_text = number_text(st.sampled_from([0.01, 1.0, 100.0, 1e-30, 1e30]))
+
+
+@settings(**SETTINGS, max_examples=examples(0.2))
+@given(st.tuples(option("--r", r_text), option("--kernel", st.sampled_from(
+                     ["hard-rods", "maxwell", "x"])),
+                 option("--nv", small_nv), option("--vmax", number_text(st.floats(0.5, 20))),
+                 option("--k", st.one_of(number_text(st.floats(0.0, 2.0)),
+                                         st.sampled_from(["0,0.3", "0.1,1e300", ","]))),
+                 option("--count", number_text(st.integers(6, 40))),
+                 st.sampled_from([[], ["--structure-factor"]])))
+def test_modes_contract_cooling_state(opts):
+    argv = ["modes", "--tau", "inf", "--json", "--no-plot", "--out", "m.h5"] + \
+        [x for o in opts for x in o]
+    if "--k" not in argv:
+        argv += ["--k", "0.5"]
+    run_kinetic(argv)
+
+
 @settings(**SETTINGS)
-@given(st.tuples(option("--r", r_text), option("--tau", tau_text),
+@given(st.tuples(option("--r", r_text), option("--tau", driven_tau_text),
                  option("--k", st.one_of(number_text(st.floats(0.0, 2.0)),
                                          st.sampled_from(["0.1,1e300", "0.1,,0.2", ","]))),
                  option("--nv", small_nv), option("--count", number_text(st.integers(6, 40))),
