@@ -75,7 +75,10 @@ driven_tau_text = number_text(st.sampled_from([0.01, 1.0, 100.0, 1e-30, 1e30]))
 @settings(**SETTINGS, max_examples=examples(0.2))
 @given(st.tuples(option("--r", r_text), option("--kernel", st.sampled_from(
                      ["hard-rods", "maxwell", "x"])),
-                 option("--nv", small_nv), option("--vmax", number_text(st.floats(0.5, 20))),
+                 # always a small grid: the default one (a Newton solve and dense eigenproblems
+                 # at nv ~ 600) is tests/kinetic/test_hcs_linear.py's
+                 number_text(st.sampled_from([16, 48, 146, 146])).map(lambda v: ["--nv", v]),
+                 option("--vmax", number_text(st.floats(0.5, 20))),
                  option("--k", st.one_of(number_text(st.floats(0.0, 2.0)),
                                          st.sampled_from(["0,0.3", "0.1,1e300", ","]))),
                  option("--count", number_text(st.integers(6, 40))),
