@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -57,6 +57,7 @@ class HCSOperator:
     state: CoolingStateResult
     zeta: float                 # zeta*: the discrete HCS's shape rate
     base: np.ndarray
+    _k0: tuple | None = field(default=None, init=False, repr=False)
 
     @property
     def grid(self) -> VelocityGrid:
@@ -68,15 +69,21 @@ class HCSOperator:
 
     P = f       # the state linearised around, by the name the steady states use
 
+    def k0_modes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]:
+        """L_0's eigenvalues, left and right eigenvectors, and the indices of its density,
+        momentum and temperature modes (:func:`hydrodynamic_indices`); one decomposition,
+        kept (every k = 0 quantity of this module comes from it)."""
+        if self._k0 is None:
+            w, U, V = scipy.linalg.eig(self.base, left=True, check_finite=False)
+            self._k0 = (w, U, V, hydrodynamic_indices(w, self.params.kernel, self.zeta))
+        return self._k0
+
     def hydrodynamic_observables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The left eigenvectors of L_0's density, momentum and temperature modes (1 and c
         exactly; the temperature's from the eigen-decomposition), real, for naming modes."""
-        if getattr(self, "_observables", None) is None:
-            w, U = scipy.linalg.eig(self.base.T, check_finite=False)
-            c = self.grid.v
-            psi = U[:, hydrodynamic_indices(w, self.params.kernel, self.zeta)[2]].real
-            self._observables = (np.ones_like(c), c.copy(), psi)
-        return self._observables
+        _w, U, _v, idx = self.k0_modes()
+        c = self.grid.v
+        return np.ones_like(c), c.copy(), U[:, idx[2]].real
 
     def matrix(self, k: float) -> np.ndarray:
         """L_k = base - i k c (dense, complex)."""
@@ -142,8 +149,7 @@ def hydrodynamic_indices(w: np.ndarray, kernel: str, zeta: float) -> list[int]:
 
 def k0_eigenvalues(op: HCSOperator) -> dict[str, float]:
     """The three hydrodynamic eigenvalues of L_0 (:func:`hydrodynamic_indices`)."""
-    w = op.eigenvalues(0.0)
-    idx = hydrodynamic_indices(w, op.params.kernel, op.zeta)
+    w, _u, _v, idx = op.k0_modes()
     return {name: float(w[i].real) for name, i in zip(("density", "momentum", "temperature"),
                                                          idx, strict=True)}
 
@@ -161,8 +167,8 @@ def momentum_mode_curvature(op: HCSOperator) -> float:
     estimate of k_c (:func:`critical_wavenumber`)."""
     L0, c = op.base, op.grid.v
     lam0 = 0.5 * op.zeta
-    w, V = scipy.linalg.eig(L0, check_finite=False)
-    v = V[:, hydrodynamic_indices(w, op.params.kernel, op.zeta)[1]].real
+    _w, _u, V, idx = op.k0_modes()
+    v = V[:, idx[1]].real
     n = c.size
     border = np.zeros((n + 1, n + 1))
     border[:n, :n] = L0 - lam0 * np.eye(n)

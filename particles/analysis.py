@@ -42,13 +42,14 @@ def known_mean(sim: Simulation) -> float | None:
     return 0.0 if sim.model in ("ring", "dsmc") and math.isfinite(tau) else None
 
 
-def collision_rates(sim: Simulation, sel: np.ndarray) -> dict:
+def collision_rates(sim: Simulation, sel: np.ndarray,
+                    rec: dict[str, np.ndarray] | None = None) -> dict:
     """Collision events per particle and unit time over the records ``sel`` (an event involves
     two particles: each particle collides twice as often), with blocking errors
     over the records; for the ring also the resolved rate (approach speed above
     :func:`particles.models.grazing_speed`), the grazing fraction and the speed spectrum."""
     p = sim.params
-    rec = sim.records.arrays()
+    rec = sim.records.arrays() if rec is None else rec
     t = rec["t"]
     start = np.concatenate(([0.0], t[:-1]))
     span = float((t - start)[sel].sum())
@@ -132,7 +133,7 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
         else:
             out["energy_balance_residual"] = eb["residual"]
             out["energy_balance_residual_err"] = eb["residual_err"]
-        out.update(collision_rates(sim, sel))
+        out.update(collision_rates(sim, sel, rec))
     wall = sim.counters["wall_s"]
     out["wall_s"] = wall
     # what a user pays for: simulated time per wall second (the run's whole history)

@@ -164,7 +164,7 @@ def bench_bath_default(quick: bool) -> list[dict]:
                 rates.append(((sim.counters["collisions"] - c0) / wall, segment / wall))
         for dt, (sim, rates) in chains.items():
             rec = sim.records.arrays()
-            counted = collision_rates(sim, rec["t"] > 602.0)
+            counted = collision_rates(sim, rec["t"] > 602.0, rec)
             vs = [v for t, v in zip(sim.records.snap_t, sim.records.snap_v, strict=True)
                   if t > 602.0]
             T, dT = blocking_error(np.array([temperature(v, 0.0) for v in vs]))
