@@ -469,6 +469,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg.rtol = args.rtol
     out = check_writable(args.out or cfg.output)
     check_memory(cfg.grid.nv)
+    if cfg.phase_space and cfg.params.free_cooling:
+        return _cmd_phase_cooling(args, cfg, out)
     if cfg.phase_space:
         return _cmd_phase_space(args, cfg, out)
     if not cfg.params.free_cooling:
@@ -541,6 +543,25 @@ def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
               f"cells: mode-1 density amplitude {summary['mode1_amplitude']}, energy balance "
               f"residual {summary['energy_balance_residual']:.3g}; wrote {out} and PNGs")
     return 0
+
+
+def _cmd_phase_cooling(args: argparse.Namespace, cfg, out) -> int:
+    from .io import check_writable
+    from .phase_cooling_run import run_phase_cooling
+
+    for p in (out.with_name(out.stem + "-density.png"),
+              out.with_name(out.stem + "-temperature.png")):
+        check_writable(p)
+    summary = _clean(run_phase_cooling(cfg, out, args.resume,
+                                       not args.no_progress and sys.stderr.isatty()))
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"free cooling to s = {summary['s']:g} (t = {summary['t']:.4g}) on "
+              f"{summary['nx']} x {summary['nv']} cells: T = {summary['temperature']:.4g} "
+              f"({summary['temperature_over_haff']:.4g} x Haff's law), densest cell "
+              f"{summary['max_density']:.3g} x the mean; wrote {out} and PNGs")
+    return 1 if summary.get("stopped") else 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,8 +8,12 @@
     [initial]  temperature                    (homogeneous runs: Gaussian initial state, default
                                                the expected granular temperature)
                perturbation = {mode = 1, amplitude = 0.01} or {random = 0.01, seed = 1}
+                                              (free cooling also: flow = 0.01, a random flow
+                                               in thermal speeds; band = M, the random fields
+                                               made of the ring's modes 1..M only)
                restart = "run.h5"             (phase space: the state of a stored run)
-    [run]      t_end (required), dt, rtol,    (dt: largest step; rtol: local error per step;
+    [run]      t_end (required; s_end for     (dt: largest step; rtol: local error per step;
+               phase-space free cooling),
                tail_tol, nv_max, cfl,          tail_tol: share of the mass, energy or fourth
                transport
                                                moment allowed in the outer tenth of the range
@@ -26,6 +30,10 @@
                                                true/false, the estimates of the x and v grid
                                                errors, kinetic.phase_errors; default on where
                                                the grid allows)
+
+Phase-space free cooling (tau = inf with nx and length, :mod:`kinetic.phase_cooling_run`)
+runs in the scaled time s = int Lambda n v0 dt: ``[run] s_end`` instead of t_end, the interval
+in s, shift transport only; ``[initial] temperature`` is the ring's initial temperature.
 
 Unknown sections or keys are rejected with the list of valid ones.
 """
@@ -45,10 +53,16 @@ SCHEMA: dict[str, dict[str, type | tuple]] = {
                 "density": (int, float), "lambda": (int, float), "kernel": str},
     "grid": {"nv": int, "vmax": (int, float), "nx": int, "length": (int, float)},
     "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
-    "run": {"t_end": (int, float), "dt": (int, float), "rtol": (int, float),
+    "run": {"t_end": (int, float), "s_end": (int, float), "dt": (int, float), "rtol": (int, float),
             "tail_tol": (int, float), "nv_max": int, "cfl": (int, float), "transport": str},
     "output": {"file": str, "interval": (int, float), "snapshots": int, "grid_errors": bool},
 }
+
+
+#: the longest phase-space free-cooling run in the scaled time s, and the most records a run
+#: may ask for
+S_END_MAX = 1000.0
+MAX_RECORDS = 1e6
 
 
 class ConfigError(ValueError):
@@ -140,11 +154,23 @@ def parse_config(path: str | Path) -> RunConfig:
     except ParameterError as exc:
         raise ConfigError(f"{p}: {exc}") from None
     run = data.get("run", {})
-    if "t_end" not in run:
-        raise ConfigError(f"{p}: [run] t_end is required")
-    t_end = float(run["t_end"])
+    # free cooling in phase space runs in the scaled time s (kinetic.phase_cooling_run)
+    end_key = "s_end" if params.free_cooling and "nx" in data.get("grid", {}) else "t_end"
+    other = "t_end" if end_key == "s_end" else "s_end"
+    if other in run:
+        raise ConfigError(f"{p}: [run] {other} is not for this run: " + (
+            "phase-space free cooling runs in the scaled time s, give [run] s_end"
+            if end_key == "s_end" else "s_end is for phase-space free cooling (tau = inf "
+            "with [grid] nx); give [run] t_end"))
+    if end_key not in run:
+        raise ConfigError(f"{p}: [run] {end_key} is required")
+    t_end = float(run[end_key])
     if not (t_end > 0 and math.isfinite(t_end)):
-        raise ConfigError(f"{p}: [run] t_end = {t_end!r} is invalid; valid range (0, inf)")
+        raise ConfigError(f"{p}: [run] {end_key} = {t_end!r} is invalid; valid range (0, inf)")
+    if end_key == "s_end" and t_end > S_END_MAX:
+        raise ConfigError(f"{p}: [run] s_end = {t_end!r} is invalid; valid range (0, "
+                          f"{S_END_MAX:g}] (v0 falls as exp(-zeta s / 2): past it the real "
+                          "time overflows)")
     dt = run.get("dt")
     if dt is not None and not (dt > 0 and math.isfinite(dt)):
         raise ConfigError(f"{p}: [run] dt = {dt!r} is invalid; valid range (0, inf)")
@@ -154,7 +180,7 @@ def parse_config(path: str | Path) -> RunConfig:
     if "cfl" in run and "nx" not in data.get("grid", {}):
         raise ConfigError(f"{p}: [run] cfl bounds the phase-space splitting step only; "
                           "homogeneous runs set their steps by rtol")
-    transport = run.get("transport", "explicit")
+    transport = run.get("transport", "shift" if end_key == "s_end" else "explicit")
     if transport not in ("explicit", "shift"):
         raise ConfigError(f"{p}: [run] transport = {transport!r} is invalid; valid: "
                           "explicit, shift")
@@ -173,7 +199,10 @@ def parse_config(path: str | Path) -> RunConfig:
     interval = float(out.get("interval", t_end / 100))
     if not 0 < interval <= t_end:
         raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
-                          f"(0, t_end = {t_end:g}]")
+                          f"(0, {end_key} = {t_end:g}]")
+    if t_end / interval > MAX_RECORDS:
+        raise ConfigError(f"{p}: [output] interval = {interval!r} asks for "
+                          f"{t_end / interval:.3g} records; valid: at most {MAX_RECORDS:.0e}")
     snapshots = out.get("snapshots")
     if snapshots is not None:
         if not 1 <= snapshots <= 10 ** 9:
@@ -191,11 +220,9 @@ def parse_config(path: str | Path) -> RunConfig:
     if ("nx" in gc) != ("length" in gc):
         raise ConfigError(f"{p}: [grid] nx and length go together (a phase-space run)")
     if "nx" in gc:
-        if "temperature" in init:
-            raise ConfigError(f"{p}: [initial] temperature is for homogeneous runs; a "
-                              "phase-space run starts from the homogeneous steady state")
         pert = init.get("perturbation", {})
-        valid = ("mode", "amplitude", "random", "seed")
+        valid = ("mode", "amplitude", "random", "seed") + (("flow", "band") if params.free_cooling
+                                                           else ())
         for key in pert:
             if key not in valid:
                 raise ConfigError(f"{p}: unknown key {key!r} in [initial] perturbation; "
@@ -203,7 +230,25 @@ def parse_config(path: str | Path) -> RunConfig:
         if "mode" in pert and "amplitude" not in pert:
             raise ConfigError(f"{p}: [initial] perturbation with a mode needs an amplitude")
         if params.free_cooling:
-            raise ConfigError(f"{p}: phase-space runs need a bath (finite tau)")
+            for section, key, why in (
+                    ("run", "dt", "its steps follow rtol"), ("run", "cfl", "its steps follow rtol"),
+                    ("output", "snapshots", "it stores f(x, c) at the last record only"),
+                    ("output", "grid_errors", "it has no grid-error companions yet")):
+                if key in data.get(section, {}):
+                    raise ConfigError(f"{p}: [{section}] {key} is not for phase-space free "
+                                      f"cooling: {why}")
+            if transport != "shift":
+                raise ConfigError(f"{p}: phase-space free cooling streams by shifts only "
+                                  "([run] transport = \"shift\")")
+            if params.kernel != "hard-rods":
+                raise ConfigError(f"{p}: phase-space free cooling is for hard rods (kernel = "
+                                  "\"hard-rods\")")
+            if params.r == 1.0:
+                raise ConfigError(f"{p}: r = 1 does not cool; phase-space free cooling needs "
+                                  "r < 1")
+        elif "temperature" in init:
+            raise ConfigError(f"{p}: [initial] temperature is for homogeneous runs; a "
+                              "phase-space run starts from the homogeneous steady state")
     elif "perturbation" in init or "restart" in init:
         raise ConfigError(f"{p}: [initial] perturbation/restart need [grid] nx and length")
     return RunConfig(params, grid, t_end, None if dt is None else float(dt), cfl, T0,

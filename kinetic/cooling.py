@@ -559,6 +559,19 @@ class CoolingCheckpoint:
     h_cap: float = math.inf      # the step bound learnt from rejected (non-positive) steps
 
 
+def real_time_of_step(params: Parameters, log_scale: float, d_log_scale: float,
+                      h: float) -> float:
+    """Real time of a step of size h in s that starts at ln v0^2 = ``log_scale`` and changes
+    it by ``d_log_scale``, linearly in s: dt = int ds / (Lambda n v0(s)) (hard rods),
+    h / (Lambda n) (Maxwell)."""
+    if params.kernel != "hard-rods":
+        return h / (params.Lambda * params.density)
+    zeta = -d_log_scale / h
+    base = math.exp(-0.5 * log_scale) / (params.Lambda * params.density)
+    x = 0.5 * zeta * h
+    return base * h * (math.expm1(x) / x if abs(x) > 1e-12 else 1.0 + 0.5 * x)
+
+
 class FreeCoolingSolver:
     """Free cooling in self-similar variables with error-controlled steps and a range that
     follows the tails.
@@ -603,14 +616,7 @@ class FreeCoolingSolver:
         return p.Lambda * p.density
 
     def _dt_of_step(self, log_scale: float, d_log_scale: float, h: float) -> float:
-        """Real time of a step of size h in s, with ln v0^2 linear in s over the step."""
-        p = self.params
-        if p.kernel != "hard-rods":
-            return h / (p.Lambda * p.density)
-        zeta = -d_log_scale / h
-        base = math.exp(-0.5 * log_scale) / (p.Lambda * p.density)
-        x = 0.5 * zeta * h
-        return base * h * (math.expm1(x) / x if abs(x) > 1e-12 else 1.0 + 0.5 * x)
+        return real_time_of_step(self.params, log_scale, d_log_scale, h)
 
     def initial_state(self, temperature: float | None = None,
                       velocity: float = 0.0) -> CoolingCheckpoint:

@@ -231,6 +231,10 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
             from .phase_snapshots import PhaseSpaceRun
 
             return PhaseSpaceRun.from_file(path)
+        if kind == "phase-cooling":
+            from .phase_cooling_run import PhaseCoolingRun
+
+            return PhaseCoolingRun.from_file(path)
         c = f["checkpoint"].attrs
         cgrid = VelocityGrid(int(c["nv"]), float(c["vmax"]))
         snaps, grids = _read_snapshots(f)

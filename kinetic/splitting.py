@@ -97,7 +97,11 @@ class AdaptiveSplitting:
     Parameters
     ----------
     local_step : ``local_step(P, h, state) -> P`` advances the local part by h (error
-        controlled inside; ``state`` is this object's :attr:`state`).
+        controlled inside; ``state`` is this object's :attr:`state`). It may return
+        ``(P, token)`` instead: ``on_accept(token)`` is then called for every local step that
+        the accepted solution is made of, in order (the scaled free-cooling run commits its
+        change of the thermal scale and of real time this way; the coarse step of a doubling
+        pair and rejected pairs are never committed).
     v, dx, dv : the velocity cell centres and the cell widths.
     max_frequency : ``nu_max(P)``, the largest collision loss frequency of a state (0 if
         there are no collisions).
@@ -105,8 +109,11 @@ class AdaptiveSplitting:
     """
 
     def __init__(self, local_step: Callable, v: np.ndarray, dx: float, dv: float, rtol: float,
-                 state: dict | None = None, cfl_step: float = 0.0, exact: bool = False):
+                 state: dict | None = None, cfl_step: float = 0.0, exact: bool = False,
+                 on_accept: Callable | None = None):
         self.local_step = local_step
+        self.on_accept = on_accept
+        self._token = None
         self.cfl_step = cfl_step
         self.exact = exact
         self.v = v
@@ -129,6 +136,9 @@ class AdaptiveSplitting:
         buf = self._buf
         stream_rows(P, half, buf)
         Q = self.local_step(buf, h, self.state)
+        self._token = None
+        if isinstance(Q, tuple):
+            Q, self._token = Q
         out = np.empty_like(P)
         stream_rows(np.ascontiguousarray(Q), half, out)
         return out
@@ -150,7 +160,9 @@ class AdaptiveSplitting:
             if st["since_check"] >= CHECK_EVERY and not self.exact:
                 coarse = self.strang(P, h)
                 half = self.strang(P, 0.5 * h)
+                tokens = [self._token]
                 fine = self.strang(half, 0.5 * h)
+                tokens.append(self._token)
                 # the error of one step of h (the plain steps that follow): for order 2 it
                 # is C h^3, and fine - coarse = -(3/4) C h^3
                 err = splitting_error_norm((fine - coarse) * (4.0 / 3.0), fine, self.v,
@@ -167,6 +179,7 @@ class AdaptiveSplitting:
                         depth = level
                     continue
                 P = fine
+                self._commit(*tokens)
                 st["split_error_sum"] += 0.25 * err         # the fine pair's error
                 st["split_error_step"] = err
                 st["since_check"] = 0
@@ -178,9 +191,16 @@ class AdaptiveSplitting:
                     level -= 1
                 continue
             P = self.strang(P, h)
+            self._commit(self._token)
             pos += 2 ** (depth - level)
             st["split_steps"] += 1
             st["since_check"] += 1
             st["split_error_sum"] += st["split_error_step"]
         st["split_level"] = level
         return P
+
+    def _commit(self, *tokens) -> None:
+        if self.on_accept is not None:
+            for token in tokens:
+                if token is not None:
+                    self.on_accept(token)

@@ -48,9 +48,12 @@ KAPPA_EDGE = -1.0
 EDGE_BAND = 0.8
 
 
-def dilation_matrix(nv: int, cmax: float, f: np.ndarray | None = None) -> sparse.csr_matrix:
-    """A = -(1/2) d(c f)/dc on ``nv`` cells of [-cmax, cmax] (module docstring); with a state
-    ``f``, faces where it is not smooth at the cell scale take the upwind value."""
+def face_weights(nv: int, cmax: float, f: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """The faces of A (module docstring): ``(i, c, cells, weights)`` with i the interior face
+    indices 1..nv-1, c their velocities, ``cells`` the (3, nv-1) downwind, upwind and second
+    upwind cell of each face and ``weights`` their (3, ..., nv-1) weights. With a state f (one
+    row, or rows of shape (nrows, nv)) the faces where it is not smooth at the cell scale take
+    the upwind value; the weights then have the rows' shape."""
     dc = 2.0 * cmax / nv
     i = np.arange(1, nv)                              # interior faces; F_0 = F_nv = 0
     c = -cmax + i * dc
@@ -65,13 +68,21 @@ def dilation_matrix(nv: int, cmax: float, f: np.ndarray | None = None) -> sparse
     k_up2 = np.clip(np.where(right, i - 2, i + 1), 0, nv - 1)
     if f is not None:
         f = np.asarray(f, dtype=np.float64)
-        face = down * f[k_down] + up1 * f[k_up1] + up2 * f[k_up2]
-        rough = (face < 0.5 * f[k_up1]) | (face > 2.0 * f[k_up1])
+        face = down * f[..., k_down] + up1 * f[..., k_up1] + up2 * f[..., k_up2]
+        rough = (face < 0.5 * f[..., k_up1]) | (face > 2.0 * f[..., k_up1])
         down = np.where(rough, 0.0, down)
         up1 = np.where(rough, 1.0, up1)
         up2 = np.where(rough, 0.0, up2)
+    return i, c, np.stack([k_down, k_up1, k_up2]), np.stack(np.broadcast_arrays(down, up1, up2))
+
+
+def dilation_matrix(nv: int, cmax: float, f: np.ndarray | None = None) -> sparse.csr_matrix:
+    """A = -(1/2) d(c f)/dc on ``nv`` cells of [-cmax, cmax] (module docstring); with a state
+    ``f``, faces where it is not smooth at the cell scale take the upwind value."""
+    i, c, cells, weights = face_weights(nv, cmax, f)
+    dc = 2.0 * cmax / nv
     rows, cols, vals = [], [], []
-    for k, w in ((k_down, down), (k_up1, up1), (k_up2, up2)):
+    for k, w in zip(cells, weights, strict=True):
         phi = w * c / dc
         # D f_{i-1} gets +F_i / dc, D f_i gets -F_i / dc; A = -D / 2
         rows += [i - 1, i]
@@ -79,6 +90,45 @@ def dilation_matrix(nv: int, cmax: float, f: np.ndarray | None = None) -> sparse
         vals += [-0.5 * phi, 0.5 * phi]
     return sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
                                                      np.concatenate(cols))), shape=(nv, nv))
+
+
+def dilation_bands(nv: int, cmax: float, f: np.ndarray) -> np.ndarray:
+    """A of every row of f (shape (nrows, nv)), each with its own rough faces, as bands
+    ``B[row, 2 + k - m, m] = A_row[k, m]`` (the layout of ``scipy.linalg.solve_banded`` with
+    l = u = 2): the same operator as :func:`dilation_matrix` on each row."""
+    f = np.atleast_2d(np.asarray(f, dtype=np.float64))
+    i, c, cells, weights = face_weights(nv, cmax, f)
+    dc = 2.0 * cmax / nv
+    bands = np.zeros((f.shape[0], 5, nv))
+    for k, w in zip(cells, weights, strict=True):
+        phi = w * c / dc                              # (nrows, nv - 1)
+        np.add.at(bands, (slice(None), 2 + (i - 1) - k, k), -0.5 * phi)
+        np.add.at(bands, (slice(None), 2 + i - k, k), 0.5 * phi)
+    return bands
+
+
+def apply_bands(bands: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """A f for every row, with A in the band layout of :func:`dilation_bands`."""
+    nv = f.shape[-1]
+    out = np.zeros_like(f)
+    for m in range(5):
+        off = m - 2                                   # row k = column + off
+        lo, hi = max(0, -off), min(nv, nv - off)
+        out[:, lo + off:hi + off] += bands[:, m, lo:hi] * f[:, lo:hi]
+    return out
+
+
+def solve_bands(bands: np.ndarray, theta: float, b: np.ndarray) -> np.ndarray:
+    """Y with (I - theta A) Y = b on every row, in one banded LU of the stacked rows (A has
+    zero-flux edges, so the rows' blocks do not couple)."""
+    import scipy.linalg
+
+    nrows, _, nv = bands.shape
+    ab = -theta * bands
+    ab[:, 2, :] += 1.0
+    stacked = np.ascontiguousarray(ab.transpose(1, 0, 2).reshape(5, nrows * nv))
+    y = scipy.linalg.solve_banded((2, 2), stacked, b.reshape(-1), check_finite=False)
+    return y.reshape(b.shape)
 
 
 def banded_form(A: sparse.spmatrix, theta: float) -> np.ndarray:
