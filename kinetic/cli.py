@@ -111,7 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
     md.add_argument("--count", type=_int, default=8, help="eigenvalues per k (>= 8)")
     md.add_argument("--structure-factor", action="store_true",
                     help="also S(k) and the decay time of F(k, t)/S(k) of the particle process "
-                    "(linear noise approximation; k > 0)")
+                    "(linear noise approximation; k > 0); with --tau inf, S(k, s) at --times "
+                    "as it grows from the ideal gas of the cooling state")
     md.add_argument("--window", type=_float, default=0.0,
                     help="DSMC's collision window l for --structure-factor and --mean-shift "
                     "(0: local)")
@@ -307,9 +308,13 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
     from .plotting import plot_dispersion
     from .steady import check_memory
 
-    if args.structure_factor or args.mean_shift:
-        raise ParameterError("--structure-factor and --mean-shift are for finite tau (around "
-                             "a steady state)")
+    if args.mean_shift:
+        raise ParameterError("--mean-shift is for finite tau (around a steady state)")
+    if args.structure_factor and args.times is None:
+        raise ParameterError("--structure-factor with --tau inf needs --times (S(k, s) grows "
+                             "from the homogeneous ideal gas at s = 0)")
+    if args.structure_factor and any(k == 0.0 for k in args.k):
+        raise ParameterError("--structure-factor needs k != 0 (at k = 0 the mass is fixed)")
     grid = scaled_grid(params, args.nv, args.vmax)
     check_memory(grid.nv)
     out = check_writable(args.out)
@@ -345,6 +350,18 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
     if args.times is not None:
         summary["times"] = list(args.times)
         summary["density_response"] = [[[z.real, z.imag] for z in resp] for resp in responses]
+    if args.structure_factor:
+        from .hcs_fluctuations import CoolingFluctuations
+
+        fl = CoolingFluctuations(params, window=args.window, operator=op)
+        summary["structure_factor"] = [fl.structure_factor(k, args.times).tolist()
+                                       for k in args.k]
+        summary["window"] = args.window
+        summary["structure_factor_convention"] = (
+            "S(k, s) = <|n_k|^2>/N per particle at the scaled times s, from the homogeneous "
+            "ideal gas of the HCS at s = 0 (S = 1); linear noise approximation, valid while S "
+            "is small against the particles per mean free path; window: DSMC's half-width of "
+            "partners in mean free paths")
     save_modes(summary, op, out)
     if not args.no_plot:
         plot_dispersion(args.k, eigenvalues, labels, png,

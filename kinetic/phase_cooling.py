@@ -90,9 +90,17 @@ class CoolingRows:
     def bands(self, f: np.ndarray) -> np.ndarray:
         return dilation_bands(self.grid.nv, self.grid.vmax, f)
 
-    def zeta_energy(self, f: np.ndarray) -> float:
-        """2 sum_x W1(f_x) / sum_x <c^2>_x: the ring's d ln E / ds."""
-        return float(2.0 * self.collision.dissipation(f).sum() / (f @ self.c2).sum())
+    def zeta_energy(self, f: np.ndarray, Qf: np.ndarray | None = None) -> float:
+        """2 sum_x W1(f_x) / sum_x <c^2>_x: the ring's d ln E / ds, W1 the pair-rule
+        dissipation. From Q1(f) when it is given: the operator's own energy loss
+        -sum (c^2/2) Q1 dc plus what its unresolved pairs cannot dissipate (the two add up to
+        the pair rule's to round-off, :mod:`kinetic.kernels.collision`), in O(nv) per row
+        instead of the pair rule's O(nv^2)."""
+        if Qf is None:
+            W = float(self.collision.dissipation(f).sum())
+        else:
+            W = float(-0.5 * (Qf @ self.c2).sum() + self.collision.missing_dissipation(f).sum())
+        return 2.0 * W / float((f @ self.c2).sum())
 
     def zeta_shape(self, f: np.ndarray, Qf: np.ndarray, bands: np.ndarray) -> float:
         """The rate that holds the ring's second moment fixed: -(c^2 . Q1 f) / (c^2 . A f)."""
@@ -121,11 +129,11 @@ class CoolingRows:
         energy = float((f @ self.c2).sum())
         Q1 = self.collision(f)
         zeta_1 = self.zeta_shape(f, Q1, bands)
-        z1e = self.zeta_energy(f)
+        z1e = self.zeta_energy(f, Q1)
         b2 = f + h * GAMMA * Q1
         Y2, zeta_2 = self._implicit(bands, h * GAMMA, b2, energy, zeta_1)
         Q2 = self.collision(Y2)
-        z2e = self.zeta_energy(Y2) if np.all(Y2 >= 0) else z1e
+        z2e = self.zeta_energy(Y2, Q2) if np.all(Y2 >= 0) else z1e
         AY2 = apply_bands(bands, Y2)
         b3 = f + h * (DELTA * Q1 + (1.0 - DELTA) * Q2) + h * (1.0 - GAMMA) * zeta_2 * AY2
         Y3, zeta_3 = self._implicit(bands, h * GAMMA, b3, energy, zeta_2)

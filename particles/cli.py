@@ -104,9 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
             s.add_argument("--dt", type=_f, default=None, help="DSMC time step (< tau)")
             s.add_argument("--l", type=_f, default=None, help="collision range")
             s.add_argument("--rescale", action="store_true",
-                           help="free cooling (--tau inf, homogeneous): dilate the velocities "
-                           "back to the variance T_F after every step (samples the cooling "
-                           "state)")
+                           help="free cooling (--tau inf, homogeneous or 1d): dilate the "
+                           "velocities back to the variance T_F after every step (samples the "
+                           "cooling state; Lambda n sqrt(T_F) t is the scaled time)")
     return ap
 
 

@@ -266,9 +266,10 @@ class DSMCParameters:
     mode: ``1d`` (ring with positions), ``homogeneous`` (mean field), ``2d`` (periodic square
     of side L). l: collision range (default 2 / n in 1D, sqrt(4 / (pi n)) in 2D: about four
     candidates). dt: time step (default min(tau/20, 0.05 / (Lambda n sqrt(T_F)))).
-    rescale: free cooling (tau = inf, homogeneous) with the velocities dilated back to the
-    variance T_F after every step, so that a long run samples the cooling state at a fixed
-    cost per collision time (see :func:`particles.kernels.dsmc.dsmc_homogeneous_chunk`).
+    rescale: free cooling (tau = inf, homogeneous or 1d) with the velocities dilated back to
+    the variance T_F after every step (globally, on the ring), so that a long run samples the
+    cooling state at a fixed cost per collision time and Lambda n sqrt(T_F) t counts the
+    scaled time s (see :func:`particles.kernels.dsmc.dsmc_homogeneous_chunk`).
     """
 
     n: int = 200
@@ -307,9 +308,9 @@ class DSMCParameters:
                 f"dt = {self.dt:g} is out of range; valid (0, tau = {self.tau:g})")
         if not isinstance(self.rescale, bool):
             raise ParticleParameterError(f"rescale = {self.rescale!r} is invalid; valid: bool")
-        if self.rescale and (self.mode != "homogeneous" or self.tau != math.inf):
+        if self.rescale and (self.mode == "2d" or self.tau != math.inf):
             raise ParticleParameterError("rescale (velocity rescaling of free cooling) needs "
-                                         "--mode homogeneous and --tau inf")
+                                         "--mode homogeneous or 1d, and --tau inf")
         if self.l is None:
             default = 2.0 / self.density if self.mode != "2d" else math.sqrt(
                 4.0 / (math.pi * self.density))
@@ -616,7 +617,8 @@ class DSMC(Simulation):
         elif p.mode == "1d":
             # contiguous 1D views; the kernel permutes them into position order
             dsmc_ring_chunk(self.x.reshape(-1), self.v.reshape(-1), p.length, p.r, p.Lambda,
-                            hard, p.l, p.tau, p.T_F, p.dt, n_steps, seed, p.n_boxes, cb, stats)
+                            hard, p.l, p.tau, p.T_F, p.dt, n_steps, seed, p.n_boxes, cb, stats,
+                            True, p.rescale)
         else:
             dsmc_plane_chunk(self.x, self.v, p.length, p.r, p.Lambda, hard, p.l, p.tau, p.T_F,
                              p.dt, n_steps, seed, p.n_boxes, cb, stats)

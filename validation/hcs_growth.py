@@ -5,7 +5,7 @@ the growth of the unstable modes against the HCS's eigenvalues, then the cluster
                                     [--png FILE] [--records FILE]
 
 A ring of ``length`` mean free paths (r = 0.7, hard rods) starts from the HCS with a random
-density and flow perturbation of rms 1e-6 / sqrt 3 in the ring's modes up to 1.25 k_c
+density and flow perturbation of rms 1e-9 / sqrt 3 in the ring's modes up to 1.25 k_c
 (kinetic.phase_cooling). In the linear stage the
 amplitude of each Fourier mode m of n(x) grows as exp(lambda(k) s) once the other branches have
 decayed; the fit over the window where the largest mode is still below 1e-3 of the mean density
@@ -50,7 +50,7 @@ SETTLE = 25.0
 
 
 def run(length: float, nx: int, s_end: float, r: float = 0.7, dc: float = 0.1,
-        rtol: float = 1e-4, amplitude: float = 1e-6, seed: int = 1) -> dict:
+        rtol: float = 1e-3, amplitude: float = 1e-9, seed: int = 1) -> dict:
     p = Parameters(r=r, tau=math.inf)
     grid = scaled_grid(p, dc=dc)
     sol = PhaseCoolingSolver(p, length, nx, grid, rtol=rtol)
@@ -152,11 +152,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--nx", type=int, default=2048)
     ap.add_argument("--s-end", type=float, default=150.0)
     ap.add_argument("--dc", type=float, default=0.1)
-    ap.add_argument("--rtol", type=float, default=1e-4)
+    ap.add_argument("--rtol", type=float, default=1e-3)
+    ap.add_argument("--amplitude", type=float, default=1e-9)
     ap.add_argument("--json", default=None)
     ap.add_argument("--png", default=None)
     a = ap.parse_args(argv)
-    res = run(a.length, a.nx, a.s_end, dc=a.dc, rtol=a.rtol)
+    res = run(a.length, a.nx, a.s_end, dc=a.dc, rtol=a.rtol, amplitude=a.amplitude)
     print("| mode | k l | eigenvalue | measured | relative error |\n|---|---|---|---|---|")
     for x in res["growth"]:
         print(f"| {x['mode']} | {x['k']:.4f} | {x['eigenvalue']:.5f} | {x['measured']:.5f} | "

@@ -39,7 +39,10 @@ The operator is a 5-band matrix; :func:`dilation_matrix` returns it as a scipy s
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit, prange
 from scipy import sparse
 
 #: kappa of the bulk and of the outer band, and where the band begins (fraction of cmax)
@@ -102,8 +105,10 @@ def dilation_bands(nv: int, cmax: float, f: np.ndarray) -> np.ndarray:
     bands = np.zeros((f.shape[0], 5, nv))
     for k, w in zip(cells, weights, strict=True):
         phi = w * c / dc                              # (nrows, nv - 1)
-        np.add.at(bands, (slice(None), 2 + (i - 1) - k, k), -0.5 * phi)
-        np.add.at(bands, (slice(None), 2 + i - k, k), 0.5 * phi)
+        # within one kind of cell the (band, column) pairs of the faces are distinct (the
+        # band is 2 + i - k), so a buffered += is exact
+        bands[:, 2 + (i - 1) - k, k] += -0.5 * phi
+        bands[:, 2 + i - k, k] += 0.5 * phi
     return bands
 
 
@@ -118,17 +123,92 @@ def apply_bands(bands: np.ndarray, f: np.ndarray) -> np.ndarray:
     return out
 
 
+#: the largest residual of a row solved without pivoting, relative to max |b| of the row, that
+#: :func:`solve_bands` accepts before it solves that row again with partial pivoting
+NO_PIVOT_RESIDUAL = 1e-11
+
+
 def solve_bands(bands: np.ndarray, theta: float, b: np.ndarray) -> np.ndarray:
-    """Y with (I - theta A) Y = b on every row, in one banded LU of the stacked rows (A has
-    zero-flux edges, so the rows' blocks do not couple)."""
+    """Y with (I - theta A) Y = b on every row (A in the layout of :func:`dilation_bands`):
+    banded Gaussian elimination without pivoting, rows in parallel
+    (:func:`solve_bands_rows`), each row's residual checked; rows above NO_PIVOT_RESIDUAL
+    are solved again by LAPACK's banded LU with partial pivoting."""
     import scipy.linalg
 
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    out = np.empty_like(b)
+    residual = np.empty(b.shape[0])
+    solve_bands_rows(np.ascontiguousarray(bands), float(theta), b, out, residual)
+    bad = ~(residual <= NO_PIVOT_RESIDUAL)
+    for row in np.flatnonzero(bad):
+        ab = -theta * bands[row]
+        ab[2] += 1.0
+        out[row] = scipy.linalg.solve_banded((2, 2), ab, b[row], check_finite=False)
+    return out
+
+
+@njit(cache=True, fastmath=False, parallel=True)
+def solve_bands_rows(bands, theta, b, out, residual):
+    """out[row] = (I - theta A_row)^{-1} b[row] by banded elimination without pivoting
+    (M[i, j] = I - theta bands[row, 2 + i - j, j]); residual[row] = max |M out - b| /
+    max |b| (inf where a pivot vanishes)."""
     nrows, _, nv = bands.shape
-    ab = -theta * bands
-    ab[:, 2, :] += 1.0
-    stacked = np.ascontiguousarray(ab.transpose(1, 0, 2).reshape(5, nrows * nv))
-    y = scipy.linalg.solve_banded((2, 2), stacked, b.reshape(-1), check_finite=False)
-    return y.reshape(b.shape)
+    for row in prange(nrows):
+        lo2 = np.zeros(nv)
+        lo1 = np.zeros(nv)
+        dg = np.empty(nv)
+        up1 = np.zeros(nv)
+        up2 = np.zeros(nv)
+        for i in range(nv):
+            dg[i] = 1.0 - theta * bands[row, 2, i]
+            if i >= 1:
+                lo1[i] = -theta * bands[row, 3, i - 1]
+            if i >= 2:
+                lo2[i] = -theta * bands[row, 4, i - 2]
+            if i + 1 < nv:
+                up1[i] = -theta * bands[row, 1, i + 1]
+            if i + 2 < nv:
+                up2[i] = -theta * bands[row, 0, i + 2]
+        y = out[row]
+        for i in range(nv):
+            y[i] = b[row, i]
+        broken = False
+        for i in range(nv):
+            piv = dg[i]
+            if piv == 0.0 or not math.isfinite(piv):
+                broken = True
+                break
+            if i + 1 < nv:
+                m = lo1[i + 1] / piv
+                dg[i + 1] -= m * up1[i]
+                up1[i + 1] -= m * up2[i]
+                y[i + 1] -= m * y[i]
+            if i + 2 < nv:
+                m = lo2[i + 2] / piv
+                lo1[i + 2] -= m * up1[i]
+                dg[i + 2] -= m * up2[i]
+                y[i + 2] -= m * y[i]
+        if broken:
+            residual[row] = math.inf
+            continue
+        for i in range(nv - 1, -1, -1):
+            acc = y[i]
+            if i + 1 < nv:
+                acc -= up1[i] * y[i + 1]
+            if i + 2 < nv:
+                acc -= up2[i] * y[i + 2]
+            y[i] = acc / dg[i]
+        worst = 0.0
+        scale = 0.0
+        for i in range(nv):
+            acc = y[i] - b[row, i]
+            for m in range(5):
+                j = i - (m - 2)               # bands[row, m, j] = A[j + m - 2, j]
+                if 0 <= j < nv:
+                    acc -= theta * bands[row, m, j] * y[j]
+            worst = max(worst, abs(acc))
+            scale = max(scale, abs(b[row, i]))
+        residual[row] = worst / scale if scale > 0 else (0.0 if worst == 0 else math.inf)
 
 
 def banded_form(A: sparse.spmatrix, theta: float) -> np.ndarray:

@@ -189,17 +189,26 @@ def dsmc_homogeneous_chunk(v, L, r, Lambda, hard_rods, tau, T_F, dt, n_steps, se
             stats[5] = _step
             return
         if rescale:
-            mean = 0.0
-            for i in range(n):
-                mean += v[i]
-            mean /= n
-            var = 0.0
-            for i in range(n):
-                var += (v[i] - mean) ** 2
-            var /= n
-            lam = np.sqrt(T_F / var)
-            for i in range(n):
-                v[i] = mean + lam * (v[i] - mean)
+            rescale_velocities(v, T_F)
+
+
+@njit(cache=True)
+def rescale_velocities(v, T_F):
+    """Dilate the velocities about their mean back to the variance T_F (free cooling in
+    scaled variables: the global thermal speed is held fixed)."""
+    n = v.shape[0]
+    mean = 0.0
+    for i in range(n):
+        mean += v[i]
+    mean /= n
+    var = 0.0
+    for i in range(n):
+        var += (v[i] - mean) ** 2
+    var /= n
+    if var > 0.0:
+        lam = np.sqrt(T_F / var)
+        for i in range(n):
+            v[i] = mean + lam * (v[i] - mean)
 
 
 @njit(cache=True)
@@ -362,7 +371,7 @@ CELL_REACH = 2      # cells per collision range l in the 1D cell sampler
 
 @njit(cache=True)
 def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, seed,
-                    n_boxes, coll_box, stats, direct=True):
+                    n_boxes, coll_box, stats, direct=True, rescale=False):
     """1D DSMC on the ring with positions (contiguous ``x``, ``v`` of shape (N,), permuted in
     place into position order). The candidates of particle k are the particles at distance
     < l (minimum image): indices back..k-1 and k+1..front of the sorted ring.
@@ -380,7 +389,10 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
       without a branch per particle, so only the M_k q N draws that name someone cost more.
 
     stats as :func:`dsmc_homogeneous_chunk` ([4]: in the cell sampler the bound max M_k q);
-    coll_box counts collisions per box."""
+    coll_box counts collisions per box. ``rescale`` (free cooling, tau = inf): after every step
+    the velocities are dilated globally back to the variance T_F
+    (:func:`rescale_velocities`), so the ring runs in the scaled variables of the cooling
+    state: the global thermal speed is fixed and Lambda n sqrt(T_F) t is the scaled time s."""
     state = seed_state(seed)
     n = x.shape[0]
     x2 = x.reshape((n, 1))
@@ -458,6 +470,8 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
                 stats[0] += collisions
                 stats[1] += dissipated
                 stats[2] += (energy - dissipated) * dt
+                if rescale:
+                    rescale_velocities(v, T_F)
                 continue
         ring_windows(x, L, l, back, front)
         collisions = 0.0
@@ -510,6 +524,8 @@ def dsmc_ring_chunk(x, v, L, r, Lambda, hard_rods, l, tau, T_F, dt, n_steps, see
         if stats[3] > 0.0:                    # a probability above 1: stop at this step
             stats[5] = _step
             return
+        if rescale:
+            rescale_velocities(v, T_F)
 
 
 @njit(inline="always")

@@ -189,3 +189,33 @@ def test_cli_refuses_what_free_cooling_in_phase_space_does_not_do(body, named):
         lines = err.strip().splitlines()
         assert code == 2 and len(lines) == 1 and named in lines[0], err
         assert sorted(os.listdir(d)) == ["c.toml"]
+
+
+@pytest.mark.parametrize("nv", [40, 41])
+def test_row_dilation_bands_are_the_dilation_matrix_and_solve_it(nv):
+    """Each row's bands are :func:`dilation_matrix` of that row (rough faces included), and
+    the solver without pivoting gives LAPACK's banded solution with partial pivoting, at
+    small and at large theta."""
+    import scipy.linalg
+
+    from kinetic.kernels.dilation import (
+        apply_bands,
+        banded_form,
+        dilation_bands,
+        dilation_matrix,
+        solve_bands,
+    )
+
+    rng = np.random.default_rng(nv)
+    cmax = 6.0
+    c = np.linspace(-cmax, cmax, nv)
+    f = np.exp(-c ** 2 / 2)[None, :] * (1 + 0.3 * rng.random((3, nv)))
+    f[1, 30:] = 0.0                                  # a row with rough faces
+    bands = dilation_bands(nv, cmax, f)
+    for theta in (0.01, 3.0, 300.0):
+        Y = solve_bands(bands, theta, f)
+        for row in range(3):
+            A = dilation_matrix(nv, cmax, f[row])
+            assert np.allclose(A @ f[row], apply_bands(bands, f)[row], rtol=0, atol=1e-15)
+            ref = scipy.linalg.solve_banded((2, 2), banded_form(A, theta), f[row])
+            assert np.allclose(Y[row], ref, rtol=1e-12, atol=1e-14 * np.abs(ref).max())

@@ -131,3 +131,36 @@ def test_probability_above_one_is_refused_before_anything_moves():
     with pytest.raises(ParticleParameterError):
         hot.run(1.0, 1.0, progress=False)
     assert hot.t == 0.0 and np.array_equal(hot.x, x0) and np.array_equal(hot.v, v0)
+
+
+def test_ring_rescale_holds_the_variance_and_conserves_momentum():
+    """1D free cooling with --rescale: after every step the velocity variance is T_F (to
+    round-off) and the mean velocity (momentum) is that of the start; the gas still cools
+    (energy dissipated > 0) and the cooling rate is that of the homogeneous rescaled DSMC at
+    the same step within errors: with 100 particles per mean free path (Lambda = 0.01) the
+    pair correlations that a window of partners builds are a 1 % effect, and the ring starts
+    as an ideal gas (to s = Lambda n sqrt(T_F) t = 2.8, short of the instability)."""
+    p = DSMCParameters(n=4000, length=4000.0, r=0.7, tau=math.inf, T_F=2.0, mode="1d",
+                       rescale=True, Lambda=0.01)
+    sim = DSMC(p, seed=3)
+    u0 = float(sim.v.mean())
+    sim.run(2.0, 0.5, progress=False)
+    assert float(np.var(sim.v)) == pytest.approx(2.0, rel=1e-12)
+    assert float(sim.v.mean()) == pytest.approx(u0, abs=1e-12)
+    rings = [DSMC(p, seed=s).run(200.0, 10.0, progress=False) for s in range(6)]
+    homo = DSMCParameters(n=4000, length=4000.0, r=0.7, tau=math.inf, T_F=2.0,
+                          mode="homogeneous", rescale=True, Lambda=0.01)
+    means = []
+    for group in (rings, [DSMC(homo, seed=s).run(200.0, 10.0, progress=False)
+                          for s in range(6)]):
+        W = np.array([np.mean(sim.records.dissipation) for sim in group])
+        means.append((W.mean(), W.std(ddof=1) / math.sqrt(W.size)))
+    (a, da), (b, db) = means
+    assert a > 0 and abs(a - b) <= 3 * math.hypot(da, db)
+
+
+def test_rescale_refused_in_2d_and_with_a_bath():
+    with pytest.raises(ParticleParameterError):
+        DSMCParameters(mode="2d", tau=math.inf, rescale=True)
+    with pytest.raises(ParticleParameterError):
+        DSMCParameters(mode="1d", tau=10.0, rescale=True)
