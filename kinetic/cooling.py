@@ -93,9 +93,46 @@ def default_cmax(params: Parameters) -> float:
     return c_gauss
 
 
+def peak_width(r: float) -> float:
+    """The full width at half height of each of the hard-rod HCS's two peaks near c = +-1:
+    4.0 (1 - r)^0.43, fitted to the converged discrete HCS at r = 0.9, 0.95 and 0.99 (1.497,
+    1.098 and 0.55; the fit gives 1.49, 1.10, 0.55). In one dimension an elastic collision only
+    exchanges the two velocities, so the shape relaxes at a rate of order 1 - r while the
+    dilation spreads it: as r -> 1 the HCS tends to (delta(c - 1) + delta(c + 1)) / 2 (McNamara
+    and Young, Phys. Fluids A 5, 34 (1993); its kurtosis tends to 1)."""
+    return 4.0 * (1.0 - r) ** 0.43
+
+
+#: cells of c per peak width on the default grid. Measured at r = 0.99: with 22 cells
+#: (dc = 0.025) Newton stalls at a residual of 1.7e-7 (the dilation's rough-face switch makes
+#: the equations non-smooth at the peaks' flanks) and, without the switch, converges to a state
+#: with negative values (-1.3e-8); with 44 cells (dc = 0.0125) it converges. The error estimate
+#: solves again at twice the spacing, which must converge too: 88 cells.
+CELLS_PER_PEAK = 88.0
+
+
+#: above this r (hard rods) the default spacing follows the peaks: at r = 0.95 the grid of
+#: 2 dc = 0.1 that the error estimate needs no longer converges (measured), at r = 0.9 it does
+NARROW_PEAKS_R = 0.9
+
+
+def default_dc(params: Parameters) -> float:
+    """DEFAULT_DC, or for hard rods above r = NARROW_PEAKS_R the spacing that puts
+    CELLS_PER_PEAK cells in a peak width (:func:`peak_width`): dc = 0.0151 at r = 0.95,
+    0.00627 (nv = 2738) at r = 0.99; at most DEFAULT_NV_MAX cells (r = 0.999 would need
+    nv = 7370 and gets 4096, 49 cells per peak: the state converges, its error estimate at
+    twice the spacing does not and is reported as unknown)."""
+    if params.kernel == "hard-rods" and NARROW_PEAKS_R < params.r < 1.0:
+        dc = min(DEFAULT_DC, peak_width(params.r) / CELLS_PER_PEAK)
+        return max(dc, 2.0 * default_cmax(params) / DEFAULT_NV_MAX)
+    return DEFAULT_DC
+
+
 def scaled_grid(params: Parameters, nv: int | None = None, cmax: float | None = None,
-                dc: float = DEFAULT_DC) -> VelocityGrid:
-    """The default grid in c = (v - u)/v0: spacing ``dc``, range :func:`default_cmax`; nv even."""
+                dc: float | None = None) -> VelocityGrid:
+    """The default grid in c = (v - u)/v0: spacing ``dc`` (default :func:`default_dc`), range
+    :func:`default_cmax`; nv even."""
+    dc = default_dc(params) if dc is None else dc
     cmax = default_cmax(params) if cmax is None else cmax
     if nv is None:
         VelocityGrid(MIN_NV, cmax)            # checks cmax (a finite range) before it is used
@@ -483,7 +520,20 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     f0 = grid.gaussian(1.0, 1.0) if initial is None else np.asarray(initial, dtype=float)
     f, ok, res, its, message = newton_cooling_state(eq, f0, tol)
     warnings: list[str] = []
-    if not ok:
+    if not ok and initial is None and params.kernel == "hard-rods" and params.r > 0.9:
+        # near r = 1 the HCS is two narrow peaks, far from the Gaussian start: continue in r
+        # from the state at 1 - 2 (1 - r) on the same grid (recursively, down to r = 0.9)
+        lower = Parameters(**{**params.to_dict(), "r": max(0.9, 1.0 - 2.0 * (1.0 - params.r)),
+                              "tau": math.inf})
+        start = _cooling_state_on(lower, grid, tol, False, None)
+        if start.converged:
+            f1, ok1, res1, its1, message1 = newton_cooling_state(eq, start.f, tol)
+            its += start.iterations + its1
+            if ok1:
+                f, ok, res = f1, ok1, res1
+                message = ""
+                warnings.append(f"Newton from a Gaussian failed; converged by continuation in "
+                                f"r from r = {lower.r:g}")
         f1, res1, why = relax_cooling_state(eq, f0)
         f, ok, res, its2, message2 = newton_cooling_state(eq, f1, tol)
         its += its2
@@ -508,7 +558,13 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     if error_estimate and grid.nv >= 64:
         coarse = VelocityGrid(grid.nv // 2, grid.vmax)
         eqc = CoolingEquation(params, coarse)
-        fc, okc, _, _, _ = newton_cooling_state(eqc, eqc.grid.gaussian(1.0, 1.0), tol)
+        # from the fine state's cell pairs (the same range: cells pair exactly), which near
+        # r = 1 converges where a Gaussian start does not; a Gaussian start otherwise
+        start = 0.5 * (f[0::2] + f[1::2]) if grid.nv % 2 == 0 and ok else \
+            eqc.grid.gaussian(1.0, 1.0)
+        fc, okc, _, _, _ = newton_cooling_state(eqc, start, tol)
+        if not okc:
+            fc, okc, _, _, _ = newton_cooling_state(eqc, eqc.grid.gaussian(1.0, 1.0), tol)
         numc = _state_numbers(eqc, fc)
         for key in ("kurtosis", "cooling_rate", "tail_mass_3", "tail_mass_4"):
             err = abs(nums[key] - numc[key])

@@ -149,3 +149,22 @@ def test_cooling_state_error_estimate_is_honest(r):
     fine = cooling_state(p, VelocityGrid(4 * g.nv, g.vmax), error_estimate=False)
     err = abs(st.kurtosis - fine.kurtosis)
     assert err <= st.kurtosis_error <= 10 * max(err, 1e-6), (err, st.kurtosis_error)
+
+
+def test_near_elastic_cooling_state_converges_on_its_default_grid_with_error_estimates():
+    """Above r = 0.9 the default spacing follows the HCS's two narrowing peaks (88 cells per
+    width): at r = 0.97 the state and its companion at twice the spacing converge, so every
+    number has a finite error estimate; the kurtosis falls towards the two-delta limit 1
+    (1D elastic collisions only exchange velocities, so nothing rounds the peaks off)."""
+    from kinetic.cooling import cooling_state, default_dc, peak_width, scaled_grid
+
+    p = Parameters(r=0.97, tau=math.inf)
+    grid = scaled_grid(p)
+    assert grid.dv == pytest.approx(default_dc(p), rel=0.01) and grid.dv < 0.05
+    assert peak_width(p.r) / grid.dv == pytest.approx(88.0, rel=0.01)
+    st = cooling_state(p, grid)
+    assert st.converged and not st.warnings
+    assert 0 < st.kurtosis_error < 0.05 and 0 < st.cooling_rate_error < 1e-3 * st.cooling_rate
+    assert 1.0 < st.kurtosis < 1.6
+    half = st.f[grid.v > 0] > 0.5 * st.f.max()
+    assert half.sum() * grid.dv == pytest.approx(peak_width(p.r), rel=0.1)

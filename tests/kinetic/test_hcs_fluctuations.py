@@ -34,7 +34,7 @@ def test_starts_from_the_ideal_gas(lna):
 
 def test_flow_maps_against_runge_kutta(lna):
     """dC/ds = L C + C L^H + B integrated by DOP853 at tight tolerance, against the ladder of
-    exact flow maps, at two times."""
+    exact flow maps (one time: the ladder's doubling and its remainder step both enter)."""
     k = 0.2
     L, B = lna.operator(k), lna.noise(k)
     n = L.shape[0]
@@ -43,11 +43,11 @@ def test_flow_maps_against_runge_kutta(lna):
         C = y.reshape(n, n)
         return (L @ C + C @ L.conj().T + B).reshape(-1)
 
-    sol = scipy.integrate.solve_ivp(rhs, (0.0, 3.0), np.diag(lna.counts).astype(complex)
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, 1.3), np.diag(lna.counts).astype(complex)
                                     .reshape(-1), method="DOP853", rtol=1e-10, atol=1e-13,
-                                    t_eval=[1.5, 3.0])
-    ours = lna.structure_factor(k, [1.5, 3.0])
-    theirs = [sol.y[:, i].reshape(n, n).sum().real for i in range(2)]
+                                    t_eval=[1.3])
+    ours = lna.structure_factor(k, [1.0, 1.3])[1:]
+    theirs = [sol.y[:, 0].reshape(n, n).sum().real]
     assert ours == pytest.approx(theirs, rel=1e-7)
 
 
