@@ -534,6 +534,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
                 message = ""
                 warnings.append(f"Newton from a Gaussian failed; converged by continuation in "
                                 f"r from r = {lower.r:g}")
+    if not ok:
         f1, res1, why = relax_cooling_state(eq, f0)
         f, ok, res, its2, message2 = newton_cooling_state(eq, f1, tol)
         its += its2

@@ -123,6 +123,24 @@ class MeanShift:
                 "modes": self.modes, "wavenumbers": self.wavenumbers}
 
 
+def checked_window(window) -> float:
+    """DSMC's collision window l as a float in [0, SCALE_MAX] (ParameterError otherwise)."""
+    try:
+        ok = 0 <= float(window) <= SCALE_MAX
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ParameterError(f"window = {window!r} is invalid; valid range [0, {SCALE_MAX:g}]")
+    return float(window)
+
+
+def window_factor(k: float, window: float) -> float:
+    """w(k) = sin(k l)/(k l), the average of exp(i k (x' - x)) over a partner uniform in
+    (x - l, x + l); 1 for local collisions."""
+    x = k * window
+    return 1.0 if abs(x) < 1e-12 else math.sin(x) / x
+
+
 #: the largest relative round-off of S(k) accepted (see FluctuatingFPB.min_wavenumber)
 SK_ROUNDOFF = 1e-6
 
@@ -143,13 +161,7 @@ class FluctuatingFPB:
         if params.free_cooling:
             raise ParameterError("fluctuations are around a driven steady state; tau = inf "
                                  "has none")
-        try:
-            ok = 0 <= float(window) <= SCALE_MAX
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise ParameterError(f"window = {window!r} is invalid; valid range [0, "
-                                 f"{SCALE_MAX:g}]")
+        window = checked_window(window)
         if steady is None:
             from .steady import steady_state
 
@@ -174,10 +186,7 @@ class FluctuatingFPB:
         self._relaxations: dict[float, tuple] = {}
 
     def window_factor(self, k: float) -> float:
-        """w(k) = sin(k l)/(k l), the average of exp(i k (x' - x)) over a partner uniform in
-        (x - l, x + l); 1 for local collisions."""
-        x = k * self.window
-        return 1.0 if abs(x) < 1e-12 else math.sin(x) / x
+        return window_factor(k, self.window)
 
     def operator(self, k: float) -> np.ndarray:
         """L_k with the window: -i k v + B + J_self + w(k) J_cross."""

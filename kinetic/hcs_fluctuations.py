@@ -38,11 +38,12 @@ import numpy as np
 import scipy.linalg
 
 from .cooling import CoolingStateResult, scaled_grid
+from .fluctuations import checked_window, window_factor
 from .grid import VelocityGrid
 from .hcs_linear import HCSOperator, hcs_operator
 from .kernels.noise import collision_jacobian_parts_row, collision_noise_row
 from .operators import CollisionOperator
-from .params import SCALE_MAX, ParameterError, Parameters
+from .params import ParameterError, Parameters
 
 #: the base step of the flow maps keeps (bound on the spectral radius) x step below this: the
 #: block exponential holds e^{-L^H h}, whose growth would cost digits
@@ -68,13 +69,7 @@ class CoolingFluctuations:
                  state: CoolingStateResult | None = None):
         if not params.free_cooling:
             raise ParameterError("CoolingFluctuations is for tau = inf (the cooling state)")
-        try:
-            ok = 0 <= float(window) <= SCALE_MAX
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise ParameterError(f"window = {window!r} is invalid; valid range [0, "
-                                 f"{SCALE_MAX:g}]")
+        window = checked_window(window)
         if operator is None:
             operator = hcs_operator(params, grid if grid is not None else
                                     scaled_grid(params), state=state)
@@ -94,8 +89,7 @@ class CoolingFluctuations:
         collision_noise_row(f, *coll.tables, g.dv, self.B_self, self.B_cross)
 
     def window_factor(self, k: float) -> float:
-        x = k * self.window
-        return 1.0 if abs(x) < 1e-12 else math.sin(x) / x
+        return window_factor(k, self.window)
 
     def operator(self, k: float) -> np.ndarray:
         """L_k: the HCS operator's J + zeta* A' - i k c, with the window on J's cross part."""

@@ -14,7 +14,9 @@ width 2 / n) is 0.02 mean free paths, which the LNA takes as its window.
 For each k band (three neighbouring modes of the ring, k = 2 pi m / L) the DSMC estimate is the
 mean of |n_k|^2 / N over the runs and the band's modes, its error the standard error of that
 mean (each sample is exponential: relative error 1 / sqrt(samples)); the LNA value is its mean
-over the same modes. Rows are kept while the LNA's S of every band stays below ``S_LINEAR``
+over the same modes. The rows at s = 0 check the sampling of the start (S = 1 exactly in the
+mean); the same runs give every s, so the rows of one band are correlated in s. Rows are kept
+while the LNA's S of every band stays below ``S_LINEAR``
 (beyond it the fluctuations of the fastest growing band are no longer small against the mean,
 and through mode coupling they feed every k: the nonlinear stage).
 """
@@ -107,7 +109,7 @@ def compare(r: float, runs: int) -> list[dict]:
         cols = [int(np.flatnonzero(modes == b)[0]) for b in band]
         S_lna = predicted[m]
         for i, s in enumerate(TIMES):
-            if s == 0.0 or largest[i] > S_LINEAR:
+            if largest[i] > S_LINEAR:
                 continue
             vals = samples[:, i, cols].reshape(-1)
             mean = float(vals.mean())
