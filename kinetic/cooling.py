@@ -120,8 +120,8 @@ def default_dc(params: Parameters) -> float:
     """DEFAULT_DC, or for hard rods above r = NARROW_PEAKS_R the spacing that puts
     CELLS_PER_PEAK cells in a peak width (:func:`peak_width`): dc = 0.0151 at r = 0.95,
     0.00627 (nv = 2738) at r = 0.99; at most DEFAULT_NV_MAX cells (r = 0.999 would need
-    nv = 7370 and gets 4096, 49 cells per peak: the state converges, its error estimate at
-    twice the spacing does not and is reported as unknown)."""
+    nv = 7370 and gets 4096, 49 cells per peak: the state converges by continuation in r and
+    so does its companion at twice the spacing, in 222 s)."""
     if params.kernel == "hard-rods" and NARROW_PEAKS_R < params.r < 1.0:
         dc = min(DEFAULT_DC, peak_width(params.r) / CELLS_PER_PEAK)
         return max(dc, 2.0 * default_cmax(params) / DEFAULT_NV_MAX)

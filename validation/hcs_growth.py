@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 
 import numpy as np
@@ -65,6 +66,9 @@ def run(length: float, nx: int, s_end: float, r: float = 0.7, dc: float = 0.1,
         st.s = round(st.s)
         rec = sol.record(st)
         records.append(rec)
+        print(f"s = {st.s:g}: max n {rec['max_density']:.4g}, thermal width "
+              f"{rec['thermal_width_cells']:.3g} cells, {time.perf_counter() - t0:.0f} s",
+              file=sys.stderr, flush=True)
         if rec["thermal_width_cells"] < STOP_THERMAL_CELLS:
             stop = f"the coldest cell's thermal width fell below {STOP_THERMAL_CELLS} cells"
             break
