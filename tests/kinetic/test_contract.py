@@ -115,6 +115,7 @@ def toml_document() -> st.SearchStrategy[str]:
         ("grid", "nv"): st.integers(16, 32), ("grid", "nx"): st.integers(4, 16),
         ("grid", "length"): st.floats(1.0, 20.0), ("grid", "vmax"): st.floats(1.0, 8.0),
         ("run", "t_end"): st.one_of(st.floats(0.01, 2.0), st.sampled_from([1e12, 1e300])),
+        ("run", "s_end"): st.one_of(st.floats(0.01, 2.0), st.just(1e300)),
         ("run", "rtol"): st.sampled_from([1e-3, 1e-4, 0.5]),
         ("output", "interval"): st.one_of(st.floats(0.01, 1.0), st.just(1e-12)),
     }
