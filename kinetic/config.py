@@ -229,6 +229,16 @@ def parse_config(path: str | Path) -> RunConfig:
                                   f"valid keys: {', '.join(valid)}")
         if "mode" in pert and "amplitude" not in pert:
             raise ConfigError(f"{p}: [initial] perturbation with a mode needs an amplitude")
+        for key, value in pert.items():
+            whole = key in ("mode", "seed", "band")
+            want = "an integer" if whole else "a finite number"
+            if isinstance(value, bool) or not isinstance(value, int if whole else (int, float)) \
+                    or not math.isfinite(value):
+                raise ConfigError(f"{p}: [initial] perturbation {key} = {value!r} is invalid; "
+                                  f"valid: {want}")
+            if key == "seed" and not 0 <= value < 2 ** 63:
+                raise ConfigError(f"{p}: [initial] perturbation seed = {value!r} is invalid; "
+                                  "valid: an integer in [0, 2^63)")
         if params.free_cooling:
             for section, key, why in (
                     ("run", "dt", "its steps follow rtol"), ("run", "cfl", "its steps follow rtol"),

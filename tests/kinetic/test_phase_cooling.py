@@ -181,6 +181,13 @@ def test_cli_run_resumes_bit_for_bit():
     ('tau = "inf"\n[grid]\nnx = 8\nlength = 10.0\n[run]\ns_end = 1.0\ntransport = '
      '"explicit"\n', "shift"),
     ('tau = 1.0\n[run]\ns_end = 1.0\n', "s_end"),
+    ('tau = "inf"\n[grid]\nnx = 8\nlength = 10.0\n[initial]\nperturbation = {flow = "x"}\n'
+     '[run]\ns_end = 1.0\n', "flow"),
+    # found while writing the above: a string in a bath run's perturbation was a traceback
+    ('tau = 1.0\n[grid]\nnx = 8\nlength = 10.0\n[initial]\nperturbation = {mode = 1, '
+     'amplitude = "a"}\n[run]\nt_end = 1.0\n', "amplitude"),
+    ('tau = 1.0\n[grid]\nnx = 8\nlength = 10.0\n[initial]\nperturbation = {random = 0.1, '
+     'seed = -1}\n[run]\nt_end = 1.0\n', "seed"),
 ])
 def test_cli_refuses_what_free_cooling_in_phase_space_does_not_do(body, named):
     with inside_empty_directory() as d:
