@@ -167,7 +167,7 @@ class CoolingRingState:
                                                   "momentum_removed": 0.0})
 
 
-def resolution(f: np.ndarray, grid: VelocityGrid, dx: float) -> dict:
+def resolution(f: np.ndarray, grid: VelocityGrid) -> dict:
     """What the grid resolves: the narrowest local thermal width sqrt(T_x) / dc over the rows
     that hold at least LIGHT_ROW of the mean density (in cells of c), and the width at half
     height of the densest cluster, (n - min n) >= (max n - min n) / 2 around the maximum of
@@ -392,7 +392,7 @@ class PhaseCoolingSolver:
                 "mass": float(m0.sum() * self.dx), "momentum": float(m1.sum() * self.dx * v0),
                 "density": p.density * m0, "velocity": v0 * u, "local_temperature":
                 v0sq * thermal, "tail_fraction": float(tail_fraction(f, self.grid).max()),
-                **resolution(f, self.grid, self.dx)}
+                **resolution(f, self.grid)}
 
 
 def haff_temperature(T0: float, cooling_rate: float, params: Parameters,

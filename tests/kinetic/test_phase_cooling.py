@@ -131,7 +131,7 @@ def test_resolution_measures_widths_in_cells():
     density = np.where(np.abs(np.arange(nx) - 20) <= 3, 5.0, 1.0)       # 7 cells at 5x
     width = np.where(density > 1, 0.5, 1.0)                              # colder inside
     f = density[:, None] * np.exp(-0.5 * (c[None, :] / width[:, None]) ** 2)
-    res = resolution(f, grid, 1.0)
+    res = resolution(f, grid)
     assert res["cluster_width_cells"] == 7
     assert res["thermal_width_cells"] == pytest.approx(0.5 / grid.dv, rel=1e-6)
 
