@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from . import observables as obs
+from .free_cooling import summarize_free_cooling
 from .models import (
     Simulation,
     collision_speed_unit,
@@ -88,7 +89,10 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
     p = sim.params
     rec = sim.records.arrays()
     sel = rec["t"] > t_equil + 1e-12
+    cooling = is_free_cooling(sim)
     snaps = [k for k, t in enumerate(sim.records.snap_t) if t >= t_equil]
+    if cooling:     # not stationary: the snapshot statistics are those of the last snapshot
+        snaps = snaps[-1:]
     vs = [sim.records.snap_v[k] for k in snaps]
     xs = [sim.records.snap_x[k] for k in snaps]
     out: dict = {"model": sim.model, "t": sim.t, "t_equil": t_equil, "seed": sim.seed,
@@ -174,9 +178,38 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
                 limit = d2_bath_step(p.n, p.length, p.r, p.tau, p.T_F)
                 out["d2_bath_step"] = limit
                 out["d2_resolved_by_bath_step"] = bool(p.dt_bath <= limit * (1 + 1e-9))
+    if cooling:
+        for key in STATIONARY_KEYS:
+            out.pop(key, None)
+        out.update(summarize_free_cooling(sim, rec))
     if sim.model == "ring":
         out["unresolved"] = unresolved(sim, out)
     return out
+
+
+#: the averages over t > t_equil that a free-cooling run (no stationary state) does not report
+STATIONARY_KEYS = ("temperature_err", "kurtosis_err", "energy", "energy_err", "dissipation",
+                   "dissipation_err", "energy_balance_residual", "energy_balance_residual_err",
+                   "snapshots_used", "velocity_mean", "collision_rate_per_particle",
+                   "collision_rate_per_particle_err", "grazing_speed",
+                   "grazing_collision_fraction", "collision_speed_spectrum",
+                   # without a bath the step only cuts the flight: d2 does not depend on it
+                   "d2_bath_step", "d2_resolved_by_bath_step")
+
+
+def is_free_cooling(sim: Simulation) -> bool:
+    """No bath and no rescaling: the ring MD or the 1D DSMC of hard rods at tau = inf
+    (:mod:`particles.free_cooling`)."""
+    p = sim.params
+    if not math.isinf(getattr(p, "tau", math.inf)) or sim.model not in ("ring", "dsmc"):
+        return False
+    return sim.model == "ring" or (p.mode == "1d" and not p.rescale
+                                   and p.kernel == "hard-rods")
+
+
+#: the share of regularised collisions above which a free-cooling run says that its cooling
+#: may depend on delta
+REGULARISED_SHARE = 0.01
 
 
 def unresolved(sim: Simulation, out: dict) -> dict[str, str]:
@@ -188,6 +221,14 @@ def unresolved(sim: Simulation, out: dict) -> dict[str, str]:
             "depends on delta and dt_bath; collision_rate_resolved is the resolved rate"
             if math.isfinite(sim.params.tau) else
             "counts grazing collisions, whose number depends on delta")
+    collisions = out.get("collisions", 0)
+    if out.get("free_cooling") and collisions:
+        share = out.get("regularised_collisions", 0) / collisions
+        if share > REGULARISED_SHARE:
+            reasons["temperature"] = (
+                f"{share:.0%} of the collisions were made elastic by the collapse guard "
+                f"(|g| < delta = {sim.params.delta:g}); check the late cooling at another "
+                "delta")
     if out.get("d2_resolved_by_bath_step") is False:
         reasons["d2"] = (f"first order in dt_bath; resolved to 0.01 at dt_bath <= "
                          f"d2_bath_step = {out['d2_bath_step']:.4g}")

@@ -81,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
         s.add_argument("--n-boxes", type=_i, default=100, help="boxes for N_box, N_coll")
         if name in ("ring", "dsmc"):
-            s.add_argument("--tau", type=_f, default=100.0, help="bath relaxation time > 0")
+            s.add_argument("--tau", type=_f, default=100.0, help="bath relaxation time > 0 "
+                           "(inf: free cooling from the temperature --tf)")
         if name in ("ring", "walls"):
             s.add_argument("--delta", type=_f, default=1e-3,
                            help="collisions with |g| < delta are elastic (collapse guard)")
@@ -91,7 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
                            "at the mean-field T), which resolves T and the kurtosis; d2 "
                            "needs about 8x less)")
             s.add_argument("--max-collisions", type=_i, default=None,
-                           help="collisions per bath step that stop the run")
+                           help="collisions per bath step (without a bath: per --sample "
+                           "interval) that stop the run")
         if name == "walls":
             s.add_argument("--max-events", type=_i, default=None,
                            help="events per sampling interval that stop the run")
@@ -223,7 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         keys = ("temperature", "kurtosis", "energy", "dissipation", "energy_balance_residual",
                 "collision_rate_resolved", "collision_rate_per_particle",
-                "grazing_collision_fraction", "d2", "collisions", "simulated_time_per_s",
+                "grazing_collision_fraction", "scaled_time", "temperature_over_haff",
+                "cooling_exponent", "clustering_onset_t", "d2", "collisions",
+                "regularised_collisions", "simulated_time_per_s",
                 "collisions_per_s", "particle_steps_per_s", "wall_s")
         for k in keys:
             if k in summary:

@@ -189,8 +189,9 @@ class RingParameters:
     the mean free time at the mean-field T, rounded down to 1/k (0.2 at the paper's tau = 100,
     r = 0.6, n = 1, T_F = 1; it was 0.02 min(tau, 1 / (n sqrt(T_F))) before the splitting
     study). It resolves T and the kurtosis; runs that measure d2 take :func:`d2_bath_step`.
-    max_collisions: per bath step (default 1000 N + 1e5), beyond which the run stops with
-    :class:`CollapseError`.
+    max_collisions: per bath step (per record interval at tau = inf; default 1000 N + 1e5),
+    beyond which the run stops with :class:`CollapseError`.
+    tau = inf: free cooling from T_F in the centre-of-mass frame (:mod:`.free_cooling`).
     """
 
     n: int = 200
@@ -510,6 +511,10 @@ class RingMD(Simulation):
         p = self.params
         x = np.sort(self.rng.uniform(0.0, p.length, p.n))
         v = self.rng.normal(0.0, math.sqrt(p.T_F), p.n)
+        if math.isinf(p.tau):
+            # free cooling in the centre-of-mass frame: the collisions conserve momentum, so
+            # the energy of a mean flow would never cool (particles.free_cooling)
+            v -= v.mean()
         return x, v
 
     @property
@@ -527,8 +532,10 @@ class RingMD(Simulation):
                             n_steps, self.t, seed, p.n_boxes, p.max_collisions, coll_box, stats,
                             grazing_speed(*args), collision_speed_unit(*args), spectrum)
         if status != 0:
+            # without a bath the flight is one segment per record
+            where = "bath step" if math.isfinite(p.tau) else "record interval"
             raise CollapseError(
-                f"more than {p.max_collisions} collisions in one bath step at t = {self.t:g} "
+                f"more than {p.max_collisions} collisions in one {where} at t = {self.t:g} "
                 f"(inelastic collapse); raise delta (now {p.delta:g}) or max_collisions")
         self.counters["particle_steps"] += p.n * n_steps
         self.counters["elastic_collisions"] += stats[3]
