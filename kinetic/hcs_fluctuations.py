@@ -125,18 +125,36 @@ class CoolingFluctuations:
         for _ in range(levels):
             E, Q = ladder[-1]
             ladder.append((E @ E, E @ Q @ E.conj().T + Q))
-        out = []
-        for s in times:
-            m = min(int(math.floor(s / base * (1 + 1e-12))), 2 ** levels)
-            C = C0
-            for j, (E, Q) in enumerate(ladder):
-                if (m >> j) & 1:
-                    C = E @ C @ E.conj().T + Q
-            rest = float(s - m * base)
-            if rest > 1e-14 * max(1.0, s):
-                E, Q = _flow_map(L, B, rest)
+        maps: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+        def increment(h: float) -> tuple[np.ndarray, np.ndarray]:
+            # the flow map over h: the ladder's maps for its bits in units of base, then the
+            # rest; one per distinct increment (a uniform list of times needs one)
+            key = round(h, 12)
+            if key not in maps:
+                m = min(int(math.floor(h / base * (1 + 1e-12))), 2 ** levels)
+                E_h, Q_h = np.eye(L.shape[0], dtype=complex), np.zeros_like(C0)
+                for j, (E, Q) in enumerate(ladder):
+                    if (m >> j) & 1:
+                        E_h, Q_h = E @ E_h, E @ Q_h @ E.conj().T + Q
+                rest = float(h - m * base)
+                if rest > 1e-14 * max(1.0, h):
+                    E, Q = _flow_map(L, B, rest)
+                    E_h, Q_h = E @ E_h, E @ Q_h @ E.conj().T + Q
+                maps[key] = (E_h, Q_h)
+            return maps[key]
+
+        # in increasing s, each C from the one before (the maps compose exactly)
+        out: list[np.ndarray] = [C0] * times.size
+        C, s_prev = C0, 0.0
+        for i in np.argsort(times, kind="stable"):
+            h = float(times[i] - s_prev)
+            if h > 1e-14 * max(1.0, float(times[i])):
+                E, Q = increment(h)
                 C = E @ C @ E.conj().T + Q
-            out.append(0.5 * (C + C.conj().T))
+                C = 0.5 * (C + C.conj().T)
+                s_prev = float(times[i])
+            out[i] = C
         return out
 
     def structure_factor(self, k: float, times) -> np.ndarray:
