@@ -60,31 +60,35 @@ def hcs_velocities(f: np.ndarray, c: np.ndarray, dc: float, n: int,
     return v / math.sqrt(m2)
 
 
-def dsmc_structure(r: float, modes: np.ndarray, runs: int, seed0: int = 1) -> np.ndarray:
-    """|n_k|^2 / N at TIMES for each run and mode: shape (runs, len(TIMES), len(modes))."""
+def dsmc_structure(r: float, modes: np.ndarray, runs: int, seed0: int = 1,
+                   times=TIMES, n: int = N, Lambda: float = LAMBDA,
+                   ds: float = DS) -> np.ndarray:
+    """|n_k|^2 / n at the scaled ``times`` for each run and ring mode: shape (runs,
+    len(times), len(modes)). n particles on a ring of length n (unit density), DSMC step
+    ds / Lambda, run j seeded by seed0 + j."""
     p = Parameters(r=r, tau=math.inf)
     hcs = cooling_state(p, scaled_grid(p, dc=0.05), error_estimate=False)
     c, dc = hcs.grid.v, hcs.grid.dv
-    length = float(N)                         # n = 1
-    dt = DS / (LAMBDA * 1.0 * 1.0)            # T = 1
-    params = DSMCParameters(n=N, length=length, r=r, tau=math.inf, T_F=1.0, Lambda=LAMBDA,
+    length = float(n)                         # unit density
+    dt = ds / Lambda                          # T = 1
+    params = DSMCParameters(n=n, length=length, r=r, tau=math.inf, T_F=1.0, Lambda=Lambda,
                             mode="1d", dt=dt, rescale=True)
-    k = 2 * np.pi * modes / length
-    out = np.empty((runs, len(TIMES), modes.size))
+    k = 2 * np.pi * np.asarray(modes) / length
+    out = np.empty((runs, len(times), k.size))
     for run in range(runs):
         sim = DSMC(params, seed=seed0 + run)
         rng = np.random.default_rng([seed0 + run, 7])
-        sim.x = rng.uniform(0.0, length, (N, 1))
-        sim.v = hcs_velocities(hcs.f, c, dc, N, rng).reshape(N, 1)
+        sim.x = rng.uniform(0.0, length, (n, 1))
+        sim.v = hcs_velocities(hcs.f, c, dc, n, rng).reshape(n, 1)
         t_prev = 0.0
-        for i, s in enumerate(TIMES):
-            t = s / (LAMBDA * 1.0)
+        for i, s in enumerate(times):
+            t = s / Lambda
             if t > t_prev:
                 sim.run(t, t - t_prev, progress=False)
                 t_prev = t
             x = sim.x.reshape(-1)
             nk = np.exp(-1j * np.outer(k, x)).sum(axis=1)
-            out[run, i] = np.abs(nk) ** 2 / N
+            out[run, i] = np.abs(nk) ** 2 / n
     return out
 
 

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from kinetic.cooling import scaled_grid
-from kinetic.hcs_linear import hcs_operator, largest_growth_rate
+from kinetic.hcs_linear import critical_wavenumber, hcs_operator, largest_growth_rate
 from kinetic.params import Parameters
 from kinetic.phase_cooling import (
     STOP_THERMAL_CELLS,
@@ -41,7 +41,8 @@ from validation.machine import machine_info
 #: all below k_c = 0.278 at r = 0.7)
 MODES = (10, 20, 30, 40, 50, 60)
 #: the random perturbation is made of the ring's modes up to this multiple of k_c (r = 0.7:
-#: k_c l = 0.278), long waves only (kinetic.phase_cooling.PhaseCoolingSolver.initial_state)
+#: k_c l = 0.278 on the dc = 0.05 grid, CRITICAL_K; computed at other r), long waves only
+#: (kinetic.phase_cooling.PhaseCoolingSolver.initial_state)
 BAND_OVER_KC = 1.25
 CRITICAL_K = 0.278
 #: the fit window ends where the largest density mode reaches this fraction of the mean
@@ -51,11 +52,15 @@ SETTLE = 25.0
 
 
 def run(length: float, nx: int, s_end: float, r: float = 0.7, dc: float = 0.1,
-        rtol: float = 1e-3, amplitude: float = 1e-9, seed: int = 1) -> dict:
+        rtol: float = 1e-3, amplitude: float = 1e-9, seed: int = 1,
+        modes: tuple[int, ...] = MODES, settle: float = SETTLE,
+        progress: bool = True) -> dict:
+    """The ring's run and the growth fits of ``modes`` (module docstring)."""
     p = Parameters(r=r, tau=math.inf)
     grid = scaled_grid(p, dc=dc)
     sol = PhaseCoolingSolver(p, length, nx, grid, rtol=rtol)
-    band = math.ceil(BAND_OVER_KC * CRITICAL_K * length / (2 * math.pi))
+    k_c = CRITICAL_K if r == 0.7 else critical_wavenumber(p, grid, error_estimate=False).k_c
+    band = math.ceil(BAND_OVER_KC * k_c * length / (2 * math.pi))
     st = sol.initial_state(random=amplitude, flow=amplitude, seed=seed, band=min(band, nx // 2))
     hcs = sol.cooling_state()
     records = [sol.record(st)]
@@ -66,9 +71,10 @@ def run(length: float, nx: int, s_end: float, r: float = 0.7, dc: float = 0.1,
         st.s = round(st.s)
         rec = sol.record(st)
         records.append(rec)
-        print(f"s = {st.s:g}: max n {rec['max_density']:.4g}, thermal width "
-              f"{rec['thermal_width_cells']:.3g} cells, {time.perf_counter() - t0:.0f} s",
-              file=sys.stderr, flush=True)
+        if progress:
+            print(f"s = {st.s:g}: max n {rec['max_density']:.4g}, thermal width "
+                  f"{rec['thermal_width_cells']:.3g} cells, {time.perf_counter() - t0:.0f} s",
+                  file=sys.stderr, flush=True)
         if rec["thermal_width_cells"] < STOP_THERMAL_CELLS:
             stop = f"the coldest cell's thermal width fell below {STOP_THERMAL_CELLS} cells"
             break
@@ -79,10 +85,10 @@ def run(length: float, nx: int, s_end: float, r: float = 0.7, dc: float = 0.1,
     largest = spectrum.max(axis=1)
     linear_end = float(s[np.argmax(largest > LINEAR_LIMIT)]) if np.any(
         largest > LINEAR_LIMIT) else float(s[-1])
-    window = (s >= SETTLE) & (s <= linear_end)
+    window = (s >= settle) & (s <= linear_end)
     op = hcs_operator(p, grid)
     rows = []
-    for m in MODES:
+    for m in modes:
         k = 2 * math.pi * m / length
         lam = largest_growth_rate(op, k)
         rate = float(np.polyfit(s[window], np.log(spectrum[window, m]), 1)[0]) \
@@ -107,7 +113,7 @@ def run(length: float, nx: int, s_end: float, r: float = 0.7, dc: float = 0.1,
     return {"r": r, "length": length, "nx": nx, "nv": grid.nv, "dc": grid.dv,
             "cmax": grid.vmax, "rtol": rtol, "amplitude": amplitude, "seed": seed,
             "zeta": op.zeta, "hcs_cooling_rate": hcs.cooling_rate,
-            "fit_window": [SETTLE, linear_end], "growth": rows, "stages": stages,
+            "fit_window": [settle, linear_end], "growth": rows, "stages": stages,
             "thermal_width_warning_at_s": warn_thermal,
             "cluster_width_warning_at_s": warn_cluster, "stopped": stop or None,
             "s_reached": float(s[-1]), "split_steps": st.splitting.get("split_steps"),

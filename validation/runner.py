@@ -26,12 +26,15 @@ RETRIES = 1
 
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """Hash of the source of ``kinetic``, ``particles`` and the task code: a version number
+    """Hash of the source of ``kinetic``, ``particles`` and the task code (with the studies the
+    tasks call): a version number
     does not change with every edit of a kernel, this does."""
     import kinetic
     import particles
 
-    files = [Path(__file__).with_name("tasks.py")]
+    here = Path(__file__).parent
+    files = [here / name for name in ("tasks.py", "hcs_tasks.py", "hcs_growth.py",
+                                      "hcs_fluctuations.py")]
     for package in (kinetic, particles):
         root = Path(package.__file__).parent
         files += sorted(root.rglob("*.py"))

@@ -20,6 +20,8 @@ from particles.models import (
     d2_bath_step,
 )
 
+from .hcs_tasks import KINDS as HCS_KINDS
+
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
 TASK_VERSION = 9
 
@@ -521,7 +523,7 @@ KINDS = {"exit": exit_worker, "ring": ring, "md_bath": md_bath, "ring_wave": rin
          "linear_kramers": linear_kramers, "linear_response": linear_response,
          "linear_map": linear_map, "fluct_run": fluct_run, "fluct_theory": fluct_theory,
          "fluct_shift": fluct_shift,
-         "benchmarks": benchmarks}
+         "benchmarks": benchmarks, **HCS_KINDS}
 
 
 def run_task(spec: dict) -> dict:

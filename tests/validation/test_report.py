@@ -16,6 +16,7 @@ EXPECTED = {
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
     "linear_modes": 13, "performance": 16, "fluctuations": 24, "md_bath_step": 62,
+    "hcs_instability": 57,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
 #: must pass. The others hold the paper's values (reproduced or not), physics without a
@@ -24,7 +25,7 @@ EXPECTED = {
 #: resolve that, one short quick run per step does not, so its quick verdicts are not required
 #: to pass, only to follow their rules)
 CODE_CHECKS = ("kinetic_vs_dsmc", "kinetic_cooling", "kinetic_vs_spatial_dsmc",
-               "paper_energy_balance", "linear_modes")
+               "paper_energy_balance", "linear_modes", "hcs_instability")
 
 
 def recompute(r: dict) -> str:
@@ -71,7 +72,8 @@ def test_every_verdict_is_recomputable_from_its_row(report):
     for fig in ("d2.png", "pv.png", "boxes.png", "kinetic_dsmc_pv.png", "density_wave.png",
                 "maxwell_cooling.png", "hcs_kurtosis.png", "md_vs_kinetic.png",
                 "linear_dsmc.png", "stability_map.png", "structure_factor.png",
-                "boltzmann_grad.png", "md_bath_step.png"):
+                "boltzmann_grad.png", "md_bath_step.png", "hcs_dispersion.png",
+                "hcs_clusters.png", "hcs_structure.png"):
         assert (out / "figures" / fig).exists()
 
 
@@ -90,6 +92,11 @@ def test_code_checks_pass_and_rows_compare_what_they_claim(report):
                 assert "dsmc_window_half_spread" in parts or "dsmc_departure" in parts
         if r["group"] == "kinetic_vs_spatial_dsmc":
             assert "DSMC" in r["comparison"]
+        if r["group"] == "hcs_instability":
+            # MD is info (not molecularly chaotic); the exact k -> 0 rows hold to 1e-6 zeta*
+            assert r["rule"] == "info" or not r["name"].startswith("ring MD"), r
+            if r["name"].endswith(("density eigenvalue", "momentum eigenvalue")):
+                assert r["tolerance"] == 1e-6
     # the paper's d2 at r = 0.6 is robustly not reproduced (0.70 against 0.59), and the row
     # shows the evidence: the fit-range dependence and the delta scan
     d2 = next(r for r in s["rows"] if r["name"] == "d2 tau=100 r=0.6")

@@ -1,0 +1,224 @@
+"""Runs of the report group ``hcs_instability`` (validation/cases/hcs.toml): each takes a spec
+(a dict of numbers) and returns a dict of numbers and lists, as the tasks of
+:mod:`validation.tasks`, where they are registered.
+
+Units: lengths in mean free paths l = 1 / (Lambda n), times in the scaled time
+s = int Lambda n v0 dt with v0^2 = T (collisions per particle in a molecularly chaotic gas).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def _params(spec: dict):
+    from kinetic.params import Parameters
+
+    return Parameters(r=spec["r"], tau=math.inf, kernel=spec.get("kernel", "hard-rods"))
+
+
+def hcs_k0(spec: dict) -> dict:
+    """The density, momentum and temperature eigenvalues of L_0 on the default grid and on
+    the grid of twice the spacing, with the exact values (kinetic.hcs_linear)."""
+    from kinetic.grid import VelocityGrid
+    from kinetic.hcs_linear import exact_k0_eigenvalues, hcs_operator, k0_eigenvalues
+
+    p = _params(spec)
+    op = hcs_operator(p)
+    g = op.grid
+    coarse = hcs_operator(p, VelocityGrid(g.nv // 2 + g.nv // 2 % 2, g.vmax))
+    return {"zeta": op.zeta, "nv": g.nv, "dc": g.dv, "cmax": g.vmax,
+            "values": k0_eigenvalues(op), "coarse_values": k0_eigenvalues(coarse),
+            "coarse_zeta": coarse.zeta, "exact": exact_k0_eigenvalues(p.kernel, op.zeta)}
+
+
+def hcs_critical(spec: dict) -> dict:
+    """k_c(r) with its grid error and the Navier-Stokes-order estimate."""
+    from kinetic.hcs_linear import critical_wavenumber
+
+    return critical_wavenumber(_params(spec)).summary()
+
+
+def hcs_dispersion(spec: dict) -> dict:
+    """The real parts of the top branches of L_k at the wavenumbers ``k``."""
+    from kinetic.hcs_linear import hcs_operator
+
+    op = hcs_operator(_params(spec))
+    rates = [np.sort(op.eigenvalues(float(k)).real)[::-1][:spec["branches"]].tolist()
+             for k in spec["k"]]
+    return {"k": list(spec["k"]), "growth_rates": rates, "zeta": op.zeta}
+
+
+def _coarsened(field: np.ndarray, cells: int) -> np.ndarray:
+    """Rows of ``field`` averaged onto ``cells`` cells (for the x-s maps)."""
+    field = np.asarray(field, dtype=float)
+    nx = field.shape[1]
+    if nx <= cells:
+        return field
+    return field.reshape(field.shape[0], cells, nx // cells).mean(axis=2)
+
+
+def hcs_growth(spec: dict) -> dict:
+    """The phase-space ring (validation.hcs_growth.run): growth fits, T over Haff's law at
+    haff_s, and n(x, s) on at most 256 cells."""
+    from .hcs_growth import run
+
+    res = run(spec["length"], spec["nx"], spec["s_end"], r=spec["r"], dc=spec["dc"],
+              rtol=spec["rtol"], amplitude=spec["amplitude"], seed=spec.get("seed", 1),
+              modes=tuple(spec["modes"]), settle=spec["settle"], progress=False)
+    rec = res.pop("records")
+    s = np.asarray(rec["s"])
+    i = int(np.argmin(np.abs(s - spec["haff_s"])))
+    res["haff_check"] = {"s": float(s[i]),
+                         "T_over_haff": rec["temperature"][i] / rec["haff"][i]}
+    res["map"] = {"s": rec["s"], "x": _coarsened(np.asarray([rec["x"]]), 256)[0].tolist(),
+                  "density": _coarsened(np.asarray(rec["density"]), 256).tolist()}
+    res.pop("machine", None)
+    return res
+
+
+def hcs_clusters(spec: dict) -> dict:
+    """`kinetic run` of a free-cooling ring into the nonlinear stage (its records, warnings
+    and stop), from a configuration written to a temporary directory."""
+    import kinetic
+    from kinetic.config import parse_config
+    from kinetic.cooling import scaled_grid
+    from kinetic.phase_cooling_run import run_phase_cooling
+
+    band = math.ceil(1.25 * spec["k_c"] * spec["length"] / (2 * math.pi))
+    nv = scaled_grid(_params(spec), dc=spec["dc"]).nv
+    a = spec["amplitude"]
+    text = f"""[physics]
+r = {spec['r']!r}
+tau = "inf"
+[grid]
+nx = {spec['nx']}
+length = {spec['length']!r}
+nv = {nv}
+[initial]
+perturbation = {{random = {a!r}, flow = {a!r}, band = {band}, seed = 1}}
+[run]
+s_end = {spec['s_end']!r}
+rtol = {spec['rtol']!r}
+[output]
+interval = 1.0
+"""
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg_path = Path(tmp) / "clusters.toml"
+        cfg_path.write_text(text)
+        cfg = parse_config(cfg_path)
+        out = Path(tmp) / "clusters.h5"
+        summary = run_phase_cooling(cfg, out, resume=False, progress=False)
+        run = kinetic.load(out)
+        series = {k: np.asarray(v) for k, v in run.series.items()}
+    keep = ("s", "t", "temperature", "haff_temperature", "thermal_temperature",
+            "max_density", "thermal_width_cells", "cluster_width_cells")
+    out = {k: series[k].tolist() for k in keep}
+    out["map"] = {"s": series["s"].tolist(),
+                  "x": _coarsened(np.asarray([run.x]), 256)[0].tolist(),
+                  "density": _coarsened(series["density"], 256).tolist()}
+    out["warnings"] = summary["warnings"]
+    out["stopped"] = summary.get("stopped")
+    out["summary"] = {k: v for k, v in summary.items()
+                      if isinstance(v, (int, float, str)) and k != "output"}
+    return out
+
+
+def hcs_dsmc(spec: dict) -> dict:
+    """Sums over ``runs`` DSMC runs (seeds seed0, seed0 + 1, ...) of |n_k|^2 / N and its
+    square at each time and ring mode (validation.hcs_fluctuations.dsmc_structure)."""
+    from .hcs_fluctuations import dsmc_structure
+
+    modes = np.asarray(spec["modes"])
+    samples = dsmc_structure(spec["r"], modes, spec["runs"], seed0=spec["seed0"],
+                             times=spec["times"], n=spec["n"], Lambda=spec["Lambda"],
+                             ds=spec["ds"])
+    return {"modes": modes.tolist(), "times": list(spec["times"]), "runs": spec["runs"],
+            "sum": samples.sum(axis=0).tolist(), "sum_sq": (samples ** 2).sum(axis=0).tolist()}
+
+
+def hcs_lna(spec: dict) -> dict:
+    """S(k, s) of the LNA (kinetic.hcs_fluctuations) at k = 2 pi m / length for each ring
+    mode m, with the collision window ``window`` (mean free paths), on the c grid of dc."""
+    from kinetic.cooling import scaled_grid
+    from kinetic.hcs_fluctuations import CoolingFluctuations
+    from kinetic.hcs_linear import hcs_operator
+
+    p = _params(spec)
+    op = hcs_operator(p, scaled_grid(p, dc=spec["dc"]))
+    lna = CoolingFluctuations(p, window=spec["window"], operator=op)
+    S = [lna.structure_factor(2 * math.pi * m / spec["length"], spec["times"]).tolist()
+         for m in spec["modes"]]
+    return {"modes": list(spec["modes"]), "times": list(spec["times"]), "S": S,
+            "zeta": op.zeta}
+
+
+def hcs_md(spec: dict) -> dict:
+    """Ring MD in free cooling (particles.free_cooling) from the HCS's ideal gas, advanced in
+    steps of about ds in s: T at the requested times t, S(k) of the ring modes ``modes`` at
+    every step, s(t), and (``map``) the box occupancies on 256 boxes."""
+    from kinetic.cooling import cooling_state, scaled_grid
+    from particles.models import RingMD, RingParameters
+
+    from .hcs_fluctuations import hcs_velocities
+
+    n, r = spec["n"], spec["r"]
+    p_kin = _params(spec)
+    hcs = cooling_state(p_kin, scaled_grid(p_kin, dc=0.05), error_estimate=False)
+    params = RingParameters(n=n, length=float(n), r=r, tau=math.inf, T_F=1.0,
+                            delta=spec["delta"], dt_bath=spec["step"])
+    sim = RingMD(params, spec["seed"])
+    rng = np.random.default_rng([spec["seed"], 11])
+    sim.x = np.sort(rng.uniform(0.0, float(n), n))
+    v = hcs_velocities(hcs.f, hcs.grid.v, hcs.grid.dv, n, rng)
+    sim.v = v - v.mean()
+    k = 2 * np.pi * np.asarray(spec["modes"]) / n
+    targets = sorted(spec["t"])
+    step = params.dt_bath
+
+    def structure() -> list[float]:
+        nk = np.exp(-1j * np.outer(k, sim.x)).sum(axis=1)
+        return (np.abs(nk) ** 2 / n).tolist()
+
+    def boxes() -> list[int]:
+        return np.bincount((np.mod(sim.x, n) / n * 256).astype(np.int64).clip(0, 255),
+                           minlength=256).tolist()
+
+    T = float(np.mean(sim.v ** 2))
+    s = 0.0
+    hist = {"t": [0.0], "s": [0.0], "temperature": [T], "S": [structure()]}
+    at_t = {}
+    occupancy = [boxes()]
+    while sim.t < spec["t_end"] - 1e-9:
+        dt = spec["ds"] / math.sqrt(T)            # unit density
+        nxt = next((x for x in targets if x > sim.t + 1e-9), spec["t_end"])
+        dt = min(max(step, round(dt / step) * step), nxt - sim.t)
+        dt = max(step, round(dt / step) * step)
+        sim.run(sim.t + dt, dt, progress=False)
+        T_new = float(np.mean(sim.v ** 2))
+        s += 0.5 * dt * (math.sqrt(T) + math.sqrt(T_new))
+        T = T_new
+        hist["t"].append(sim.t)
+        hist["s"].append(s)
+        hist["temperature"].append(T)
+        hist["S"].append(structure())
+        occupancy.append(boxes())
+        for x in targets:
+            if x not in at_t and abs(sim.t - x) < 0.5 * step:
+                at_t[x] = T
+    out = {"seed": spec["seed"], "modes": list(spec["modes"]), **hist,
+           "temperature_at": [at_t.get(x) for x in targets], "t_targets": targets,
+           "collisions": int(sim.counters["collisions"]),
+           "regularised_collisions": int(sim.counters["elastic_collisions"])}
+    if spec.get("map"):
+        out["map"] = {"s": hist["s"], "occupancy": occupancy}
+    return out
+
+
+KINDS = {"hcs_k0": hcs_k0, "hcs_critical": hcs_critical, "hcs_dispersion": hcs_dispersion,
+         "hcs_growth": hcs_growth, "hcs_clusters": hcs_clusters, "hcs_dsmc": hcs_dsmc,
+         "hcs_lna": hcs_lna, "hcs_md": hcs_md}
