@@ -118,9 +118,11 @@ class CoolingFluctuations:
         s_max = float(times.max())
         if s_max == 0:
             return [C0.copy() for _ in times]
+        # the ladder reaches the longest increment between the sorted times, no further
+        h_max = float(np.max(np.diff(np.concatenate(([0.0], np.sort(times))))))
         rate = float(np.abs(L).sum(axis=1).max())            # bounds the spectral radius
-        levels = max(0, math.ceil(math.log2(s_max * rate / STEP_RATE)))
-        base = s_max / 2 ** levels
+        levels = max(0, math.ceil(math.log2(h_max * rate / STEP_RATE)))
+        base = h_max / 2 ** levels
         ladder = [_flow_map(L, B, base)]
         for _ in range(levels):
             E, Q = ladder[-1]
