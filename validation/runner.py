@@ -22,6 +22,8 @@ from .tasks import TASK_VERSION, run_task
 
 #: a run whose worker is lost is submitted again this many times, then stored as failed
 RETRIES = 1
+#: the environment of local workers that share the machine (see :func:`run_all`)
+SHARED_WORKER_ENV = {"NUMBA_NUM_THREADS": "1"}
 
 
 @functools.lru_cache(maxsize=1)
@@ -91,11 +93,19 @@ def run_all(specs: list[dict], out: Path, scheduler: str | None = None,
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
+    workers = min(2, os.cpu_count() or 1)
+
+    def local_cluster(n_workers: int, env: dict | None = None):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            dashboard_address=":0", env=env or {})
+
     if scheduler:
         client = Client(scheduler, timeout="30s")
     else:
-        cluster = LocalCluster(n_workers=min(2, os.cpu_count() or 1), threads_per_worker=1,
-                               processes=True, dashboard_address=":0")
+        # workers that share the cores run numba's parallel loops on one thread each (two
+        # threads per worker on two cores stall each other: the phase-space runs took 3x
+        # longer); the exclusive runs get a worker of their own with every thread
+        cluster = local_cluster(workers, SHARED_WORKER_ENV if workers > 1 else None)
         client = Client(cluster)
     t0 = time.perf_counter()
     # longest first keeps both workers busy to the end; runs marked "exclusive" (the timed
@@ -105,7 +115,12 @@ def run_all(specs: list[dict], out: Path, scheduler: str | None = None,
     batches = [shared] + [[s] for s in todo if s.get("exclusive")]
     done = 0
     try:
-        for batch in batches:
+        for b, batch in enumerate(batches):
+            if b == 1 and cluster is not None and workers > 1:
+                client.close()
+                cluster.close()
+                cluster = local_cluster(1)
+                client = Client(cluster)
             futures = {client.submit(run_task, s, pure=False, key=f"run-{spec_key(s)}"): (s, 0)
                        for s in batch}
             pending = as_completed(list(futures))
