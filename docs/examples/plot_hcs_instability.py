@@ -76,7 +76,7 @@ rec = md.records.arrays()
 T_md = 2 * rec["energy"]
 
 fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
-k_line = np.linspace(0.0, 0.4, 41)
+k_line = np.linspace(0.0, 0.4, 17)
 left.plot(k_line, [largest_growth_rate(op, k) for k in k_line], "k-", label="top eigenvalue")
 left.plot(ks, measured, "o", label="phase-space run")
 left.axhline(0.0, color="k", lw=0.5)
