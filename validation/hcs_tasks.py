@@ -160,9 +160,10 @@ def hcs_lna(spec: dict) -> dict:
 def hcs_md(spec: dict) -> dict:
     """Ring MD in free cooling (particles.free_cooling) from the HCS's ideal gas, advanced in
     steps of about ds in s: T at the requested times t, S(k) of the ring modes ``modes`` at
-    every step, s(t), and (``map``) the box occupancies on 256 boxes."""
+    every step, s(t), and (``map``) the box occupancies on 256 boxes. An inelastic collapse
+    (the guard's collision count exceeded) ends the history; ``collapse`` says when."""
     from kinetic.cooling import cooling_state, scaled_grid
-    from particles.models import RingMD, RingParameters
+    from particles.models import CollapseError, RingMD, RingParameters
 
     from .hcs_fluctuations import hcs_velocities
 
@@ -193,12 +194,19 @@ def hcs_md(spec: dict) -> dict:
     hist = {"t": [0.0], "s": [0.0], "temperature": [T], "S": [structure()]}
     at_t = {}
     occupancy = [boxes()]
+    collapse = None
     while sim.t < spec["t_end"] - 1e-9:
         dt = spec["ds"] / math.sqrt(T)            # unit density
         nxt = next((x for x in targets if x > sim.t + 1e-9), spec["t_end"])
         dt = min(max(step, round(dt / step) * step), nxt - sim.t)
         dt = max(step, round(dt / step) * step)
-        sim.run(sim.t + dt, dt, progress=False)
+        try:
+            sim.run(sim.t + dt, dt, progress=False)
+        except CollapseError:
+            # inelastic collapse despite the guard (|g| < delta elastic): the history ends
+            # here (the MD's own fate at a fixed delta, not a failed run)
+            collapse = {"t": sim.t, "s": s}
+            break
         T_new = float(np.mean(sim.v ** 2))
         s += 0.5 * dt * (math.sqrt(T) + math.sqrt(T_new))
         T = T_new
@@ -212,7 +220,7 @@ def hcs_md(spec: dict) -> dict:
                 at_t[x] = T
     out = {"seed": spec["seed"], "modes": list(spec["modes"]), **hist,
            "temperature_at": [at_t.get(x) for x in targets], "t_targets": targets,
-           "collisions": int(sim.counters["collisions"]),
+           "collapse": collapse, "collisions": int(sim.counters["collisions"]),
            "regularised_collisions": int(sim.counters["elastic_collisions"])}
     if spec.get("map"):
         out["map"] = {"s": hist["s"], "occupancy": occupancy}

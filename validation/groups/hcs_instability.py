@@ -348,8 +348,10 @@ class HCSInstability(Group):
                 if T is not None:
                     ratios[t].append(T / (T0 / (1 + 0.5 * zeta * math.sqrt(T0) * t) ** 2))
             t_arr, T_arr = np.asarray(o["t"]), np.asarray(o["temperature"])
-            keep = t_arr >= t_arr[-1] / 10
-            exponents.append(float(np.polyfit(np.log(t_arr[keep]), np.log(T_arr[keep]), 1)[0]))
+            if o.get("collapse") is None:      # the last decade of a whole run
+                keep = t_arr >= t_arr[-1] / 10
+                exponents.append(float(np.polyfit(np.log(t_arr[keep]), np.log(T_arr[keep]),
+                                                  1)[0]))
         for t in targets:
             mean, err = _mean_err(ratios[t])
             rows.append(self._row(f"{label}: T over Haff's law at t = {t:g}", "T / T_Haff",
@@ -359,7 +361,7 @@ class HCSInstability(Group):
         rows.append(self._row(
             f"{label}: cooling exponent over t = {q['t_end'] / 10:g} to {q['t_end']:g}",
             "d ln T / d ln t", -2.0 / 3.0, "Ben-Naim et al., PRL 83, 4069 (1999)", mean, err,
-            None, "info", "Haff's law: -2"))
+            None, "info", f"Haff's law: -2; the {len(exponents)} runs that did not collapse"))
         lna_times = np.asarray(lna["times"])
         S_lna = np.asarray(lna["S"])                                   # (modes, times)
         # S per seed on the LNA's s grid (MD's s from its own T(t))
@@ -396,6 +398,13 @@ class HCSInstability(Group):
             f"{label}: onset of clustering (mean S of modes {onset[0]}-{onset[-1]} reaches "
             f"{c['onset_S']:g})", "s", lna_onset, "LNA, local collisions", mean, err, None,
             "info", f"MD at t = {_mean_err(md_onset_t)[0]:.3g}"))
+        collapsed = [o["collapse"] for o in outs if o.get("collapse")]
+        rows.append(self._row(
+            f"{label}: runs that collapsed inelastically before t = {q['t_end']:g}", "runs",
+            None, "", len(collapsed), None, None, "info",
+            (f"earliest at t = {min(c['t'] for c in collapsed):.4g} (s = "
+             f"{min(c['s'] for c in collapsed):.3g}); their histories end there"
+             if collapsed else "none") + f"; {len(outs)} runs"))
         share = [o["regularised_collisions"] / max(o["collisions"], 1) for o in outs]
         mean, err = _mean_err(share)
         rows.append(self._row(f"{label}: collisions made elastic (|g| < {c['delta']:g})",
