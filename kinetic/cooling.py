@@ -52,9 +52,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from .distribution import clip_roundoff
 from .grid import MIN_NV, VelocityGrid
-from .homogeneous import clip_roundoff
 from .kernels.dilation import banded_form, dilation_matrix
+from .moments import tail_masses  # noqa: F401 (public here too)
 from .newton import newton
 from .operators import CollisionOperator
 from .params import ParameterError, Parameters
@@ -150,24 +151,6 @@ def tail_fractions(f: np.ndarray, grid: VelocityGrid, band: float = TAIL_BAND) -
         w = np.abs(c) ** m * f
         total = w.sum()
         out[i] = w[outer].sum() / total if total > 0 else 0.0
-    return out
-
-
-def tail_masses(f: np.ndarray, grid: VelocityGrid, sigmas=(3.0, 4.0)) -> list[float]:
-    """Mass fraction beyond ``k`` standard deviations (cell masses, the boundary cell split
-    linearly)."""
-    c, dc = grid.v, grid.dv
-    n = f.sum() * dc
-    u = (c * f).sum() * dc / n
-    var = ((c - u) ** 2 * f).sum() * dc / n
-    if not (n > 0 and var > 0 and math.isfinite(var)):
-        return [math.nan for _ in sigmas]       # no distribution (a failed solve)
-    s = math.sqrt(var)
-    out = []
-    for k in sigmas:
-        # fraction of each cell beyond |c - u| = k s
-        lo = np.clip((np.abs(c - u) + 0.5 * dc - k * s) / dc, 0.0, 1.0)
-        out.append(float((f * lo).sum() * dc / n))
     return out
 
 
@@ -477,7 +460,7 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
     """
     if target is not None and not (0 < target < 1):
         raise ParameterError(f"target = {target!r} is invalid; valid range (0, 1)")
-    from .steady import refinement
+    from .grid import refinement
 
     wall0 = time.perf_counter()
     refined: list[str] = []
@@ -513,7 +496,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     wall0 = time.perf_counter()
     if grid is None:
         grid = scaled_grid(params, cmax=MAXWELL_CMAX if params.kernel == "maxwell" else None)
-    from .steady import check_memory
+    from .grid import check_memory
 
     check_memory(grid.nv)
     eq = CoolingEquation(params, grid)
@@ -686,7 +669,7 @@ class FreeCoolingSolver:
     def state_from_distribution(self, P: np.ndarray, vgrid: VelocityGrid) -> CoolingCheckpoint:
         """Scaled state of a physical P(v) on ``vgrid`` (exact remap of mass, momentum and
         energy onto the c grid; the range is extended first if P reaches beyond it)."""
-        from .homogeneous import remap_masses
+        from .distribution import remap_masses
         from .moments import moments
 
         m = moments(P, vgrid.v)
@@ -716,7 +699,7 @@ class FreeCoolingSolver:
         """Integrate from the state's t to t_end, recording every ``interval`` (multiples of
         it, and t_end). ``on_output`` receives the partial run at every record (checkpoints);
         a resumed run passes the stored records and continues exactly."""
-        from .homogeneous import _Progress
+        from .progress import _Progress
 
         st = self.initial_state() if state is None else state
         self._set_grid(st.grid)

@@ -6,9 +6,14 @@ kurtosis = <(v-u)^4> / <(v-u)^2>^2 (3 for a Gaussian); E = <v^2>/2 per particle.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .grid import VelocityGrid
 
 
 @dataclass(frozen=True)
@@ -45,3 +50,21 @@ def row_moments(P: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
         u = (P * v).sum(axis=-1) * dv / n
         T = (P * (v - u[..., None]) ** 2).sum(axis=-1) * dv / n
     return {"density": n, "velocity": u, "temperature": T}
+
+
+def tail_masses(f: np.ndarray, grid: VelocityGrid, sigmas=(3.0, 4.0)) -> list[float]:
+    """Mass fraction beyond ``k`` standard deviations (cell masses, the boundary cell split
+    linearly)."""
+    c, dc = grid.v, grid.dv
+    n = f.sum() * dc
+    u = (c * f).sum() * dc / n
+    var = ((c - u) ** 2 * f).sum() * dc / n
+    if not (n > 0 and var > 0 and math.isfinite(var)):
+        return [math.nan for _ in sigmas]       # no distribution (a failed solve)
+    s = math.sqrt(var)
+    out = []
+    for k in sigmas:
+        # fraction of each cell beyond |c - u| = k s
+        lo = np.clip((np.abs(c - u) + 0.5 * dc - k * s) / dc, 0.0, 1.0)
+        out.append(float((f * lo).sum() * dc / n))
+    return out

@@ -29,7 +29,7 @@ import h5py
 import numpy as np
 
 from ._version import __version__
-from .io import atomic_path
+from .files import atomic_path
 from .params import ParameterError, Parameters
 from .phase_cooling import (
     STOP_THERMAL_CELLS,

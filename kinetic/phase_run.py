@@ -23,12 +23,12 @@ import pde
 from pde.trackers.base import TrackerBase
 
 from ._version import __version__
+from .files import atomic_path
 from .homogeneous import tail_fraction
-from .io import atomic_path
 from .operators import CollisionOperator
 from .params import ParameterError, Parameters
 from .phase_errors import companion_grids, estimate_grid_errors
-from .phase_snapshots import write_snapshots
+from .phase_snapshots import KIND, SERIES, load_phase_run, write_snapshots  # noqa: F401
 from .phase_space import (
     FokkerPlanckBoltzmannPDE,
     MomentsTracker,
@@ -39,11 +39,8 @@ from .phase_space import (
 )
 from .splitting import LONG_STEP_COLLISIONS
 
-KIND = "phase-space"
 #: the most steps a phase-space run accepts (1e8 steps of the smallest grid take days)
 MAX_STEPS = 1e8
-SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "velocity",
-          "temperature")
 
 
 def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: dict,
@@ -84,23 +81,6 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
             g = f.create_group("grid_errors")
             for k, a in grid_errors.items():
                 g.create_dataset(k, data=np.asarray(a, dtype=np.float64))
-
-
-def load_phase_run(path) -> dict:
-    with h5py.File(path, "r") as f:
-        if f.attrs.get("kind") != KIND:
-            raise ValueError(f"{path} does not hold a phase-space run")
-        g = json.loads(f.attrs["grid"])
-        return {"params": Parameters.from_dict(json.loads(f.attrs["parameters"])),
-                "grid": g, "series": {k: f["series"][k][()] for k in SERIES},
-                "P": f["checkpoint/P"][()], "t": float(f["checkpoint"].attrs["t"]),
-                "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()],
-                "local_level": int(f["checkpoint"].attrs.get("local_level", -1)),
-                "transport": str(f["checkpoint"].attrs.get("transport", "explicit")),
-                "splitting": json.loads(f["checkpoint"].attrs.get("splitting", "{}")),
-                "initial_density": f["initial/density"][()] if "initial" in f else None,
-                "grid_errors": {k: f["grid_errors"][k][()] for k in f["grid_errors"]}
-                if "grid_errors" in f else None}
 
 
 class _CheckpointTracker(TrackerBase):

@@ -27,6 +27,10 @@ import numpy as np
 
 from .params import ParameterError, Parameters
 
+KIND = "phase-space"
+SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "velocity",
+          "temperature")
+
 #: gzip level of the snapshots (4: most of the gain of 9 at a fraction of its time)
 GZIP_LEVEL = 4
 
@@ -83,8 +87,6 @@ class PhaseSpaceRun:
 
     @classmethod
     def from_file(cls, path: str | os.PathLike) -> PhaseSpaceRun:
-        from .phase_run import load_phase_run
-
         d = load_phase_run(path)
         with h5py.File(path, "r") as f:
             times = f["snapshots/t"][()] if "snapshots" in f else np.zeros(0)
@@ -208,3 +210,20 @@ def snapshot_summary(run: PhaseSpaceRun) -> dict:
             "times": [float(t) for t in run.snapshot_times],
             "nx": int(run.grid["nx"]), "nv": int(run.grid["nv"]),
             "parameters": json.loads(json.dumps(run.params.to_dict()))}
+
+
+def load_phase_run(path) -> dict:
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("kind") != KIND:
+            raise ValueError(f"{path} does not hold a phase-space run")
+        g = json.loads(f.attrs["grid"])
+        return {"params": Parameters.from_dict(json.loads(f.attrs["parameters"])),
+                "grid": g, "series": {k: f["series"][k][()] for k in SERIES},
+                "P": f["checkpoint/P"][()], "t": float(f["checkpoint"].attrs["t"]),
+                "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()],
+                "local_level": int(f["checkpoint"].attrs.get("local_level", -1)),
+                "transport": str(f["checkpoint"].attrs.get("transport", "explicit")),
+                "splitting": json.loads(f["checkpoint"].attrs.get("splitting", "{}")),
+                "initial_density": f["initial/density"][()] if "initial" in f else None,
+                "grid_errors": {k: f["grid_errors"][k][()] for k in f["grid_errors"]}
+                if "grid_errors" in f else None}

@@ -26,43 +26,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .grid import MAX_NV, VelocityGrid
+from .grid import (  # noqa: F401 (memory and refinement: public here too)
+    MAX_NV,
+    VelocityGrid,
+    available_memory,
+    check_memory,
+    memory_needed,
+    refinement,
+)
 from .homogeneous import HomogeneousFPB, HomogeneousSolver, tail_fraction
 from .moments import moments
 from .newton import newton
 from .params import ParameterError, Parameters
-
-#: Newton's dense Jacobian, its LU and the fallback's exponentials need about this many
-#: doubles per nv^2 (measured peak of a Newton solve and a fallback run, with margin)
-DOUBLES_PER_NV2 = 64
-
-
-def memory_needed(nv: int) -> float:
-    """Bytes a steady solve on ``nv`` cells needs at its peak (estimate)."""
-    return 8.0 * DOUBLES_PER_NV2 * float(nv) ** 2
-
-
-def available_memory() -> float:
-    """Bytes of memory available now (MemAvailable), or the physical memory."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return float(line.split()[1]) * 1024.0
-    except OSError:
-        pass
-    import os
-
-    return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-
-
-def check_memory(nv: int) -> None:
-    """Refuse, up front and in one line, a grid whose dense solve would not fit in memory."""
-    need, have = memory_needed(nv), available_memory()
-    if need > 0.8 * have:
-        raise ParameterError(f"nv = {nv} needs about {need / 2**30:.3g} GiB for the dense steady "
-                             f"solve; {have / 2**30:.3g} GiB are available")
-
 
 #: relative round-off of the granular temperature of a steady state (see SteadyStateResult)
 ROUNDOFF_T = 1e-13
@@ -274,20 +249,6 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
         result.message = "; ".join(refined + ([result.message] if result.message else []))
     result.wall_s = time.perf_counter() - wall0
     return result
-
-
-def refinement(grid: VelocityGrid, rel: float, target: float, nv_max: int
-               ) -> tuple[VelocityGrid | None, str]:
-    """The grid of half the spacing (same range) for an error target that ``grid`` misses,
-    with the note that says so; or None and why not (beyond ``nv_max`` or the memory)."""
-    finer = VelocityGrid(2 * grid.nv, grid.vmax) if 2 * grid.nv <= MAX_NV else None
-    if finer is None or finer.nv > nv_max or \
-            memory_needed(finer.nv) > 0.8 * available_memory():
-        return None, (f"the error target {target:g} is not met: estimated relative error "
-                      f"{rel:.3g} at nv = {grid.nv}, and nv = {2 * grid.nv} is beyond the "
-                      f"cost bound (nv_max = {nv_max} or memory)")
-    return finer, (f"refined to nv = {finer.nv} (estimated relative error {rel:.3g} > "
-                   f"{target:g} at nv = {grid.nv})")
 
 
 def _estimate_errors(result: SteadyStateResult, params: Parameters, tol: float,
