@@ -1,0 +1,115 @@
+"""Report group ``performance``: speeds as ratios to the baseline loops timed in the same
+run."""
+
+from __future__ import annotations
+
+import math
+
+from .base import Group, row
+
+
+class Performance(Group):
+    name = "performance"
+    title = "Performance on this machine (ratios to baseline loops of the same run)"
+
+    def spec(self):
+        quick = self.mode == "quick"
+        # exclusive: timed alone, after the other runs, so no other run shares the machine
+        return {"kind": "benchmarks", "quick": quick, "cost": 30.0 if quick else 120.0,
+                "exclusive": True}
+
+    def specs(self):
+        return [self.spec()]
+
+    def rows(self, res, figdir):
+        out = self.get(res, self.spec())
+        if out is None:
+            return [self.failed_row("benchmarks", "", self.spec(), res)], []
+        t = self.case["targets"]
+        g = self.name
+        rows = []
+        cpu = out.get("machine", {}).get("cpu", "unknown CPU")
+        base = out["baseline"]
+        stream, chain = base["stream_updates_per_s"], base["chain_steps_per_s"]
+        c256 = next(r for r in out["kinetic_collision"] if r["nv"] == 256)
+        ring200 = next(r for r in out["ring"] if r["N"] == 200 and "engine" in r["case"])
+        d1 = next(r for r in out["dsmc"] if r["mode"] == "1d" and r["N"] == 2000)
+        dh = next(r for r in out["dsmc"] if r["mode"] == "homogeneous" and r["N"] == 2000)
+        ratios = (
+            ("collision kernel nv=256", "pair updates per stream update",
+             c256["pair_updates_per_s"], stream, t["collision_pairs_per_stream_update"],
+             "kinetic"),
+            ("ring MD N=200 (event engine)", "collisions per dependent chain step",
+             ring200["collisions_per_s"], chain, t["ring_collisions_per_chain_step"],
+             "particles"),
+            ("DSMC 1D N=2000", "particle steps per stream update",
+             d1["particle_steps_per_s"], stream, t["dsmc_1d_steps_per_stream_update"],
+             "particles"),
+            ("DSMC mean field N=2000", "particle steps per stream update",
+             dh["particle_steps_per_s"], stream, t["dsmc_homogeneous_steps_per_stream_update"],
+             "particles"))
+        for name, quantity, rate, baseline, target, pkg in ratios:
+            rows.append(row(g, name, quantity, target, "target (performance.toml)",
+                            rate / baseline, None, 0.0, "above",
+                            f"{pkg}: {rate:.3g}/s against the baseline's {baseline:.3g}/s, "
+                            f"one core of {cpu}", inputs={"rate": rate, "baseline": baseline}))
+        engine = {r["N"]: r["ns_per_collision"] for r in out["ring"] if "engine" in r["case"]}
+        growth = engine[20000] / engine[200]
+        bound = t["ring_growth_factor"] * math.log(20000) / math.log(200)
+        rows.append(row(g, "ring MD per-collision cost N=20000 / N=200", "ratio", bound,
+                        f"{t['ring_growth_factor']:g} x the log N growth", growth, None, 0.0,
+                        "below", "event engine, the same run",
+                        inputs={"ns_per_collision": engine}))
+        st = out["kinetic_steady"]
+        rows.append(row(g, "steady state nv=256: Newton against time stepping",
+                        "speedup (wall time ratio)", t["newton_speedup_over_time_stepping"],
+                        "target (performance.toml)", st["speedup"], None, 0.0, "above",
+                        f"Newton {st['newton_wall_s'] * 1e3:.1f} ms, time stepping "
+                        f"{st['timestep_wall_s']:.2f} s to the same state (difference "
+                        f"{st['max_rel_difference']:.1e})"))
+        if "kinetic_modes" in out:
+            md = out["kinetic_modes"]
+            work = md["wall_s"] * stream
+            rows.append(row(g, f"linear modes nv=256, {md['n_k']} k", "wall time x stream "
+                            "rate (the work in baseline updates)",
+                            t["modes_wall_s"] * t["stream_reference"],
+                            f"{t['modes_wall_s']:g} s on the reference host", work, None, 0.0,
+                            "below", f"kinetic: {md['wall_s']:.2f} s on {cpu} (2 cores, "
+                            "LAPACK's own threads)", inputs={"wall_s": md["wall_s"]}))
+        bath = out.get("ring_bath_default", [])
+        for n in sorted({b["N"] for b in bath}):
+            old, new = (next(b for b in bath if b["N"] == n and b["default"] is d)
+                        for d in (False, True))
+            ratio = new["simulated_time_per_s"] / old["simulated_time_per_s"]
+            checked = n == t["bath_default_N"]
+
+            def rates(b: dict) -> str:
+                return (f"dt_bath = {b['dt_bath']:g}: {b['simulated_time_per_s']:.4g} "
+                        f"simulated time/s ({b['collisions_per_s']:.3g} collisions/s), "
+                        f"resolved collision rate {b['collision_rate_resolved']:.4f} ± "
+                        f"{b['collision_rate_resolved_err']:.4f} (all collisions "
+                        f"{b['collision_rate_per_particle']:.4f} ± "
+                        f"{b['collision_rate_per_particle_err']:.4f}), T = {b['T']:.4f} ± "
+                        f"{b['T_err']:.4f}, kurtosis {b['K']:.3f} ± {b['K_err']:.3f}")
+            rows.append(row(
+                g, f"ring MD N={n} tau=100 r=0.6: default bath step against 0.02",
+                "simulated time per wall second, ratio (the same run)",
+                t["bath_default_speedup"] if checked else None,
+                "target (performance.toml)" if checked else "", ratio, None,
+                0.0 if checked else None, "above" if checked else "info",
+                f"{rates(new)}; {rates(old)}; collisions/s ratio "
+                f"{new['collisions_per_s'] / old['collisions_per_s']:.3g} (t = {new['t']:g} "
+                "per chain from one state; the accuracy checks are md_bath_step's; d2 is not "
+                "resolved by the default step)", inputs={"old": old, "new": new}))
+        for name, rate, unit in (("collision kernel nv=256", c256["pair_updates_per_s"],
+                                  "pair updates/s"),
+                                 ("ring MD N=200 (event engine)", ring200["collisions_per_s"],
+                                  "collisions/s"),
+                                 ("DSMC 1D N=2000", d1["particle_steps_per_s"], "steps/s"),
+                                 ("DSMC mean field N=2000", dh["particle_steps_per_s"],
+                                  "steps/s"),
+                                 ("baseline stream", stream, "updates/s"),
+                                 ("baseline chain", chain, "steps/s")):
+            rows.append(row(g, f"{name} (absolute)", unit, None, "", rate, None, None, "info",
+                            f"one core of {cpu}"))
+        return rows, []
