@@ -313,7 +313,7 @@ def stabilised_etd_step(E: np.ndarray, phi1: np.ndarray, phi2: np.ndarray,
 
 class HomogeneousSolver:
     """Time-dependent solver of the homogeneous equation (ETD-RK2 with error control, see the
-    module docstring); ``tau = inf`` is handed to :class:`kinetic.cooling.FreeCoolingSolver`
+    module docstring); ``tau = inf`` is handed to :class:`kinetic.cooling_run.FreeCoolingSolver`
     (then ``grid`` is the scaled grid in thermal speeds).
 
     Parameters
@@ -353,7 +353,7 @@ class HomogeneousSolver:
         self.extend = True        # follow the tails by extending the range (not in phase space)
         self.cooling = None
         if params.free_cooling and scaled_cooling:
-            from .cooling import FreeCoolingSolver
+            from .cooling_run import FreeCoolingSolver
             self.cooling = FreeCoolingSolver(params, grid, rtol=rtol, tail_tol=tail_tol,
                                              nv_max=nv_max, dt=dt)
             self.grid = self.cooling.grid
@@ -413,8 +413,8 @@ class HomogeneousSolver:
         """Integrate from t0 to t_end, recording diagnostics every ``interval`` (at its
         multiples and at t_end). ``on_output`` gets the partial result at every record
         (checkpoints); ``resume`` continues a stored run exactly as the uninterrupted run.
-        Free cooling: see :meth:`kinetic.cooling.FreeCoolingSolver.run` (P0 is then a
-        :class:`~kinetic.cooling.CoolingCheckpoint` or None)."""
+        Free cooling: see :meth:`kinetic.cooling_run.FreeCoolingSolver.run` (P0 is then a
+        :class:`~kinetic.cooling_run.CoolingCheckpoint` or None)."""
         if self.cooling is not None:
             return self.cooling.run(t_end, P0, interval=interval, progress=progress,
                                     on_output=on_output, initial_records=resume)

@@ -104,8 +104,8 @@ def _read_snapshots(f: h5py.File) -> tuple[list, list]:
 def save_run(result, path: str | os.PathLike, config_text: str = "") -> Path:
     """Write a time-dependent run: series, snapshots with their grids, warnings and the
     checkpoint (everything a resumed run needs). Free-cooling runs
-    (:class:`kinetic.cooling.CoolingRun`) store the scaled state f(c) and ln v0^2."""
-    from .cooling import CoolingRun
+    (:class:`kinetic.cooling_run.CoolingRun`) store the scaled state f(c) and ln v0^2."""
+    from .cooling_run import CoolingRun
 
     cooling = isinstance(result, CoolingRun)
     grid = result.checkpoint.grid if cooling else result.grid
@@ -200,7 +200,7 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
         series = {k: f["series"][k][()] for k in f["series"]}
         warns = json.loads(f.attrs.get("warnings", "[]"))
         if kind == "cooling-run":
-            from .cooling import CoolingCheckpoint, CoolingRun
+            from .cooling_run import CoolingCheckpoint, CoolingRun
 
             cp = CoolingCheckpoint(float(c["t"]), float(c["s"]), float(c["log_scale"]),
                                    float(c["velocity"]), float(c["density"]),

@@ -41,7 +41,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cooling import DELTA, GAMMA, cooling_state, real_time_of_step
+from .cooling import DELTA, GAMMA, cooling_state
+from .cooling_run import real_time_of_step
 from .grid import VelocityGrid
 from .homogeneous import clip_roundoff, tail_fraction
 from .kernels.dilation import apply_bands, dilation_bands, solve_bands

@@ -103,3 +103,14 @@ def test_kinetic_and_particles_never_import_each_other():
         other = {"kinetic": "particles", "particles": "kinetic"}.get(top)
         if other:
             assert not any(d.split(".")[0] == other for d in deps), (name, deps)
+
+
+#: a module is read in one sitting
+MAX_MODULE_LINES = 800
+
+
+def test_no_module_is_over_800_lines():
+    long = {str(p.relative_to(ROOT)): n for pkg in PACKAGES + ("tests",)
+            for p in (ROOT / pkg).rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert long == {}

@@ -317,7 +317,7 @@ def kinetic_cooling_run(spec: dict) -> dict:
     following the tails), from a Gaussian at T_F = 1: the moment series, the warnings and the
     scaled P(c) at the requested times."""
     import kinetic
-    from kinetic.cooling import FreeCoolingSolver
+    from kinetic.cooling_run import FreeCoolingSolver
 
     p = kinetic.Parameters(r=spec["r"], tau=math.inf, kernel=spec.get("kernel", "hard-rods"))
     run = FreeCoolingSolver(p).run(spec["t_end"], interval=spec["interval"], progress=False)

@@ -13,12 +13,12 @@ import pytest
 from kinetic import Parameters, VelocityGrid, load, save_run
 from kinetic.cooling import (
     CoolingEquation,
-    FreeCoolingSolver,
     cooling_state,
     maxwell_scaling_solution,
     maxwell_scaling_tail_mass,
     scaled_grid,
 )
+from kinetic.cooling_run import FreeCoolingSolver
 from kinetic.kernels.dilation import dilation_matrix
 
 
