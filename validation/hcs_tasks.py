@@ -198,8 +198,8 @@ def hcs_md(spec: dict) -> dict:
     while sim.t < spec["t_end"] - 1e-9:
         dt = spec["ds"] / math.sqrt(T)            # unit density
         nxt = next((x for x in targets if x > sim.t + 1e-9), spec["t_end"])
-        dt = min(max(step, round(dt / step) * step), nxt - sim.t)
-        dt = max(step, round(dt / step) * step)
+        # whole steps, landing on the next requested time
+        dt = max(step, round(min(dt, nxt - sim.t) / step) * step)
         try:
             sim.run(sim.t + dt, dt, progress=False)
         except CollapseError:

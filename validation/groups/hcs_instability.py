@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from particles.free_cooling import haff_temperature
+
 from .base import Group, _save, plt, row, seeded
 
 #: the wavenumbers of the dispersion figure (1/l)
@@ -346,7 +348,7 @@ class HCSInstability(Group):
             T0 = o["temperature"][0]
             for t, T in zip(targets, o["temperature_at"], strict=True):
                 if T is not None:
-                    ratios[t].append(T / (T0 / (1 + 0.5 * zeta * math.sqrt(T0) * t) ** 2))
+                    ratios[t].append(T / float(haff_temperature(T0, zeta, 1.0, t)))
             t_arr, T_arr = np.asarray(o["t"]), np.asarray(o["temperature"])
             if o.get("collapse") is None:      # the last decade of a whole run
                 keep = t_arr >= t_arr[-1] / 10
@@ -503,7 +505,7 @@ class HCSInstability(Group):
                 t, T = np.asarray(o["t"][1:]), np.asarray(o["temperature"][1:])
                 c.loglog(t, T, lw=0.8, color="C0", alpha=0.6)
             t = np.geomspace(0.01, max(o["t"][-1] for o in md["outs"]), 100)
-            c.loglog(t, 1.0 / (1 + 0.5 * md["zeta"] * t) ** 2, "k--", lw=1,
+            c.loglog(t, haff_temperature(1.0, md["zeta"], 1.0, t), "k--", lw=1,
                      label="Haff's law (zeta* of the HCS)")
         if clusters is not None:
             t, T = np.asarray(clusters["t"][1:]), np.asarray(clusters["temperature"][1:])
