@@ -9,10 +9,12 @@ import numpy as np
 from . import observables as obs
 from .free_cooling import summarize_free_cooling
 from .models import (
+    D2_STEP_FRACTION,
     Simulation,
     collision_speed_unit,
     d2_bath_step,
     grazing_speed,
+    reference_time,
     speed_octave_edges,
 )
 
@@ -148,6 +150,11 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
     if sim.model == "ring":
         out["regularised_collisions"] = int(sim.counters["elastic_collisions"])
         out["max_collisions_per_bath_step"] = int(sim.counters["max_collisions_per_step"])
+        out["dt_bath"] = p.dt_bath
+        out["bath_substeps"] = p.bath_substeps
+        # the sub-step kicks of the particles that collided, per particle and unit time
+        out["substep_kicks_per_particle"] = sim.counters.get("substep_kicks", 0.0) / (
+            p.n * sim.t) if sim.t > 0 else 0.0
     if sim.model == "dsmc":
         out["collisions"] = int(sim.counters["collisions"])
         out["particle_steps_per_s"] = sim.counters["particle_steps"] / wall if wall > 0 \
@@ -174,10 +181,13 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
             out["d2"], out["d2_err"] = obs.correlation_dimension(radii, C, fit)
             out["d2_fit_range"] = list(fit)
             if sim.model == "ring":
-                # d2 is first order in dt_bath: resolved to 0.01 at the d2 step or below
+                # d2 is first order in the bath step of the particles that collide (dt_bath,
+                # or its sub-step h with the multirate bath): resolved to 0.01 at the d2 step
                 limit = d2_bath_step(p.n, p.length, p.r, p.tau, p.T_F)
                 out["d2_bath_step"] = limit
-                out["d2_resolved_by_bath_step"] = bool(p.dt_bath <= limit * (1 + 1e-9))
+                out["d2_resolved_by_bath_step"] = bool(
+                    p.bath_substep <= max(limit, D2_STEP_FRACTION * reference_time(
+                        p.density, p.r, p.tau, p.T_F)) * (1 + 1e-9))
     if cooling:
         for key in STATIONARY_KEYS:
             out.pop(key, None)
@@ -230,6 +240,7 @@ def unresolved(sim: Simulation, out: dict) -> dict[str, str]:
                 f"(|g| < delta = {sim.params.delta:g}); check the late cooling at another "
                 "delta")
     if out.get("d2_resolved_by_bath_step") is False:
-        reasons["d2"] = (f"first order in dt_bath; resolved to 0.01 at dt_bath <= "
+        reasons["d2"] = (f"first order in the colliding particles' bath step (dt_bath / "
+                         f"bath_substeps); resolved to 0.01 at dt_bath / bath_substeps <= "
                          f"d2_bath_step = {out['d2_bath_step']:.4g}")
     return reasons

@@ -91,6 +91,11 @@ def build_parser() -> argparse.ArgumentParser:
                            help="bath step (< tau; default 0.08 min(tau, the mean free time "
                            "at the mean-field T), which resolves T and the kurtosis; d2 "
                            "needs about 8x less)")
+            s.add_argument("--bath-substeps", type=_i, default=None,
+                           help="sub-steps per bath step: a particle that collides is kicked "
+                           "at each of them for the rest of the step (default: sub-steps of "
+                           "at most 0.01 min(tau, the mean free time); 1: every particle "
+                           "takes the bath step)")
             s.add_argument("--max-collisions", type=_i, default=None,
                            help="collisions per bath step (without a bath: per --sample "
                            "interval) that stop the run")
@@ -116,7 +121,8 @@ def make_params(a: argparse.Namespace):
     common = dict(n=a.n, length=a.length, r=a.r, n_boxes=a.n_boxes)
     if a.model == "ring":
         return RingParameters(tau=a.tau, T_F=a.tf, delta=a.delta, dt_bath=a.dt_bath,
-                              max_collisions=a.max_collisions, **common)
+                              bath_substeps=a.bath_substeps, max_collisions=a.max_collisions,
+                              **common)
     if a.model == "walls":
         return WallsParameters(T=a.tf, delta=a.delta, max_events=a.max_events, **common)
     mode = "homogeneous" if a.homogeneous else a.mode
@@ -202,10 +208,11 @@ def main(argv: list[str] | None = None) -> int:
             return 3
         summary = _clean(summarize(sim, t_equil))
         if summary.get("d2_resolved_by_bath_step") is False:
-            print(f"particles: note: dt_bath = {params.dt_bath:g} resolves T, the kurtosis "
-                  f"and the resolved collision rate, not d2 (first order in dt_bath); "
-                  f"--dt-bath {summary['d2_bath_step']:g} resolves d2 to 0.01",
-                  file=sys.stderr)
+            print(f"particles: note: dt_bath = {params.dt_bath:g} with "
+                  f"{params.bath_substeps} sub-step(s) resolves T, the kurtosis and the "
+                  f"resolved collision rate, not d2 (first order in dt_bath / bath_substeps); "
+                  "leave --bath-substeps at its default, or take dt_bath / bath_substeps "
+                  f"<= {summary['d2_bath_step']:g}, to resolve d2 to 0.01", file=sys.stderr)
         io.save(sim, out, summary)
         summary["output"] = str(out)
     except UsageError as exc:

@@ -109,6 +109,9 @@ def save(sim: Simulation, path: str | os.PathLike, summary: dict | None = None) 
         c = f.create_group("checkpoint")
         c.create_dataset("x", data=sim.x)
         c.create_dataset("v", data=sim.v)
+        if hasattr(sim, "pending"):
+            # the ring's time since each particle's last kick, in bath sub-steps
+            c.create_dataset("bath_pending", data=sim.pending)
         c.attrs["t"] = sim.t
         c.attrs["rng_state"] = json.dumps(sim.rng.bit_generator.state)
         c.attrs["counters"] = json.dumps(sim.counters)
@@ -125,12 +128,17 @@ def restore(path: str | os.PathLike) -> Simulation:
         model = str(f.attrs["model"])
         cls, pcls = MODELS[model]
         raw = json.loads(f.attrs["parameters"])
+        if model == "ring":
+            # written before the multirate bath: every particle took the global step
+            raw.setdefault("bath_substeps", 1)
         params = pcls(**{k: (float(v) if v == "inf" else v) for k, v in raw.items()})
         point = f["snapshots"].attrs.get("snapshot_point")
         sim = cls(params, int(f.attrs["seed"])) if point is None else \
             cls(params, int(f.attrs["seed"]), snapshot_point=str(point))
         sim.x = f["checkpoint/x"][()]
         sim.v = f["checkpoint/v"][()]
+        if "bath_pending" in f["checkpoint"]:
+            sim.pending = f["checkpoint/bath_pending"][()].astype(np.int64)
         sim.t = float(f["checkpoint"].attrs["t"])
         sim.rng.bit_generator.state = json.loads(f["checkpoint"].attrs["rng_state"])
         sim.counters = json.loads(f["checkpoint"].attrs["counters"])

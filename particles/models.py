@@ -174,6 +174,25 @@ def default_bath_step(n: int, length: float, r: float, tau: float, T_F: float) -
     return _whole_steps(BATH_STEP_FRACTION * reference_time(n / length, r, tau, T_F))
 
 
+#: the kick interval of the particles that collided in a bath step, as a fraction of the same
+#: time (see :func:`default_bath_substeps`)
+BATH_SUBSTEP_FRACTION = 0.01
+#: the largest number of sub-steps per bath step
+MAX_SUBSTEPS = 4096
+
+
+def default_bath_substeps(dt_bath: float, n: int, length: float, r: float, tau: float,
+                          T_F: float) -> int:
+    """Sub-steps per bath step: the fewest that make h = dt_bath / substeps at most
+    BATH_SUBSTEP_FRACTION x :func:`reference_time` (the step that resolves d2 when every
+    particle takes it; the multirate bath gives it only to the particles that collide, see
+    :class:`RingMD`). 1 without a bath."""
+    if math.isinf(tau):
+        return 1
+    h = BATH_SUBSTEP_FRACTION * reference_time(n / length, r, tau, T_F)
+    return int(min(MAX_SUBSTEPS, max(1, math.ceil(dt_bath / h * (1.0 - 1e-12)))))
+
+
 def d2_bath_step(n: int, length: float, r: float, tau: float, T_F: float) -> float:
     """D2_STEP_FRACTION x :func:`reference_time`, rounded down as :func:`default_bath_step`:
     the step for runs that measure d2 (the small-scale structure)."""
@@ -188,7 +207,11 @@ class RingParameters:
     dt_bath: bath step; default :func:`default_bath_step`, 0.08 min(tau, t_free(T_mf)) with
     the mean free time at the mean-field T, rounded down to 1/k (0.2 at the paper's tau = 100,
     r = 0.6, n = 1, T_F = 1; it was 0.02 min(tau, 1 / (n sqrt(T_F))) before the splitting
-    study). It resolves T and the kurtosis; runs that measure d2 take :func:`d2_bath_step`.
+    study). It resolves T and the kurtosis.
+    bath_substeps: sub-steps per bath step for the particles that collide (multirate bath,
+    :class:`RingMD`); default :func:`default_bath_substeps`, sub-steps of at most 0.01 t_ref,
+    which resolve d2 (7 at the paper's parameters); 1 is the global step, for which runs that
+    measure d2 take :func:`d2_bath_step`.
     max_collisions: per bath step (per record interval at tau = inf; default 1000 N + 1e5),
     beyond which the run stops with :class:`CollapseError`.
     tau = inf: free cooling from T_F in the centre-of-mass frame (:mod:`.free_cooling`).
@@ -203,6 +226,7 @@ class RingParameters:
     dt_bath: float | None = None
     max_collisions: int | None = None
     n_boxes: int = 100
+    bath_substeps: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
@@ -219,6 +243,11 @@ class RingParameters:
         if self.dt_bath >= self.tau:
             raise ParticleParameterError(
                 f"dt_bath = {self.dt_bath:g} is out of range; valid (0, tau = {self.tau:g})")
+        if self.bath_substeps is None:
+            object.__setattr__(self, "bath_substeps", default_bath_substeps(
+                self.dt_bath, self.n, self.length, self.r, self.tau, self.T_F))
+        object.__setattr__(self, "bath_substeps",
+                           _int("bath_substeps", self.bath_substeps, 1, MAX_SUBSTEPS))
         if self.max_collisions is None:
             object.__setattr__(self, "max_collisions", 1000 * self.n + 100000)
         object.__setattr__(self, "max_collisions",
@@ -227,6 +256,11 @@ class RingParameters:
     @property
     def density(self) -> float:
         return self.n / self.length
+
+    @property
+    def bath_substep(self) -> float:
+        """h = dt_bath / bath_substeps: the kick interval of the particles that collided."""
+        return self.dt_bath / self.bath_substeps
 
 
 @dataclass(frozen=True)
@@ -471,6 +505,14 @@ _SNAPSHOT_STREAM = 0x5A4D
 class RingMD(Simulation):
     """Event-driven MD on the ring with the Langevin bath (kernel: :mod:`.kernels.ring`).
 
+    Multirate bath (``bath_substeps`` > 1, the default): each bath step kicks every particle
+    for the time since its last kick, then flies for dt_bath with exact collisions; a particle
+    that collides is also kicked at each later sub-step time of the step (h = dt_bath /
+    bath_substeps), so pairs that meet again within a step get the bath between their
+    collisions. ``pending`` holds each particle's bath not yet given (in sub-steps); the
+    checkpoint keeps it. The snapshots' half kick below is per particle, half its pending
+    kick. With bath_substeps = 1 (the global step) the description below is exact:
+
     Each bath step is an exact OU kick v -> a v + sqrt(T_F (1 - a^2)) xi, a = e^{-dt/tau},
     then a flight of dt_bath with exact collisions. The chain of steps is the Strang splitting
     K(dt/2) F(dt) K(dt/2) with the half kicks of neighbouring steps merged, whose samples are
@@ -491,6 +533,8 @@ class RingMD(Simulation):
                 f"snapshot_point = {snapshot_point!r} is invalid; valid: "
                 f"{', '.join(SNAPSHOT_POINTS)}")
         self.snapshot_point = snapshot_point
+        #: each snapshot's pending kicks (in sub-steps; kept in memory, not in the files)
+        self.snapshot_pending: list[np.ndarray] = []
         super().__init__(params, seed)
 
     def _snapshot(self) -> None:
@@ -498,17 +542,26 @@ class RingMD(Simulation):
             return
         p = self.params
         v = self.v.copy()
+        self.snapshot_pending.append(self.pending.copy())
         if self.snapshot_point == "symmetric" and math.isfinite(p.tau):
-            half = math.exp(-0.5 * p.dt_bath / p.tau)
+            half = self.half_kick_decay()
             eta = np.random.default_rng(
                 [self.seed, _SNAPSHOT_STREAM, len(self.records.snap_t)]).standard_normal(p.n)
-            v = half * v + math.sqrt(p.T_F * (1.0 - half * half)) * eta
+            v = half * v + np.sqrt(p.T_F * (1.0 - half * half)) * eta
         self.records.snap_t.append(self.t)
         self.records.snap_x.append(self.x.copy())
         self.records.snap_v.append(v)
 
+    def half_kick_decay(self) -> np.ndarray:
+        """Per particle, the OU decay e^{-s/(2 tau)} of half its pending kick (s: the time
+        since its last kick, ``pending`` sub-steps), the symmetric point's half kick."""
+        p = self.params
+        return np.exp(-0.5 * (self.pending * p.bath_substep) / p.tau)
+
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         p = self.params
+        # each particle's time since its last kick, in sub-steps: a full step to begin with
+        self.pending = np.full(p.n, p.bath_substeps, dtype=np.int64)
         x = np.sort(self.rng.uniform(0.0, p.length, p.n))
         v = self.rng.normal(0.0, math.sqrt(p.T_F), p.n)
         if math.isinf(p.tau):
@@ -524,13 +577,14 @@ class RingMD(Simulation):
     def _advance(self, duration: float, seed: int) -> dict:
         p = self.params
         n_steps = max(1, round(duration / p.dt_bath))
-        stats = np.zeros(6)
+        stats = np.zeros(7)
         coll_box = np.zeros(p.n_boxes, dtype=np.int64)
         spectrum = np.zeros(SPEED_OCTAVES, dtype=np.int64)
         args = (p.density, p.r, p.tau, p.T_F)
         status = ring_chunk(self.x, self.v, p.length, p.r, p.delta, p.tau, p.T_F, p.dt_bath,
                             n_steps, self.t, seed, p.n_boxes, p.max_collisions, coll_box, stats,
-                            grazing_speed(*args), collision_speed_unit(*args), spectrum)
+                            grazing_speed(*args), collision_speed_unit(*args), spectrum,
+                            p.bath_substeps, self.pending)
         if status != 0:
             # without a bath the flight is one segment per record
             where = "bath step" if math.isfinite(p.tau) else "record interval"
@@ -538,6 +592,7 @@ class RingMD(Simulation):
                 f"more than {p.max_collisions} collisions in one {where} at t = {self.t:g} "
                 f"(inelastic collapse); raise delta (now {p.delta:g}) or max_collisions")
         self.counters["particle_steps"] += p.n * n_steps
+        self.counters["substep_kicks"] = self.counters.get("substep_kicks", 0.0) + stats[6]
         self.counters["elastic_collisions"] += stats[3]
         self.counters["max_collisions_per_step"] = max(
             self.counters["max_collisions_per_step"], stats[4])

@@ -85,23 +85,30 @@ def kurtosis(v: np.ndarray, mean: float | None = None) -> float:
     return float(np.mean((c ** 4).mean(axis=0) / (c ** 2).mean(axis=0) ** 2))
 
 
-def after_ou_kick(snapshots_v: Sequence[np.ndarray], decay: float, T_F: float
+def after_ou_kick(snapshots_v: Sequence[np.ndarray], decay, T_F: float
                   ) -> tuple[float, float, float, float]:
     """T and the kurtosis of the snapshots' velocities after an exact Ornstein-Uhlenbeck kick
     v -> a v + b xi (a = ``decay``, b^2 = T_F (1 - a^2)), in expectation over the kick, with no
     draw (so the run's events are untouched): about the bath's known mean 0,
 
-        <v'^2> = a^2 <v^2> + b^2,      <v'^4> = a^4 <v^4> + 6 a^2 b^2 <v^2> + 3 b^4.
+        <v'^2> = <a^2 v^2 + b^2>,      <v'^4> = <a^4 v^4 + 6 a^2 b^2 v^2 + 3 b^4>.
 
     With the ring MD's snapshots, taken at the end of a flight before the next kick, a =
     e^{-dt/(2 tau)} gives the symmetric point of the splitting (half a kick: the samples of the
-    Strang splitting) and a = e^{-dt/tau} the point after the kick. Returns (T, its error,
-    the pooled kurtosis, its error); errors by :func:`blocking_error` over the snapshots."""
-    b2 = T_F * (1.0 - decay * decay)
-    m2 = np.array([float(np.mean(np.asarray(v, dtype=np.float64) ** 2)) for v in snapshots_v])
-    m4 = np.array([float(np.mean(np.asarray(v, dtype=np.float64) ** 4)) for v in snapshots_v])
-    k2 = decay ** 2 * m2 + b2
-    k4 = decay ** 4 * m4 + 6.0 * decay ** 2 * b2 * m2 + 3.0 * b2 * b2
+    Strang splitting) and a = e^{-dt/tau} the point after the kick. ``decay`` is one number,
+    or one array per snapshot with each particle's a (the multirate bath, whose particles
+    have kicks of their own lengths pending). Returns (T, its error, the pooled kurtosis, its
+    error); errors by :func:`blocking_error` over the snapshots."""
+    k2 = np.empty(len(snapshots_v))
+    k4 = np.empty(len(snapshots_v))
+    for s_, v in enumerate(snapshots_v):
+        v = np.asarray(v, dtype=np.float64)
+        a = np.asarray(decay if np.ndim(decay) == 0 else decay[s_], dtype=np.float64)
+        a2 = a * a
+        b2 = T_F * (1.0 - a2)
+        v2 = v * v
+        k2[s_] = float(np.mean(a2 * v2 + b2))
+        k4[s_] = float(np.mean(a2 * a2 * v2 * v2 + 6.0 * a2 * b2 * v2 + 3.0 * b2 * b2))
     T, dT = blocking_error(k2)
     K = float(k4.mean() / k2.mean() ** 2)
     return T, dT, K, blocking_error(k4 / k2 ** 2)[1]

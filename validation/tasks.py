@@ -65,14 +65,15 @@ def ring(spec: dict) -> dict:
 
 
 def md_bath(spec: dict) -> dict:
-    """Ring MD at one bath step dt_bath: T and the kurtosis sampled where the run takes its
+    """Ring MD at one bath step dt_bath (with ``bath_substeps`` sub-steps, default 1: the
+    global step): T and the kurtosis sampled where the run takes its
     snapshots (the end of a flight, before the next kick), at the symmetric point of the
     splitting (half a kick later, in expectation over the kick: no event changes) and after the
     kick; T from the flight-averaged E; the energy-balance residual; the collision rates (all,
     and resolved: above the grazing speed), the grazing fraction, d2, the close-pair excess,
     S(k), the box exponent alpha; simulated time and collisions per second."""
     p = RingParameters(n=spec["n"], length=spec["length"], r=spec["r"], tau=spec["tau"],
-                       dt_bath=spec["dt_bath"])
+                       dt_bath=spec["dt_bath"], bath_substeps=spec.get("bath_substeps", 1))
     # the state itself at the snapshots; the symmetric point from it, in expectation
     sim = RingMD(p, seed=spec["seed"], snapshot_point="end_of_flight")
     sim.run(spec["t_end"], spec["snapshot"], snapshot_interval=spec["snapshot"],
@@ -91,7 +92,8 @@ def md_bath(spec: dict) -> dict:
            "rate_err": s["collision_rate_per_particle_err"],
            "rate_resolved": s["collision_rate_resolved"],
            "rate_resolved_err": s["collision_rate_resolved_err"],
-           "grazing": s["grazing_collision_fraction"]}
+           "grazing": s["grazing_collision_fraction"], "bath_substeps": p.bath_substeps,
+           "substep_kicks": s["substep_kicks_per_particle"]}
     # the short-distance pair correlation: pairs closer than 0.01 and 0.1 mean spacings over
     # the ideal gas's number
     xs = [sim.records.snap_x[k] for k in keep]
@@ -106,8 +108,10 @@ def md_bath(spec: dict) -> dict:
     S, dS = obs.structure_factor([sim.records.snap_x[k] for k in keep], p.length,
                                  [max(1, round(p.n / 100))])
     out.update(S=float(S[0]), S_err=float(dS[0]))
-    for point, decay in (("sym", math.exp(-0.5 * p.dt_bath / p.tau)),
-                         ("post", math.exp(-p.dt_bath / p.tau))):
+    # each particle's pending kick (a whole step for every particle with the global step)
+    pending = [sim.snapshot_pending[k] * p.bath_substep for k in keep]
+    for point, decay in (("sym", [np.exp(-0.5 * s_ / p.tau) for s_ in pending]),
+                         ("post", [np.exp(-s_ / p.tau) for s_ in pending])):
         T, dT, K, dK = obs.after_ou_kick(vs, decay, p.T_F)
         out.update({f"T_{point}": T, f"T_{point}_err": dT, f"K_{point}": K,
                     f"K_{point}_err": dK})

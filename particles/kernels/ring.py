@@ -18,9 +18,16 @@ grazing collisions is not a property of the model: it grows by a near constant a
 octave of delta and moves with dt (noise-driven accumulation of bounces near contact, see
 :mod:`particles.models`); the count above it is step-independent.
 
-Bath: every dt the exact Ornstein-Uhlenbeck update
-    v <- v e^{-dt/tau} + sqrt(T_F (1-e^{-2dt/tau})) xi,
-with xi from the kernel's generator (:mod:`.rng`) seeded once per chunk.
+Bath (multirate): the exact Ornstein-Uhlenbeck update over a time s,
+    v <- v e^{-s/tau} + sqrt(T_F (1-e^{-2s/tau})) xi,
+with xi from the kernel's generator (:mod:`.rng`) seeded once per chunk. Every particle is
+kicked at the start of each bath step dt for the time since its own last kick. A bath step has
+``substeps`` sub-steps of h = dt / substeps: from its first collision in a step on, a particle
+is also kicked at each later sub-step time of that step, each kick for the bath of the
+sub-steps since its last one; the bath of the sub-steps before the one it first collided in is
+kept for the next step's kick. So every particle gets the bath of all the time it lived, the
+particles in clusters (which collide again within a step) get it every h, and isolated ones
+every dt. With substeps = 1 this is the global step (every particle kicked every dt).
 """
 
 import math
@@ -29,8 +36,8 @@ import numpy as np
 from numba import njit
 
 from .bath import ou_coefficients
-from .rng import fill_standard_normal, seed_state
-from .tournament import tree_build, tree_leaves, tree_set_neighbours
+from .rng import fill_standard_normal, seed_state, standard_normal
+from .tournament import tree_build, tree_leaves, tree_set_neighbours, tree_set_range
 
 INF = np.inf
 
@@ -87,18 +94,34 @@ def speed_octave(g, speed_unit):
     return min(max(e + SPEED_OCTAVE_OFFSET, 0), SPEED_OCTAVES - 1)
 
 
+@njit(inline="always")
+def _ou_tables(dt, substeps, tau, T_F):
+    """(decay, kick) of the exact OU update over q dt / substeps, q = 0 .. substeps."""
+    h = dt / substeps
+    decay = np.empty(substeps + 1)
+    kick = np.empty(substeps + 1)
+    for q in range(substeps + 1):
+        decay[q], kick[q] = ou_coefficients(q * h, tau, T_F)
+    return decay, kick
+
+
 @njit(cache=True, error_model="numpy")     # x / 0 -> inf: the pair times divide freely
 def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
-               max_collisions, coll_box, stats, grazing_speed, speed_unit, speed_hist):
-    """Advance ``n_steps`` bath steps from time t0, the OU kicks drawn from a generator
-    seeded with ``seed`` (when tau = inf there is no bath and the chunk is a single ballistic
-    segment with collisions).
+               max_collisions, coll_box, stats, grazing_speed, speed_unit, speed_hist,
+               substeps, pending):
+    """Advance ``n_steps`` bath steps of length dt from time t0, the OU kicks drawn from a
+    generator seeded with ``seed`` (when tau = inf there is no bath and the chunk is a single
+    ballistic segment with collisions).
+
+    Bath: the multirate kicks of the module docstring, ``substeps`` sub-steps per step.
+    ``pending`` (in/out, int64) holds each particle's bath not yet given, in sub-steps, at the
+    chunk's start and end (it is kicked for that at the next step's start): 1 .. substeps.
 
     stats (in/out, accumulated): [0] collisions, [1] energy dissipated (total, not per
     particle), [2] time integral of E = sum v^2/2, [3] elastic (regularised) collisions,
     [4] max collisions in one bath step, [5] grazing collisions (approach speed below
-    ``grazing_speed``). coll_box[b] counts collisions in box b, speed_hist[b] those in speed
-    octave b (:func:`speed_octave` of g / ``speed_unit``).
+    ``grazing_speed``), [6] sub-step kicks. coll_box[b] counts collisions in box b,
+    speed_hist[b] those in speed octave b (:func:`speed_octave` of g / ``speed_unit``).
     Returns 0, or 1 when a bath step exceeded ``max_collisions`` (inelastic collapse).
     """
     n = x.shape[0]
@@ -109,7 +132,16 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
     node_item = np.empty(2 * leaves, dtype=np.int64)
     state = seed_state(seed)
     noise = np.empty(n)
-    decay, kick = ou_coefficients(dt, tau, T_F)
+    decay, kick = _ou_tables(dt, substeps, tau, T_F)
+    bath = kick[substeps] > 0.0
+    h = dt / substeps
+    # sub-step bookkeeping: the sub-step index of each particle's last kick in this step, and
+    # the particles that collided in it (in the order of their first collision)
+    last_kick = np.zeros(n, dtype=np.int64)
+    deferred = np.zeros(n, dtype=np.int64)
+    active = np.zeros(n, dtype=np.bool_)
+    active_list = np.empty(n, dtype=np.int64)
+    n_active = 0
     inv_length = 1.0 / L
     energy = 0.0
     for k in range(n):
@@ -119,18 +151,21 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
     energy_integral = 0.0
     elastic = 0.0
     grazing = 0.0
-    segments = n_steps if kick > 0.0 else 1
-    seg_dt = dt if kick > 0.0 else dt * n_steps
+    sub_kicks = 0.0
+    segments = n_steps if bath else 1
+    seg_dt = dt if bath else dt * n_steps
+    n_sub = substeps if bath else 1
     for step in range(segments):
         # bath kick (exact OU) at the start of the step, and the pairs (k-1, k) that collide
         # within it, in one pass (positions are current: tl = t for every particle)
         t_end = t0 + (step + 1) * seg_dt
         horizon = t_end - t
-        if kick > 0.0:
+        if bath:
             fill_standard_normal(state, noise)
             energy = 0.0
             for k in range(n):
-                v[k] = v[k] * decay + kick * noise[k]
+                q = pending[k]
+                v[k] = v[k] * decay[q] + kick[q] * noise[k]
                 energy += 0.5 * v[k] * v[k]
                 if k > 0:
                     keys[k - 1] = _step_pair_time(x[k] - x[k - 1], v[k - 1] - v[k], t, horizon)
@@ -141,52 +176,87 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
         tree_build(keys, n, node_key, node_item)
         count = 0
         t_last = t
-        while True:
-            p = node_item[1]
-            tc = node_key[1]
-            if tc >= t_end:
-                break
-            i = p
-            j = p + 1 if p + 1 < n else 0
-            x[i] += v[i] * (tc - tl[i])
-            tl[i] = tc
-            x[j] += v[j] * (tc - tl[j])
-            tl[j] = tc
-            energy_integral += energy * (tc - t_last)
-            t_last = tc
-            g = v[i] - v[j]
-            speed_hist[speed_octave(g, speed_unit)] += 1
-            if g < grazing_speed:
-                grazing += 1.0
-            vi, vj, loss, regularised = collide(v[i], v[j], r, delta)
-            energy += 0.5 * (vi * vi + vj * vj - v[i] * v[i] - v[j] * v[j])
-            v[i] = vi
-            v[j] = vj
-            dissipated += loss
-            if regularised:
-                elastic += 1.0
-            turns = x[i] * inv_length
-            b = int((turns - math.floor(turns)) * n_boxes)
-            if b >= n_boxes:
-                b = n_boxes - 1
-            coll_box[b] += 1
-            count += 1
-            if count > max_collisions:
-                stats[0] += count
-                stats[1] += dissipated
-                stats[2] += energy_integral
-                stats[3] += elastic
-                stats[5] += grazing
-                return 1
-            # the pair now recedes (v_i' - v_j' = -r g or -g < 0): no further event
-            pm = p - 1 if p > 0 else n - 1
-            pp = p + 1 if p + 1 < n else 0
-            tree_set_neighbours(node_key, node_item, p, n, _pair_time(pm, tc, x, v, tl, L),
-                                INF, _pair_time(pp, tc, x, v, tl, L))
+        for sub in range(1, n_sub + 1):
+            t_sub = t + sub * h if sub < n_sub else t_end
+            while True:
+                p = node_item[1]
+                tc = node_key[1]
+                if tc >= t_sub:
+                    break
+                i = p
+                j = p + 1 if p + 1 < n else 0
+                x[i] += v[i] * (tc - tl[i])
+                tl[i] = tc
+                x[j] += v[j] * (tc - tl[j])
+                tl[j] = tc
+                energy_integral += energy * (tc - t_last)
+                t_last = tc
+                g = v[i] - v[j]
+                speed_hist[speed_octave(g, speed_unit)] += 1
+                if g < grazing_speed:
+                    grazing += 1.0
+                vi, vj, loss, regularised = collide(v[i], v[j], r, delta)
+                energy += 0.5 * (vi * vi + vj * vj - v[i] * v[i] - v[j] * v[j])
+                v[i] = vi
+                v[j] = vj
+                dissipated += loss
+                if regularised:
+                    elastic += 1.0
+                turns = x[i] * inv_length
+                b = int((turns - math.floor(turns)) * n_boxes)
+                if b >= n_boxes:
+                    b = n_boxes - 1
+                coll_box[b] += 1
+                count += 1
+                if count > max_collisions:
+                    stats[0] += count
+                    stats[1] += dissipated
+                    stats[2] += energy_integral
+                    stats[3] += elastic
+                    stats[5] += grazing
+                    stats[6] += sub_kicks
+                    return 1
+                if n_sub > 1:
+                    # from its first collision in the step on, a particle is kicked at every
+                    # sub-step time; the bath of the sub-steps before the one it collided in
+                    # is deferred to the step's end (the global step's place for it: a large
+                    # kick right after a collision, while the pair is still close, would make
+                    # it collide again)
+                    if not active[i]:
+                        active[i] = True
+                        active_list[n_active] = i
+                        n_active += 1
+                        deferred[i] += sub - 1 - last_kick[i]
+                        last_kick[i] = sub - 1
+                    if not active[j]:
+                        active[j] = True
+                        active_list[n_active] = j
+                        n_active += 1
+                        deferred[j] += sub - 1 - last_kick[j]
+                        last_kick[j] = sub - 1
+                # the pair now recedes (v_i' - v_j' = -r g or -g < 0): no further event
+                pm = p - 1 if p > 0 else n - 1
+                pp = p + 1 if p + 1 < n else 0
+                tree_set_neighbours(node_key, node_item, p, n, _pair_time(pm, tc, x, v, tl, L),
+                                    INF, _pair_time(pp, tc, x, v, tl, L))
+            if sub < n_sub and n_active > 0:
+                energy_integral += energy * (t_sub - t_last)
+                t_last = t_sub
+                energy += _kick_active(x, v, tl, L, t_sub, sub, decay, kick, state, last_kick,
+                                       active_list[:n_active], node_key, node_item)
+                sub_kicks += n_active
         energy_integral += energy * (t_end - t_last)
         for k in range(n):
             x[k] += v[k] * (t_end - tl[k])
             tl[k] = t_end
+        if bath:
+            for k in range(n):
+                pending[k] = n_sub - last_kick[k] + deferred[k]
+                last_kick[k] = 0
+                deferred[k] = 0
+            for q in range(n_active):
+                active[active_list[q]] = False
+            n_active = 0
         t = t_end
         stats[0] += count
         if count > stats[4]:
@@ -195,4 +265,44 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
     stats[2] += energy_integral
     stats[3] += elastic
     stats[5] += grazing
+    stats[6] += sub_kicks
     return 0
+
+
+@njit(cache=True, error_model="numpy")
+def _kick_active(x, v, tl, L, t_sub, sub, decay, kick, state, last_kick, members, node_key,
+                 node_item):
+    """Kick the particles ``members`` (each once) at the sub-step time t_sub (sub-step
+    ``sub``) for the time since their last kick, and restore their pairs' keys: pairs k-1 and
+    k of each member k, one climb of the tree per run of members that follow each other in
+    ring order (the two particles of a collision are such a run). Returns the change of
+    E = sum v^2 / 2."""
+    n = x.shape[0]
+    m = node_key.shape[0] // 2
+    change = 0.0
+    for q in range(members.shape[0]):
+        k = members[q]
+        x[k] += v[k] * (t_sub - tl[k])
+        tl[k] = t_sub
+        since = sub - last_kick[k]
+        old = v[k]
+        v[k] = old * decay[since] + kick[since] * standard_normal(state)
+        change += 0.5 * (v[k] * v[k] - old * old)
+        last_kick[k] = sub
+    q = 0
+    count = members.shape[0]
+    while q < count:
+        lo = members[q] - 1
+        hi = members[q]
+        while q + 1 < count and members[q + 1] == hi + 1:
+            q += 1
+            hi = members[q]
+        if lo < 0:                   # particle 0's left pair is the seam pair n - 1
+            node_key[m + n - 1] = _pair_time(n - 1, t_sub, x, v, tl, L)
+            tree_set_range(node_key, node_item, n - 1, n - 1)
+            lo = 0
+        for pair in range(lo, hi + 1):
+            node_key[m + pair] = _pair_time(pair, t_sub, x, v, tl, L)
+        tree_set_range(node_key, node_item, lo, hi)
+        q += 1
+    return change

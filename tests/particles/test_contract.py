@@ -57,7 +57,8 @@ def _argv(model: str, opts) -> list[str]:
 @given(st.tuples(*common, option("--t-end", t_end),
                  option("--tau", number_text(st.sampled_from([1.0, 10.0, 100.0]))),
                  option("--delta", number_text(st.sampled_from([1e-3, 0.0, 0.1]))),
-                 option("--dt-bath", number_text(st.sampled_from([0.01, 0.1, 0.5])))))
+                 option("--dt-bath", number_text(st.sampled_from([0.01, 0.1, 0.5]))),
+                 option("--bath-substeps", st.sampled_from(["1", "3", "64", "0", "x"]))))
 def test_ring_contract(opts):
     run_particles(_argv("ring", opts))
 

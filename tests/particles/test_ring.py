@@ -103,7 +103,9 @@ def test_collapse_trips_the_guard():
 
 
 @pytest.mark.parametrize("kw", [dict(n=1), dict(length=0.0), dict(r=1.2), dict(r=0.0),
-                                dict(tau=-1.0), dict(tau=1.0, dt_bath=2.0), dict(delta=-1.0)])
+                                dict(tau=-1.0), dict(tau=1.0, dt_bath=2.0), dict(delta=-1.0),
+                                dict(bath_substeps=0), dict(bath_substeps=2.5),
+                                dict(bath_substeps=10 ** 6)])
 def test_bad_parameters(kw):
     from particles.models import ParticleParameterError
     with pytest.raises(ParticleParameterError):
@@ -149,7 +151,7 @@ def test_symmetric_snapshots_keep_the_events_and_sample_the_half_kick():
     half kick in expectation: per snapshot, the drawn moment minus its expectation over the
     kick has mean 0 (within 4 standard errors of the mean of the series)."""
     from particles.observables import after_ou_kick
-    p = RingParameters(n=200, length=200.0, r=0.6, tau=1.0, dt_bath=0.2)
+    p = RingParameters(n=200, length=200.0, r=0.6, tau=1.0, dt_bath=0.2, bath_substeps=1)
     sym = RingMD(p, seed=5).run(400.0, 1.0, snapshot_interval=2.0, progress=False)
     end = RingMD(p, seed=5, snapshot_point="end_of_flight").run(400.0, 1.0,
                                                                snapshot_interval=2.0,
@@ -196,7 +198,8 @@ def test_elastic_ring_collision_rate_and_speed_spectrum_are_exact():
     0.1 sqrt(T_F)) is 1 - exp(-g_c^2 / 4 T_F) = 0.25 %."""
     from particles.models import grazing_speed, speed_octave_edges
     T_F = 1.5
-    p = RingParameters(n=400, length=400.0, r=1.0, tau=2.0, T_F=T_F)
+    # the global step: its kicks come at times that do not depend on the state
+    p = RingParameters(n=400, length=400.0, r=1.0, tau=2.0, T_F=T_F, bath_substeps=1)
     sim = RingMD(p, seed=5)
     sim.run(300.0, 1.0, progress=False)
     s = summarize(sim, t_equil=20.0)
@@ -242,3 +245,41 @@ def test_collision_spectrum_adds_up_and_survives_resume(tmp_path):
     resumed = io.restore(tmp_path / "h.h5").run(40.0, 1.0, progress=False).records.arrays()
     for key in ("grazing", "speed_spectrum", "collisions"):
         assert np.array_equal(resumed[key], rec[key])
+
+
+def test_multirate_bath_at_r1_keeps_the_gaussian_and_the_collision_rate():
+    """r = 1 at T_F with sub-steps: every kick keeps N(0, T_F) and every elastic flight keeps
+    uniform positions, so T, the kurtosis and the rate of collisions n sqrt(T_F / pi) per
+    particle are exact. (Unlike the global step, the sub-step kicks go to the particles that
+    collided, a choice that depends on the state; the slowest collisions, below 0.1
+    sqrt(T_F), are then not exact: 0.4 % of the collisions instead of 0.25 %.)"""
+    T_F = 1.5
+    p = RingParameters(n=400, length=400.0, r=1.0, tau=2.0, T_F=T_F, bath_substeps=8)
+    sim = RingMD(p, seed=6)
+    sim.run(300.0, 1.0, snapshot_interval=1.0, progress=False)
+    assert sim.counters["substep_kicks"] > 0.5 * p.n * 300.0
+    s = summarize(sim, t_equil=20.0)
+    exact = p.density * math.sqrt(T_F / math.pi)
+    err = s["collision_rate_per_particle_err"]
+    assert abs(s["collision_rate_per_particle"] - exact) < 4 * err and err < 0.01 * exact
+    assert abs(s["temperature"] - T_F) < 4 * s["temperature_err"]
+    assert abs(s["kurtosis"] - 3.0) < 4 * s["kurtosis_err"]
+
+
+def test_one_substep_is_the_global_step_and_pending_resumes(tmp_path):
+    """bath_substeps = 1 gives every particle the bath step (no sub-step kicks, each pending
+    kick a whole step); with sub-steps a checkpoint keeps each particle's pending kick, so a
+    resumed run is the same bit for bit."""
+    p1 = RingParameters(n=100, length=100.0, r=0.6, tau=50.0, bath_substeps=1)
+    a = RingMD(p1, seed=4).run(30.0, 1.0, progress=False)
+    assert a.counters["substep_kicks"] == 0 and np.all(a.pending == 1)
+    p = RingParameters(n=100, length=100.0, r=0.6, tau=50.0, bath_substeps=5)
+    full = RingMD(p, seed=4).run(30.0, 1.0, progress=False)
+    assert full.counters["substep_kicks"] > 0
+    assert 1 <= full.pending.min() and full.pending.max() <= 5 and full.pending.min() < 5
+    half = RingMD(p, seed=4).run(15.0, 1.0, progress=False)
+    io.save(half, tmp_path / "h.h5")
+    resumed = io.restore(tmp_path / "h.h5")
+    assert np.array_equal(resumed.pending, half.pending)
+    resumed.run(30.0, 1.0, progress=False)
+    assert np.array_equal(resumed.x, full.x) and np.array_equal(resumed.v, full.v)

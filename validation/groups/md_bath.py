@@ -11,6 +11,7 @@ from particles.models import (
     BATH_STEP_FRACTION,
     d2_bath_step,
     default_bath_step,
+    default_bath_substeps,
     reference_time,
 )
 
@@ -70,13 +71,16 @@ class MDBathStep(Group):
     FIRST = (0, 1, 2)
     EVEN = (0, 2, 4)
 
-    def _spec(self, n, length, case, dt, q, replica, t_scale=1.0):
+    def _spec(self, n, length, case, dt, q, replica, t_scale=1.0, substeps=1):
         c = self.case
         t_end = q["t_end"] * t_scale
-        return seeded({"kind": "md_bath", "n": n, "length": length, "r": case["r"],
-                       "tau": case["tau"], "dt_bath": dt, "snapshot": c["snapshot"],
-                       "t_end": t_end, "t_equil": q["t_equil"], "replica": replica,
-                       "cost": n * t_end / dt / 4e8})
+        spec = {"kind": "md_bath", "n": n, "length": length, "r": case["r"],
+                "tau": case["tau"], "dt_bath": dt, "snapshot": c["snapshot"],
+                "t_end": t_end, "t_equil": q["t_equil"], "replica": replica,
+                "cost": n * t_end / dt / 4e8}
+        if substeps != 1:       # the global step's specs (and their stored runs) keep no key
+            spec["bath_substeps"] = substeps
+        return seeded(spec)
 
     def _cases(self):
         c = self.case
@@ -95,9 +99,17 @@ class MDBathStep(Group):
         c = self.case
         ref = dict(c["reference"], **self.size(c)["reference"])
         default = default_bath_step(ref["n"], ref["length"], ref["r"], ref["tau"], 1.0)
-        steps = [ref["dt_bath"], *ref["compare"], *ref.get("scan", []), default]
-        runs = [[self._spec(ref["n"], ref["length"], ref, dt, ref, s)
-                 for s in range(ref["seeds"])] for dt in steps]
+        # (dt_bath, sub-steps, which): the smallest step first, the default (with its
+        # default sub-steps, the multirate bath) last
+        substeps = default_bath_substeps(default, ref["n"], ref["length"], ref["r"],
+                                         ref["tau"], 1.0)
+        steps = [(ref["dt_bath"], 1, "reference"),
+                 *((d, 1, "the old default") for d in ref["compare"]),
+                 *((d, 1, "scan") for d in ref.get("scan", [])),
+                 *([(default, 1, "global step")] if substeps > 1 else []),
+                 (default, substeps, "the default")]
+        runs = [[self._spec(ref["n"], ref["length"], ref, dt, ref, s, substeps=m)
+                 for s in range(ref["seeds"])] for dt, m, _w in steps]
         return ref, steps, runs
 
     def specs(self):
@@ -283,11 +295,11 @@ class MDBathStep(Group):
         outs = [[self.get(res, r_) for r_ in per_dt] for per_dt in runs]
         rows = []
         rate = [float(np.mean([o["collisions_per_s"] for o in os_])) for os_ in outs]
-        scan = ref.get("scan", [])
-        for j, dt in enumerate(steps[1:], start=1):
-            which = "the default" if j == len(steps) - 1 else "scan" if dt in scan \
-                else "the old default"
-            rule = "info" if which == "scan" else "within"
+        dts = [dt for dt, _m, _w in steps]
+        for j, (dt, substeps, which) in enumerate(steps[1:], start=1):
+            if substeps > 1:
+                which = f"{which}, {substeps} sub-steps"
+            rule = "info" if which in ("scan", "global step") else "within"
             for key, name in (("T_sym", "T"), ("K_sym", "kurtosis"), ("d2", "d2"),
                               ("S", "S(k)")):
                 X, dX = self._pooled(outs[j], key)
@@ -297,7 +309,7 @@ class MDBathStep(Group):
                                 f"symmetric-point {name}" if key[1:2] == "_" else
                                 f"{name} (positions)" if key == "d2" else
                                 f"{name} (k = 2 pi / (100 spacings))",
-                                R, f"dt_bath = {steps[0]:g}, "
+                                R, f"dt_bath = {dts[0]:g}, "
                                 "the same estimator", X, err,
                                 c["sigmas"] * err if rule != "info" else None, rule,
                                 f"{100 * (X / R - 1):+.3f} % ± {100 * err / R:.3f} %; "
@@ -307,7 +319,7 @@ class MDBathStep(Group):
                                 "group)", tolerance_parts={"sigmas": c["sigmas"],
                                                            "uncertainty": err}
                                 if rule != "info" else {},
-                                inputs={"dt_bath": steps, "collisions_per_s": rate}))
+                                inputs={"dt_bath": dts, "collisions_per_s": rate}))
             rows.extend(self._reference_rate_rows(label, ref, steps, outs, j, which))
         return rows
 
@@ -318,7 +330,8 @@ class MDBathStep(Group):
         grazing fraction, the close-pair excess, the box exponent and the simulated time
         per wall second."""
         c, g = self.case, self.name
-        dt = steps[j]
+        dts = [d for d, _m, _w in steps]
+        dt = dts[j]
         rows = []
         for key, name in (("rate_resolved", "resolved collision rate"),
                           ("rate", "rate of all collisions"), ("grazing", "grazing fraction"),
@@ -333,12 +346,15 @@ class MDBathStep(Group):
                 R, dR = self._pooled(outs[0], key)
             e = X / R - 1.0
             de = math.hypot(dX / R, X * dR / R ** 2)
-            checked = key == "rate_resolved" and which != "scan"
+            # checked: the resolved rate at the default and the old default; the rate of
+            # all collisions at the default (version 4)
+            checked = (key == "rate_resolved" and which not in ("scan", "global step")) or (
+                key == "rate" and which.startswith("the default"))
             bound = abs(e) + c["bound_sigmas"] * de
             rows.append(row(g, f"bath step {label} {name} at dt_bath={dt:g} ({which})",
                             f"|e| + {c['bound_sigmas']:g} sigma of the {name}'s relative "
-                            f"error e against dt_bath = {steps[0]:g}" if checked else
-                            f"{name}, relative to dt_bath = {steps[0]:g}",
+                            f"error e against dt_bath = {dts[0]:g}" if checked else
+                            f"{name}, relative to dt_bath = {dts[0]:g}",
                             c["rate_target"] if checked else None,
                             "the target (md_bath.toml)" if checked else "",
                             bound if checked else e, None if checked else de,
@@ -346,15 +362,15 @@ class MDBathStep(Group):
                             f"{X:.4g} ± {dX:.2g} against {R:.4g} ± {dR:.2g}: e = "
                             f"{100 * e:+.2f} % ± {100 * de:.2f} %; {ref['seeds']} seeds of "
                             f"t = {ref['t_end']:g} each",
-                            inputs={"dt_bath": steps, "value": X, "error": dX,
+                            inputs={"dt_bath": dts, "value": X, "error": dX,
                                     "reference": R, "reference_error": dR}))
         speed = [float(np.median([o["simulated_time_per_s"] for o in os_])) for os_ in outs]
         rows.append(row(g, f"bath step {label} simulated time per second at dt_bath={dt:g} "
                         f"({which})", f"simulated time per wall second, ratio to dt_bath = "
-                        f"{steps[0]:g}", None, "", speed[j] / speed[0], None, None, "info",
+                        f"{dts[0]:g}", None, "", speed[j] / speed[0], None, None, "info",
                         f"{speed[j]:.4g} against {speed[0]:.4g} (runs sharing the machine; "
                         "timed alone in the performance group)",
-                        inputs={"dt_bath": steps, "simulated_time_per_s": speed}))
+                        inputs={"dt_bath": dts, "simulated_time_per_s": speed}))
         return rows
 
     def rows(self, res, figdir):
