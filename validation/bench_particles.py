@@ -32,11 +32,18 @@ import time
 import numpy as np
 from numba import njit
 
-from particles.analysis import collision_rates
+from particles.analysis import collision_rates, d2_radii
 from particles.kernels.rng import fill_standard_normal, seed_state
 from particles.kernels.tournament import tree_build, tree_leaves
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters
-from particles.observables import blocking_error, kurtosis, pooled_kurtosis, temperature
+from particles.observables import (
+    blocking_error,
+    correlation_dimension,
+    correlation_integral,
+    kurtosis,
+    pooled_kurtosis,
+    temperature,
+)
 from validation.machine import machine_info
 
 
@@ -137,12 +144,13 @@ def bench_bath_step(quick: bool) -> list[dict]:
 
 
 def bench_bath_default(quick: bool) -> list[dict]:
-    """Ring MD at the paper's tau = 100, r = 0.6, n = 1: the default bath step against the old
-    0.02 in the same run. One state equilibrated for 6 tau at the default step starts two
-    chains, one per step; they run alternately in 3 timed segments each (simulated time per
-    wall second and collisions/s: the medians over the segments), and T and the kurtosis come
-    from each chain's snapshots (the symmetric point, every 2), the collision rates from its
-    records, with blocking errors."""
+    """Ring MD at the paper's tau = 100, r = 0.6, n = 1: the default bath (the default step
+    with its default sub-steps, the multirate bath) against the old global step 0.02 and the
+    global step at the default dt_bath, in the same run. One state equilibrated for 6 tau
+    starts one chain per bath; they run alternately in 3 timed segments each (simulated time
+    per wall second and collisions/s: the medians over the segments), and T and the kurtosis
+    come from each chain's snapshots (the symmetric point, every 2), the collision rates from
+    its records, with blocking errors, d2 from its snapshots."""
     rows = []
     for n in (200, 2000, 20000):
         p = RingParameters(n=n, length=float(n), r=0.6, tau=100.0)
@@ -150,30 +158,34 @@ def bench_bath_default(quick: bool) -> list[dict]:
         start.run(600.0, 1.0, progress=False)
         segment = {200: 4000.0, 2000: 1000.0, 20000: 200.0}[n] / (4 if quick else 1)
         chains = {}
-        for dt in (0.02, p.dt_bath):
-            sim = RingMD(RingParameters(n=n, length=float(n), r=0.6, tau=100.0, dt_bath=dt),
-                         seed=8)
+        for dt, substeps in ((0.02, 1), (p.dt_bath, 1), (p.dt_bath, p.bath_substeps)):
+            sim = RingMD(RingParameters(n=n, length=float(n), r=0.6, tau=100.0, dt_bath=dt,
+                                        bath_substeps=substeps), seed=8)
             sim.x[:], sim.v[:], sim.t = start.x, start.v, start.t
             sim.run(sim.t + 2.0, 1.0, progress=False)           # compile / warm up
-            chains[dt] = (sim, [])
+            chains[dt, substeps] = (sim, [])
         for _ in range(3):
             for sim, rates in chains.values():
                 c0, t0 = sim.counters["collisions"], time.perf_counter()
                 sim.run(sim.t + segment, 1.0, snapshot_interval=2.0, progress=False)
                 wall = time.perf_counter() - t0
                 rates.append(((sim.counters["collisions"] - c0) / wall, segment / wall))
-        for dt, (sim, rates) in chains.items():
+        for (dt, substeps), (sim, rates) in chains.items():
             rec = sim.records.arrays()
             counted = collision_rates(sim, rec["t"] > 602.0, rec)
-            vs = [v for t, v in zip(sim.records.snap_t, sim.records.snap_v, strict=True)
-                  if t > 602.0]
+            kept = [k for k, t in enumerate(sim.records.snap_t) if t > 602.0]
+            vs = [sim.records.snap_v[k] for k in kept]
             T, dT = blocking_error(np.array([temperature(v, 0.0) for v in vs]))
             dK = blocking_error(np.array([kurtosis(v, 0.0) for v in vs]))[1]
-            rows.append({"N": n, "dt_bath": dt, "default": dt == p.dt_bath,
+            radii, fit = d2_radii(float(n), n)
+            C = correlation_integral([sim.records.snap_x[k] for k in kept], float(n), radii)
+            d2, d2_err = correlation_dimension(radii, C, fit)
+            rows.append({"N": n, "dt_bath": dt, "bath_substeps": substeps,
+                         "default": substeps == p.bath_substeps,
                          "collisions_per_s": statistics.median(c for c, _ in rates),
                          "simulated_time_per_s": statistics.median(s_ for _, s_ in rates),
                          "T": T, "T_err": dT, "K": pooled_kurtosis(vs, 0.0), "K_err": dK,
-                         "t": 3 * segment, **counted})
+                         "d2": d2, "d2_err": d2_err, "t": 3 * segment, **counted})
     return rows
 
 
@@ -199,16 +211,18 @@ def main(argv: list[str] | None = None) -> int:
     if a.default_step:
         res = {"machine": machine_info(), "bath_default": bench_bath_default(a.quick)}
         print(f"CPU: {res['machine']['cpu']}")
-        print("| N | dt_bath | simulated time/s | collisions/s | resolved collision rate | "
-              "all collisions | T | kurtosis |")
-        print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+        print("| N | dt_bath | sub-steps | simulated time/s | collisions/s | resolved collision "
+              "rate | all collisions | T | kurtosis | d2 |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for r in res["bath_default"]:
-            print(f"| {r['N']} | {r['dt_bath']:g} | {r['simulated_time_per_s']:.4g} | "
+            print(f"| {r['N']} | {r['dt_bath']:g} | {r['bath_substeps']} | "
+                  f"{r['simulated_time_per_s']:.4g} | "
                   f"{r['collisions_per_s']:.3g} | {r['collision_rate_resolved']:.4f} ± "
                   f"{r['collision_rate_resolved_err']:.4f} | "
                   f"{r['collision_rate_per_particle']:.4f} ± "
                   f"{r['collision_rate_per_particle_err']:.4f} | "
-                  f"{r['T']:.4f} ± {r['T_err']:.4f} | {r['K']:.3f} ± {r['K_err']:.3f} |")
+                  f"{r['T']:.4f} ± {r['T_err']:.4f} | {r['K']:.3f} ± {r['K_err']:.3f} | "
+                  f"{r['d2']:.3f} ± {r['d2_err']:.3f} |")
     elif a.bath:
         res = {"machine": machine_info(), "bath_step": bench_bath_step(a.quick)}
         print(f"CPU: {res['machine']['cpu']}")

@@ -78,19 +78,21 @@ class Performance(Group):
                             "LAPACK's own threads)", inputs={"wall_s": md["wall_s"]}))
         bath = out.get("ring_bath_default", [])
         for n in sorted({b["N"] for b in bath}):
-            old, new = (next(b for b in bath if b["N"] == n and b["default"] is d)
-                        for d in (False, True))
+            old, new = (next(b for b in bath if b["N"] == n and b["default"] is d
+                             and (d or b["dt_bath"] == 0.02)) for d in (False, True))
             ratio = new["simulated_time_per_s"] / old["simulated_time_per_s"]
             checked = n == t["bath_default_N"]
 
             def rates(b: dict) -> str:
-                return (f"dt_bath = {b['dt_bath']:g}: {b['simulated_time_per_s']:.4g} "
+                return (f"dt_bath = {b['dt_bath']:g} ({b.get('bath_substeps', 1)} "
+                        f"sub-steps): {b['simulated_time_per_s']:.4g} "
                         f"simulated time/s ({b['collisions_per_s']:.3g} collisions/s), "
                         f"resolved collision rate {b['collision_rate_resolved']:.4f} ± "
                         f"{b['collision_rate_resolved_err']:.4f} (all collisions "
                         f"{b['collision_rate_per_particle']:.4f} ± "
                         f"{b['collision_rate_per_particle_err']:.4f}), T = {b['T']:.4f} ± "
-                        f"{b['T_err']:.4f}, kurtosis {b['K']:.3f} ± {b['K_err']:.3f}")
+                        f"{b['T_err']:.4f}, kurtosis {b['K']:.3f} ± {b['K_err']:.3f}" + (
+                            f", d2 {b['d2']:.3f} ± {b['d2_err']:.3f}" if "d2" in b else ""))
             rows.append(row(
                 g, f"ring MD N={n} tau=100 r=0.6: default bath step against 0.02",
                 "simulated time per wall second, ratio (the same run)",
@@ -99,8 +101,18 @@ class Performance(Group):
                 0.0 if checked else None, "above" if checked else "info",
                 f"{rates(new)}; {rates(old)}; collisions/s ratio "
                 f"{new['collisions_per_s'] / old['collisions_per_s']:.3g} (t = {new['t']:g} "
-                "per chain from one state; the accuracy checks are md_bath_step's; d2 is not "
-                "resolved by the default step)", inputs={"old": old, "new": new}))
+                "per chain from one state; the accuracy checks are md_bath_step's)",
+                inputs={"old": old, "new": new}))
+            glob = next((b for b in bath if b["N"] == n and not b["default"]
+                         and b["dt_bath"] == new["dt_bath"]), None)
+            if glob is not None:
+                rows.append(row(
+                    g, f"ring MD N={n} tau=100 r=0.6: global step at the default dt_bath "
+                    "against 0.02", "simulated time per wall second, ratio (the same run)",
+                    None, "", glob["simulated_time_per_s"] / old["simulated_time_per_s"],
+                    None, None, "info", f"{rates(glob)} (every particle kicked every "
+                    "dt_bath: first order in it for d2 and the collision rates)",
+                    inputs={"old": old, "global": glob}))
         for name, rate, unit in (("collision kernel nv=256", c256["pair_updates_per_s"],
                                   "pair updates/s"),
                                  ("ring MD N=200 (event engine)", ring200["collisions_per_s"],
