@@ -15,7 +15,7 @@ EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
-    "linear_modes": 13, "performance": 16, "fluctuations": 24, "md_bath_step": 62,
+    "linear_modes": 13, "performance": 19, "fluctuations": 24, "md_bath_step": 73,
     "hcs_instability": 58,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
