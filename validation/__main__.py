@@ -65,6 +65,7 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
                "groups": [g.name for g in groups],
                "runtime_s": time.perf_counter() - t0, "runs": len(results),
                "failed_runs": failed_runs, "rows": rows,
+               "figures": {g.name: list(figs) for g, _r, figs in sections},
                "counts": {v: sum(r["verdict"] == v for r in rows)
                           for v in ("pass", "fail", "reproduced", "not reproduced", "error",
                                     "info")}}

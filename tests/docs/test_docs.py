@@ -1,0 +1,163 @@
+"""The documentation: the README is a front page whose links resolve; the API reference
+lists every public name of the three packages; the site builds with warnings as errors, runs
+every example, and renders in headless Chromium with every figure loaded."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import os
+import pkgutil
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs"
+
+if not (DOCS / "conf.py").is_file():      # an installed package without the checkout's docs
+    pytest.skip("docs/ is not in this tree", allow_module_level=True)
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, DOCS / "_ext" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_readme_is_a_front_page_and_its_links_resolve():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.splitlines()) < 200
+    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    assert len(links) >= 10
+    for link in links:
+        assert "://" not in link, link            # the front page links into the tree
+        assert (ROOT / link).exists(), link
+    for command in ("pip install '.[test,docs]' && python -m pytest", "kinetic steady",
+                    "particles ring", "python -m validation"):
+        assert command in text
+
+
+def _defined_names(name: str) -> set[str]:
+    """Public names defined in a module, found without the docs' generator: functions and
+    classes whose defining module is this one (through numba's py_func), and names that the
+    module's source binds at top level by assignment (constants)."""
+    module = importlib.import_module(name)
+    out = set()
+    for key, obj in vars(module).items():
+        if key.startswith("_") or inspect.ismodule(obj):
+            continue
+        target = getattr(obj, "py_func", obj)
+        if (inspect.isclass(target) or inspect.isfunction(target)) \
+                and target.__module__ == name:
+            out.add(key)
+    source = inspect.getsource(module)
+    for match in re.finditer(r"^([A-Za-z][A-Za-z0-9_]*)\s*(?::[^=\n]+)?=(?!=)", source,
+                             re.MULTILINE):
+        key = match.group(1)
+        if key in vars(module) and not inspect.ismodule(vars(module)[key]):
+            out.add(key)
+    return out
+
+
+def test_api_reference_lists_every_public_name(tmp_path):
+    apigen = _load("apigen")
+    names = apigen.write(tmp_path)
+    for pkg in ("kinetic", "particles", "validation"):
+        found = {pkg} | {m.name for m in pkgutil.walk_packages(
+            importlib.import_module(pkg).__path__, prefix=pkg + ".")
+            if not m.name.endswith("__main__")}
+        assert found <= set(names), found - set(names)
+    index = (tmp_path / "index.rst").read_text()
+    missing = []
+    for name in names:
+        assert f"   {name}\n" in index
+        page = (tmp_path / f"{name}.rst").read_text()
+        assert f".. automodule:: {name}" in page
+        for key in _defined_names(name):
+            if not re.search(rf"^\.\. auto(function|class|data):: {re.escape(name)}\."
+                             rf"{re.escape(key)}$", page, re.MULTILINE):
+                missing.append(f"{name}.{key}")
+    assert not missing, missing
+    assert len(names) > 50
+
+
+CHECK = """<script>
+window.addEventListener('load', () => {
+  const images = Array.from(document.images);
+  const broken = images.filter(i => !i.complete || i.naturalWidth === 0)
+                       .map(i => i.getAttribute('src'));
+  document.body.setAttribute('data-images', String(images.length));
+  document.body.setAttribute('data-broken', broken.join(',') || 'none');
+});
+</script>"""
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _require(found: bool, what: str, env: str) -> None:
+    if not found:
+        if os.environ.get(env):
+            pytest.fail(f"{env} is set but {what} is not installed")
+        pytest.skip(f"{what} is not installed")
+
+
+def _images(page: Path, tmp_path: Path) -> tuple[int, str]:
+    """(images on the page, the broken ones) as headless Chromium loads it."""
+    check = page.with_name("_render_check_" + page.name)
+    check.write_text(page.read_text().replace("</title>", "</title>" + CHECK, 1))
+    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+                           "--no-first-run", "--disable-background-networking",
+                           f"--user-data-dir={tmp_path / 'profile'}",
+                           "--virtual-time-budget=20000", "--dump-dom", check.as_uri()],
+                          capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    images = re.search(r'data-images="(\d+)"', proc.stdout)
+    broken = re.search(r'data-broken="([^"]*)"', proc.stdout)
+    assert images and broken, proc.stdout[-2000:]
+    return int(images.group(1)), broken.group(1)
+
+
+def test_site_builds_runs_every_example_and_renders(tmp_path):
+    _require(importlib.util.find_spec("sphinx") is not None
+             and importlib.util.find_spec("sphinx_gallery") is not None, "the docs extra",
+             "REQUIRE_DOCS")
+    # build from a copy, so that the checkout keeps no build products
+    src = tmp_path / "docs"
+    generated = {"_build", "auto_examples", "api", "validation.md", "benchmarks.md",
+                 "sg_execution_times.rst"}
+
+    def products(folder: str, names: list[str]) -> set[str]:
+        """The build's products at the top of docs/ (the guide has a validation.md too)."""
+        return generated & set(names) if Path(folder) == DOCS else set()
+
+    shutil.copytree(DOCS, src, ignore=products)
+    (tmp_path / "CHANGELOG.md").write_text((ROOT / "CHANGELOG.md").read_text())
+    out = tmp_path / "html"
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b",
+                           "html", str(src), str(out)], capture_output=True, text=True,
+                          timeout=1800)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    examples = sorted(p.stem for p in (DOCS / "examples").glob("plot_*.py"))
+    assert examples
+    for stem in examples:
+        page = out / "auto_examples" / f"{stem}.html"
+        assert page.exists(), stem
+        assert "sphx-glr-single-img" in page.read_text() or \
+            "sphx-glr-multi-img" in page.read_text(), f"{stem} made no figure"
+    validation = (out / "validation.html").read_text()
+    stored = (DOCS / "_data" / "report" / "summary.json").read_text()
+    assert "fingerprint" in validation and len(re.findall("<img", validation)) >= 10
+    assert stored
+    _require(CHROMIUM is not None, "headless Chromium", "REQUIRE_CHROMIUM")
+    for page in ("index.html", "validation.html", "getting_started.html",
+                 *(f"auto_examples/{s}.html" for s in examples)):
+        images, broken = _images(out / page, tmp_path)
+        assert broken == "none", (page, broken)
+        if page != "index.html" and page != "getting_started.html":
+            assert images >= 1, page
