@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.render import images
+
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 
@@ -88,39 +90,11 @@ def test_api_reference_lists_every_public_name(tmp_path):
     assert len(names) > 50
 
 
-CHECK = """<script>
-window.addEventListener('load', () => {
-  const images = Array.from(document.images);
-  const broken = images.filter(i => !i.complete || i.naturalWidth === 0)
-                       .map(i => i.getAttribute('src'));
-  document.body.setAttribute('data-images', String(images.length));
-  document.body.setAttribute('data-broken', broken.join(',') || 'none');
-});
-</script>"""
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 def _require(found: bool, what: str, env: str) -> None:
     if not found:
         if os.environ.get(env):
             pytest.fail(f"{env} is set but {what} is not installed")
         pytest.skip(f"{what} is not installed")
-
-
-def _images(page: Path, tmp_path: Path) -> tuple[int, str]:
-    """(images on the page, the broken ones) as headless Chromium loads it."""
-    check = page.with_name("_render_check_" + page.name)
-    check.write_text(page.read_text().replace("</title>", "</title>" + CHECK, 1))
-    proc = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
-                           "--no-first-run", "--disable-background-networking",
-                           f"--user-data-dir={tmp_path / 'profile'}",
-                           "--virtual-time-budget=20000", "--dump-dom", check.as_uri()],
-                          capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    images = re.search(r'data-images="(\d+)"', proc.stdout)
-    broken = re.search(r'data-broken="([^"]*)"', proc.stdout)
-    assert images and broken, proc.stdout[-2000:]
-    return int(images.group(1)), broken.group(1)
 
 
 def test_site_builds_runs_every_example_and_renders(tmp_path):
@@ -154,10 +128,9 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
     stored = (DOCS / "_data" / "report" / "summary.json").read_text()
     assert "fingerprint" in validation and len(re.findall("<img", validation)) >= 10
     assert stored
-    _require(CHROMIUM is not None, "headless Chromium", "REQUIRE_CHROMIUM")
     for page in ("index.html", "validation.html", "getting_started.html",
                  *(f"auto_examples/{s}.html" for s in examples)):
-        images, broken = _images(out / page, tmp_path)
+        count, broken = images(out / page, tmp_path)
         assert broken == "none", (page, broken)
         if page != "index.html" and page != "getting_started.html":
-            assert images >= 1, page
+            assert count >= 1, page
