@@ -185,9 +185,8 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
                 # or its sub-step h with the multirate bath): resolved to 0.01 at the d2 step
                 limit = d2_bath_step(p.n, p.length, p.r, p.tau, p.T_F)
                 out["d2_bath_step"] = limit
-                out["d2_resolved_by_bath_step"] = bool(
-                    p.bath_substep <= max(limit, D2_STEP_FRACTION * reference_time(
-                        p.density, p.r, p.tau, p.T_F)) * (1 + 1e-9))
+                out["d2_resolved_by_bath_step"] = bool(p.bath_substep <= D2_STEP_FRACTION * (
+                    1 + 1e-9) * reference_time(p.density, p.r, p.tau, p.T_F))
     if cooling:
         for key in STATIONARY_KEYS:
             out.pop(key, None)

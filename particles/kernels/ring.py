@@ -210,11 +210,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
                 count += 1
                 if count > max_collisions:
                     stats[0] += count
-                    stats[1] += dissipated
-                    stats[2] += energy_integral
-                    stats[3] += elastic
-                    stats[5] += grazing
-                    stats[6] += sub_kicks
+                    _add_totals(stats, dissipated, energy_integral, elastic, grazing, sub_kicks)
                     return 1
                 if n_sub > 1:
                     # from its first collision in the step on, a particle is kicked at every
@@ -261,12 +257,18 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
         stats[0] += count
         if count > stats[4]:
             stats[4] = count
+    _add_totals(stats, dissipated, energy_integral, elastic, grazing, sub_kicks)
+    return 0
+
+
+@njit(inline="always")
+def _add_totals(stats, dissipated, energy_integral, elastic, grazing, sub_kicks):
+    """Add a chunk's local totals to ``stats`` (see :func:`ring_chunk`)."""
     stats[1] += dissipated
     stats[2] += energy_integral
     stats[3] += elastic
     stats[5] += grazing
     stats[6] += sub_kicks
-    return 0
 
 
 @njit(cache=True, error_model="numpy")
