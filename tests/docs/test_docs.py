@@ -128,9 +128,14 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
     stored = (DOCS / "_data" / "report" / "summary.json").read_text()
     assert "fingerprint" in validation and len(re.findall("<img", validation)) >= 10
     assert stored
+    # the guide's pages show their examples' figures (as many as their sources embed)
+    guide = {f"guide/{p.stem}.html": p.read_text().count("](../auto_examples/images/")
+             for p in (DOCS / "guide").glob("*.md")}
+    assert sum(1 for n in guide.values() if n) >= 5, guide
     for page in ("index.html", "validation.html", "getting_started.html",
-                 *(f"auto_examples/{s}.html" for s in examples)):
+                 *(f"auto_examples/{s}.html" for s in examples),
+                 *(g for g, n in guide.items() if n)):
         count, broken = images(out / page, tmp_path)
         assert broken == "none", (page, broken)
         if page != "index.html" and page != "getting_started.html":
-            assert count >= 1, page
+            assert count >= max(1, guide.get(page, 0)), page
