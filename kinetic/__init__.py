@@ -12,12 +12,17 @@ Public API: :class:`Parameters`, :class:`VelocityGrid`, :func:`steady_state`,
 
 from ._version import __version__
 from .grid import VelocityGrid
-from .homogeneous import HomogeneousFPB, HomogeneousSolver, TimeSeriesResult, remap_to_grid
-from .io import load, save_run, save_steady
+from .homogeneous.solver import (
+    HomogeneousFPB,
+    HomogeneousSolver,
+    TimeSeriesResult,
+    remap_to_grid,
+)
+from .homogeneous.steady import SteadyStateResult, steady_state
+from .io.hdf5 import load, save_run, save_steady
 from .moments import Moments, moments
 from .operators import BathOperator, CollisionOperator
 from .params import ParameterError, Parameters
-from .steady import SteadyStateResult, steady_state
 
 __all__ = [
     "__version__", "Parameters", "ParameterError", "VelocityGrid", "CollisionOperator",

@@ -16,8 +16,8 @@ import warnings
 
 import numpy as np
 
-from .config import ConfigError, parse_config
 from .grid import VelocityGrid
+from .io.config import ConfigError, parse_config
 from .params import KERNELS, ParameterError, Parameters
 
 
@@ -153,8 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _cmd_snapshots(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .io import check_writable, load
-    from .phase_snapshots import (
+    from .io.hdf5 import check_writable, load
+    from .spatial.snapshots import (
         PhaseSpaceRun,
         animate_phase_run,
         plot_phase_snapshots,
@@ -214,9 +214,9 @@ def _report_warnings(messages: list) -> None:
 
 
 def _cmd_steady(args: argparse.Namespace) -> int:
-    from .io import check_writable, save_cooling_state, save_steady
+    from .homogeneous.steady import check_memory, steady_state
+    from .io.hdf5 import check_writable, save_cooling_state, save_steady
     from .plotting import plot_distribution
-    from .steady import check_memory, steady_state
 
     params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
                         Lambda=args.Lambda, kernel=args.kernel)
@@ -226,7 +226,7 @@ def _cmd_steady(args: argparse.Namespace) -> int:
     if args.tol is not None and not (0 < args.tol < 1):
         raise ParameterError(f"tol = {args.tol!r} is invalid; valid range (0, 1)")
     if params.free_cooling:
-        from .cooling import scaled_grid
+        from .homogeneous.cooling import scaled_grid
 
         grid = scaled_grid(params, args.nv, args.vmax)
     else:
@@ -241,7 +241,7 @@ def _cmd_steady(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if params.free_cooling:
-            from .cooling import cooling_state
+            from .homogeneous.cooling import cooling_state
 
             result = cooling_state(params, grid, tol=args.residual_tol, target=args.tol,
                                    nv_max=args.nv_max)
@@ -296,17 +296,17 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
     """``kinetic modes --tau inf``: L_k of the homogeneous cooling state in scaled variables
     (k in 1/l, eigenvalues in units of the collision frequency), its exact k = 0 values and,
     with --critical, k_c and its grid error."""
-    from .cooling import scaled_grid
-    from .hcs_linear import (
+    from .homogeneous.cooling import scaled_grid
+    from .homogeneous.steady import check_memory
+    from .io.hdf5 import check_writable, save_modes
+    from .linear.hcs import (
         critical_wavenumber,
         exact_k0_eigenvalues,
         hcs_operator,
         k0_eigenvalues,
     )
-    from .io import check_writable, save_modes
-    from .linear import LinearizedFPB
+    from .linear.modes import LinearizedFPB
     from .plotting import plot_dispersion
-    from .steady import check_memory
 
     if args.mean_shift:
         raise ParameterError("--mean-shift is for finite tau (around a steady state)")
@@ -351,7 +351,7 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
         summary["times"] = list(args.times)
         summary["density_response"] = [[[z.real, z.imag] for z in resp] for resp in responses]
     if args.structure_factor:
-        from .hcs_fluctuations import CoolingFluctuations
+        from .fluctuations.hcs import CoolingFluctuations
 
         fl = CoolingFluctuations(params, window=args.window, operator=op)
         summary["structure_factor"] = [fl.structure_factor(k, args.times).tolist()
@@ -379,10 +379,10 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
 
 
 def _cmd_modes(args: argparse.Namespace) -> int:
-    from .io import check_writable, save_modes
-    from .linear import LinearizedFPB, closure_diffusion, linear_base
+    from .homogeneous.steady import check_memory, steady_state
+    from .io.hdf5 import check_writable, save_modes
+    from .linear.modes import LinearizedFPB, closure_diffusion, linear_base
     from .plotting import plot_dispersion
-    from .steady import check_memory, steady_state
 
     params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
                         Lambda=args.Lambda, kernel=args.kernel)
@@ -439,7 +439,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         summary["times"] = list(args.times)
         summary["density_response"] = [[[z.real, z.imag] for z in resp] for resp in responses]
     if args.structure_factor:
-        from .fluctuations import FluctuatingFPB
+        from .fluctuations.lna import FluctuatingFPB
 
         if any(k == 0.0 for k in args.k):
             raise ParameterError("--structure-factor needs k > 0 (at k = 0 the mass is "
@@ -451,7 +451,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         summary["structure_factor_k0"] = params.T_F * params.tau / D
         summary["velocity_structure"] = [fl.velocity_structure(k) for k in args.k]
     if args.mean_shift:
-        from .fluctuations import FluctuatingFPB
+        from .fluctuations.lna import FluctuatingFPB
 
         fl = FluctuatingFPB(params, grid, window=args.window, steady=steady)
         summary["window"] = args.window
@@ -474,10 +474,10 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .homogeneous import HomogeneousSolver
-    from .io import check_writable, load, save_run
+    from .homogeneous.solver import HomogeneousSolver
+    from .homogeneous.steady import check_memory
+    from .io.hdf5 import check_writable, load, save_run
     from .plotting import plot_distribution, plot_series
-    from .steady import check_memory
 
     cfg = parse_config(args.config)
     if args.rtol is not None:
@@ -546,8 +546,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
-    from .io import check_writable
-    from .phase_run import run_phase_space
+    from .io.hdf5 import check_writable
+    from .spatial.run import run_phase_space
 
     for p in (out.with_name(out.stem + "-density.png"), out.with_name(out.stem + "-P.png")):
         check_writable(p)
@@ -563,8 +563,8 @@ def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
 
 
 def _cmd_phase_cooling(args: argparse.Namespace, cfg, out) -> int:
-    from .io import check_writable
-    from .phase_cooling_run import run_phase_cooling
+    from .io.hdf5 import check_writable
+    from .spatial.cooling_run import run_phase_cooling
 
     for p in (out.with_name(out.stem + "-density.png"),
               out.with_name(out.stem + "-temperature.png")):

@@ -1,6 +1,6 @@
 """Files written atomically: a temporary name beside the target, renamed into place on
 success only, so an interrupted write never leaves a half-written file under the final name.
-(The HDF5 formats that use them are in :mod:`kinetic.io`.)"""
+(The HDF5 formats that use them are in :mod:`kinetic.io.hdf5`.)"""
 
 from __future__ import annotations
 

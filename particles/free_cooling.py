@@ -13,7 +13,7 @@ free-cooling runs start with zero momentum, which the collisions conserve).
   With molecular chaos and a Gaussian law (1D hard points, the energy loss per particle
   n (1 - r^2) T^{3/2} / sqrt(pi)) the rate is zeta_G = 2 (1 - r^2) / sqrt(pi)
   (:func:`gaussian_cooling_rate`); the cooling state's zeta* differs from it by its
-  non-Gaussian shape (kinetic.cooling computes zeta*; this package does not import it).
+  non-Gaussian shape (kinetic.homogeneous.cooling computes zeta*; this package does not import it).
 * The clustering index of the box occupancies, Var(N_b) / <N_b>, is 1 - 1/M for M boxes in an
   ideal gas; the onset of clustering is the first record where it reaches
   :data:`CLUSTER_ONSET_INDEX`.

@@ -4,7 +4,7 @@ The file holds the model, every parameter, the seed and the package version; the
 records and the snapshots; and a checkpoint (x, v, t, the generator state, counters) from which
 :func:`restore` rebuilds the simulation to continue it bit for bit.
 
-(This module deliberately does not share code with :mod:`kinetic.io`: the two packages stay
+(This module deliberately does not share code with :mod:`kinetic.io.hdf5`: the two packages stay
 independent.)
 """
 

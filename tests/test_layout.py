@@ -114,3 +114,37 @@ def test_no_module_is_over_800_lines():
             for p in (ROOT / pkg).rglob("*.py")
             if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
     assert long == {}
+
+
+#: the parts of ``kinetic`` in the order they build on each other (docs/layout.md): the shared
+#: discretisation (the top-level modules and the kernels), the homogeneous equation, phase
+#: space and linear modes (independent of each other), fluctuations, files, the interface
+KINETIC_RANKS = {"base": 0, "homogeneous": 1, "spatial": 2, "linear": 2, "fluctuations": 3,
+                 "io": 4, "interface": 5}
+
+
+def kinetic_part(module: str) -> str:
+    parts = module.split(".")
+    if module in ("kinetic", "kinetic.cli", "kinetic.__main__"):
+        return "interface"
+    if len(parts) > 2 and parts[1] in KINETIC_RANKS:
+        return parts[1]
+    return "base"
+
+
+def test_kinetic_parts_build_on_each_other_in_one_direction():
+    """A part imports only itself and parts below it, so the folder tree reads bottom-up."""
+    graph = import_graph()
+    wrong = []
+    for name, deps in graph.items():
+        if name.split(".")[0] != "kinetic":
+            continue
+        part = kinetic_part(name)
+        for dep in deps:
+            if dep.split(".")[0] != "kinetic":
+                continue
+            other = kinetic_part(dep)
+            if other != part and KINETIC_RANKS[other] >= KINETIC_RANKS[part]:
+                wrong.append((name, dep))
+    assert wrong == []
+    assert {kinetic_part(m) for m in graph if m.startswith("kinetic")} == set(KINETIC_RANKS)

@@ -93,7 +93,7 @@ def bench_steady(quick: bool) -> dict:
 def bench_modes(quick: bool) -> dict:
     """Eigenvalues of L_k at nv = 256 for 64 values of k (the paper's parameters), one steady
     state shared; the median of repeats."""
-    from kinetic.linear import LinearizedFPB, linear_base
+    from kinetic.linear.modes import LinearizedFPB, linear_base
 
     p = Parameters()
     grid = VelocityGrid(256, p.expected_vmax())

@@ -32,7 +32,7 @@ import numpy as np
 import pde
 
 from kinetic import CollisionOperator, Parameters, VelocityGrid
-from kinetic.phase_space import (
+from kinetic.spatial.phase_space import (
     FokkerPlanckBoltzmannPDE,
     MomentsTracker,
     StrangSplittingSolver,
@@ -214,9 +214,9 @@ def paper_scale(t_end: float = 500.0, cache: str | None = None,
 
 
 def grid_error_cost(t_end: float = 100.0) -> list[dict]:
-    """The companions of the grid error estimates (:mod:`kinetic.phase_errors`) against the
+    """The companions of the grid error estimates (:mod:`kinetic.spatial.errors`) against the
     run itself, paper scale (mode 3), for both transports: wall time ratio in this run."""
-    from kinetic.phase_errors import estimate_grid_errors
+    from kinetic.spatial.errors import estimate_grid_errors
 
     p = Parameters(r=PAPER["r"], tau=PAPER["tau"])
     grid = phase_space_grid(PAPER["length"], 512, VelocityGrid(128, p.expected_vmax()))
@@ -290,7 +290,7 @@ def long_rings(t_end: float = 100.0) -> list[dict]:
 MEMORY_SCRIPT = """
 import resource, sys
 from kinetic import Parameters, VelocityGrid
-from kinetic.phase_space import homogeneous_initial_state, phase_space_grid, solve
+from kinetic.spatial.phase_space import homogeneous_initial_state, phase_space_grid, solve
 nx, nv, length, transport = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
 p = Parameters(r=0.7, tau=100.0)
 grid = phase_space_grid(length, nx, VelocityGrid(nv, p.expected_vmax()))

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from kinetic.hcs_linear import (
+from kinetic.linear.hcs import (
     critical_wavenumber,
     exact_k0_eigenvalues,
     hcs_operator,

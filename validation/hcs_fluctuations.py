@@ -1,5 +1,5 @@
 """S(k, s) in free cooling: 1D DSMC on a ring against the linear noise approximation around the
-homogeneous cooling state (kinetic.hcs_fluctuations).
+homogeneous cooling state (kinetic.fluctuations.hcs).
 
     python -m validation.hcs_fluctuations [--r 0.7,0.9] [--runs 200] [--json FILE]
 
@@ -30,9 +30,9 @@ import time
 
 import numpy as np
 
-from kinetic.cooling import cooling_state, scaled_grid
-from kinetic.hcs_fluctuations import CoolingFluctuations
-from kinetic.hcs_linear import hcs_operator
+from kinetic.fluctuations.hcs import CoolingFluctuations
+from kinetic.homogeneous.cooling import cooling_state, scaled_grid
+from kinetic.linear.hcs import hcs_operator
 from kinetic.params import Parameters
 from particles.models import DSMC, DSMCParameters
 from validation.machine import machine_info

@@ -6,11 +6,11 @@ the growth of the unstable modes against the HCS's eigenvalues, then the cluster
 
 A ring of ``length`` mean free paths (r = 0.7, hard rods) starts from the HCS with a random
 density and flow perturbation of rms 1e-9 / sqrt 3 in the ring's modes up to 1.25 k_c
-(kinetic.phase_cooling). In the linear stage the
+(kinetic.spatial.cooling). In the linear stage the
 amplitude of each Fourier mode m of n(x) grows as exp(lambda(k) s) once the other branches have
 decayed; the fit over the window where the largest mode is still below 1e-3 of the mean density
 gives the measured rate, compared with the top eigenvalue of L_k on the same c grid
-(kinetic.hcs_linear). The run then goes on to ``s_end`` or until the c grid stops resolving the
+(kinetic.linear.hcs). The run then goes on to ``s_end`` or until the c grid stops resolving the
 coldest cluster, and the table gives T(t) over Haff's law, the densest cell and the widths in
 cells.
 """
@@ -25,10 +25,10 @@ import time
 
 import numpy as np
 
-from kinetic.cooling import scaled_grid
-from kinetic.hcs_linear import critical_wavenumber, hcs_operator, largest_growth_rate
+from kinetic.homogeneous.cooling import scaled_grid
+from kinetic.linear.hcs import critical_wavenumber, hcs_operator, largest_growth_rate
 from kinetic.params import Parameters
-from kinetic.phase_cooling import (
+from kinetic.spatial.cooling import (
     STOP_THERMAL_CELLS,
     WARN_CLUSTER_CELLS,
     WARN_THERMAL_CELLS,
@@ -42,7 +42,7 @@ from validation.machine import machine_info
 MODES = (10, 20, 30, 40, 50, 60)
 #: the random perturbation is made of the ring's modes up to this multiple of k_c (r = 0.7:
 #: k_c l = 0.278 on the dc = 0.05 grid, CRITICAL_K; computed at other r), long waves only
-#: (kinetic.phase_cooling.PhaseCoolingSolver.initial_state)
+#: (kinetic.spatial.cooling.PhaseCoolingSolver.initial_state)
 BAND_OVER_KC = 1.25
 CRITICAL_K = 0.278
 #: the fit window ends where the largest density mode reaches this fraction of the mean

@@ -23,9 +23,9 @@ def _params(spec: dict):
 
 def hcs_k0(spec: dict) -> dict:
     """The density, momentum and temperature eigenvalues of L_0 on the default grid and on
-    the grid of twice the spacing, with the exact values (kinetic.hcs_linear)."""
+    the grid of twice the spacing, with the exact values (kinetic.linear.hcs)."""
     from kinetic.grid import VelocityGrid
-    from kinetic.hcs_linear import exact_k0_eigenvalues, hcs_operator, k0_eigenvalues
+    from kinetic.linear.hcs import exact_k0_eigenvalues, hcs_operator, k0_eigenvalues
 
     p = _params(spec)
     op = hcs_operator(p)
@@ -38,14 +38,14 @@ def hcs_k0(spec: dict) -> dict:
 
 def hcs_critical(spec: dict) -> dict:
     """k_c(r) with its grid error and the Navier-Stokes-order estimate."""
-    from kinetic.hcs_linear import critical_wavenumber
+    from kinetic.linear.hcs import critical_wavenumber
 
     return critical_wavenumber(_params(spec)).summary()
 
 
 def hcs_dispersion(spec: dict) -> dict:
     """The real parts of the top branches of L_k at the wavenumbers ``k``."""
-    from kinetic.hcs_linear import hcs_operator
+    from kinetic.linear.hcs import hcs_operator
 
     op = hcs_operator(_params(spec))
     rates = [np.sort(op.eigenvalues(float(k)).real)[::-1][:spec["branches"]].tolist()
@@ -85,9 +85,9 @@ def hcs_clusters(spec: dict) -> dict:
     """`kinetic run` of a free-cooling ring into the nonlinear stage (its records, warnings
     and stop), from a configuration written to a temporary directory."""
     import kinetic
-    from kinetic.config import parse_config
-    from kinetic.cooling import scaled_grid
-    from kinetic.phase_cooling_run import run_phase_cooling
+    from kinetic.homogeneous.cooling import scaled_grid
+    from kinetic.io.config import parse_config
+    from kinetic.spatial.cooling_run import run_phase_cooling
 
     band = math.ceil(1.25 * spec["k_c"] * spec["length"] / (2 * math.pi))
     nv = scaled_grid(_params(spec), dc=spec["dc"]).nv
@@ -142,11 +142,11 @@ def hcs_dsmc(spec: dict) -> dict:
 
 
 def hcs_lna(spec: dict) -> dict:
-    """S(k, s) of the LNA (kinetic.hcs_fluctuations) at k = 2 pi m / length for each ring
+    """S(k, s) of the LNA (kinetic.fluctuations.hcs) at k = 2 pi m / length for each ring
     mode m, with the collision window ``window`` (mean free paths), on the c grid of dc."""
-    from kinetic.cooling import scaled_grid
-    from kinetic.hcs_fluctuations import CoolingFluctuations
-    from kinetic.hcs_linear import hcs_operator
+    from kinetic.fluctuations.hcs import CoolingFluctuations
+    from kinetic.homogeneous.cooling import scaled_grid
+    from kinetic.linear.hcs import hcs_operator
 
     p = _params(spec)
     op = hcs_operator(p, scaled_grid(p, dc=spec["dc"]))
@@ -162,7 +162,7 @@ def hcs_md(spec: dict) -> dict:
     steps of about ds in s: T at the requested times t, S(k) of the ring modes ``modes`` at
     every step, s(t), and (``map``) the box occupancies on 256 boxes. An inelastic collapse
     (the guard's collision count exceeded) ends the history; ``collapse`` says when."""
-    from kinetic.cooling import cooling_state, scaled_grid
+    from kinetic.homogeneous.cooling import cooling_state, scaled_grid
     from particles.models import CollapseError, RingMD, RingParameters
 
     from .hcs_fluctuations import hcs_velocities

@@ -264,7 +264,7 @@ def kinetic_steady(spec: dict) -> dict:
 
 def kinetic_wave(spec: dict) -> dict:
     import kinetic
-    from kinetic.phase_space import (
+    from kinetic.spatial.phase_space import (
         MomentsTracker,
         homogeneous_initial_state,
         phase_space_grid,
@@ -296,7 +296,7 @@ def kinetic_hcs(spec: dict) -> dict:
     """The cooling state by Newton on the default grid (with its error estimates), and the
     kurtosis on grids of twice and half the spacing (convergence)."""
     import kinetic
-    from kinetic.cooling import cooling_state, scaled_grid
+    from kinetic.homogeneous.cooling import cooling_state, scaled_grid
 
     p = kinetic.Parameters(r=spec["r"], tau=math.inf, kernel=spec.get("kernel", "hard-rods"))
     st = cooling_state(p)
@@ -321,7 +321,7 @@ def kinetic_cooling_run(spec: dict) -> dict:
     following the tails), from a Gaussian at T_F = 1: the moment series, the warnings and the
     scaled P(c) at the requested times."""
     import kinetic
-    from kinetic.cooling_run import FreeCoolingSolver
+    from kinetic.homogeneous.cooling_run import FreeCoolingSolver
 
     p = kinetic.Parameters(r=spec["r"], tau=math.inf, kernel=spec.get("kernel", "hard-rods"))
     run = FreeCoolingSolver(p).run(spec["t_end"], interval=spec["interval"], progress=False)
@@ -371,7 +371,7 @@ def benchmarks(spec: dict) -> dict:
 def linear_kramers(spec: dict) -> dict:
     """The leading eigenvalues of L_k at r = 1 on grids of nv cells (same range)."""
     import kinetic
-    from kinetic.linear import LinearizedFPB
+    from kinetic.linear.modes import LinearizedFPB
 
     p = kinetic.Parameters(r=1.0, tau=spec["tau"], T_F=spec["T_F"])
     vmax = kinetic.VelocityGrid.for_parameters(p).vmax
@@ -385,7 +385,7 @@ def linear_kramers(spec: dict) -> dict:
 def linear_response(spec: dict) -> dict:
     """n_k(t)/n_k(0) of L_k for a density perturbation, D from perturbation and closure."""
     import kinetic
-    from kinetic.linear import LinearizedFPB, closure_diffusion
+    from kinetic.linear.modes import LinearizedFPB, closure_diffusion
 
     p = kinetic.Parameters(r=spec["r"], tau=spec["tau"], density=spec.get("density", 1.0),
                            Lambda=spec.get("Lambda", 1.0),
@@ -408,7 +408,7 @@ def linear_map(spec: dict) -> dict:
     """The largest growth rate of L_k over k for every (r, tau), the conserved density mode at
     k = 0 excluded, and the slowest decay at k = 0 besides it."""
     import kinetic
-    from kinetic.linear import LinearizedFPB, linear_base
+    from kinetic.linear.modes import LinearizedFPB, linear_base
 
     rates = []
     for r in spec["r"]:
@@ -457,7 +457,7 @@ def fluct_run(spec: dict) -> dict:
 
 def _fluctuating(spec: dict, coarse: bool = False):
     import kinetic
-    from kinetic.fluctuations import FluctuatingFPB
+    from kinetic.fluctuations.lna import FluctuatingFPB
 
     p = kinetic.Parameters(r=spec["r"], tau=spec["tau"], density=spec.get("density", 1.0),
                            Lambda=spec.get("Lambda", 1.0))
@@ -471,7 +471,7 @@ def fluct_theory(spec: dict) -> dict:
     """S(k), F(k, t)/S(k) at the times given and the decay times of the linear noise
     approximation with the collision window l, each with its grid error |X(nv) - X(nv/2)|; the
     kinetic T; S(0) of fluctuating hydrodynamics."""
-    from kinetic.fluctuations import structure_factor_k0
+    from kinetic.fluctuations.lna import structure_factor_k0
 
     p, f = _fluctuating(spec)
     _, fc = _fluctuating(spec, coarse=True)
@@ -497,7 +497,7 @@ def fluct_theory(spec: dict) -> dict:
 
 
 def fluct_shift(spec: dict) -> dict:
-    """The mean shift of the particle process at the next order (kinetic.fluctuations,
+    """The mean shift of the particle process at the next order (kinetic.fluctuations.lna,
     MeanShift) on a ring of the given length, at density 1 and Lambda = 1: dT/T and the
     kurtosis shift, with the quadrature's and the grid's error estimates."""
     _, f = _fluctuating(spec)

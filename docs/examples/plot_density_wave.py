@@ -8,9 +8,9 @@ density wave 1 + A sin(2 pi x / L), A = 0.1. The wave decays as the particles st
 bath's friction and noise act; collisions keep the velocities near P0. This example, about
 half a minute on 2 cores, computes the wave's amplitude three ways:
 
-1. the phase-space kinetic solver (`kinetic.phase_space`: P(x, v, t) on 64 x 64 cells, the full
-   nonlinear equation);
-2. the linearised operator L_k at k = 2 pi / L (`kinetic.linear.LinearizedFPB`): the amplitude
+1. the phase-space kinetic solver (`kinetic.spatial.phase_space`: P(x, v, t) on 64 x 64 cells, the
+   full nonlinear equation);
+2. the linearised operator L_k at k = 2 pi / L (`kinetic.linear.modes.LinearizedFPB`): the amplitude
    is A Re[1^T exp(L_k t) P0] / n, exact for a small wave;
 3. an ensemble of 1D DSMC runs (`particles.models.DSMC`) of N = 40000 particles started from the
    same wave: the particle code the solver is checked against (report group
@@ -29,8 +29,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import kinetic  # noqa: E402
-from kinetic.linear import LinearizedFPB  # noqa: E402
-from kinetic.phase_space import (  # noqa: E402
+from kinetic.linear.modes import LinearizedFPB  # noqa: E402
+from kinetic.spatial.phase_space import (  # noqa: E402
     MomentsTracker,
     homogeneous_initial_state,
     phase_space_grid,

@@ -27,10 +27,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from kinetic.cooling import scaled_grid  # noqa: E402
-from kinetic.hcs_linear import critical_wavenumber, hcs_operator, largest_growth_rate  # noqa: E402
+from kinetic.homogeneous.cooling import scaled_grid  # noqa: E402
+from kinetic.linear.hcs import critical_wavenumber, hcs_operator, largest_growth_rate  # noqa: E402
 from kinetic.params import Parameters  # noqa: E402
-from kinetic.phase_cooling import PhaseCoolingSolver  # noqa: E402
+from kinetic.spatial.cooling import PhaseCoolingSolver  # noqa: E402
 from particles.free_cooling import haff_temperature  # noqa: E402
 from particles.models import RingMD, RingParameters  # noqa: E402
 

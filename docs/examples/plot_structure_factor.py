@@ -3,7 +3,7 @@ Density fluctuations S(k): fluctuating kinetic theory against DSMC and MD
 ==========================================================================
 
 The kinetic equation is the mean of a particle process; its Gaussian fluctuations (the linear
-noise approximation, `kinetic.fluctuations.FluctuatingFPB`) give the static structure factor
+noise approximation, `kinetic.fluctuations.lna.FluctuatingFPB`) give the static structure factor
 ``S(k) = <|n_k|^2> / N`` of the driven gas. The bath's momentum noise and the inelastic collisions
 make the long waves far more compressible than an ideal gas (S = 1): S(k -> 0) is
 tau T_F / D, fluctuating hydrodynamics' limit. This example, about half a minute on 2 cores:
@@ -32,7 +32,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import kinetic  # noqa: E402
-from kinetic.fluctuations import FluctuatingFPB, structure_factor_k0  # noqa: E402
+from kinetic.fluctuations.lna import FluctuatingFPB, structure_factor_k0  # noqa: E402
 from particles.models import DSMC, DSMCParameters, RingMD, RingParameters  # noqa: E402
 from particles.observables import structure_factor  # noqa: E402
 

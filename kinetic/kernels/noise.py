@@ -14,7 +14,7 @@ total jump enters); with a collision window it does, since the particles keep th
 * ``collision_jacobian_parts_row``: J = J_self + J_cross, where J_self holds the changes of the
   particle whose density is perturbed and J_cross those of its partner. With a collision window
   (DSMC picks partners within l) the partner sits elsewhere, and in a Fourier mode k the cross
-  part carries the window's factor (see :mod:`kinetic.fluctuations`);
+  part carries the window's factor (see :mod:`kinetic.fluctuations.lna`);
 * ``collision_noise_row``: the second moments of the jumps, B = B_self + B_cross with
   B = sum over events of rate x E[J J^T] (J the jump of the cell counts: -1 at each source
   cell, +1 at each particle's target), split the same way (the cross part is E[J_1 J_2^T + J_2

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 
 from kinetic import ParameterError, Parameters, VelocityGrid
 from kinetic.cli import main
-from kinetic.config import SCHEMA, ConfigError, parse_config
-from kinetic.phase_space import phase_space_grid
+from kinetic.io.config import SCHEMA, ConfigError, parse_config
+from kinetic.spatial.phase_space import phase_space_grid
 from tests.contract import (
     any_float,
     call_cli,
@@ -236,8 +236,8 @@ def test_grids_contract(nv, vmax, length, nx):
 @given(st.floats(0.2, 1.0), st.sampled_from([1.0, 10.0, 100.0, 1e-30, 1e30]),
        st.one_of(any_float(), st.floats(-3, 3)), st.one_of(any_float(), st.floats(0, 5)))
 def test_linear_and_fluctuating_contract(r, tau, k, window):
-    from kinetic.fluctuations import FluctuatingFPB
-    from kinetic.linear import LinearizedFPB
+    from kinetic.fluctuations.lna import FluctuatingFPB
+    from kinetic.linear.modes import LinearizedFPB
 
     p = Parameters(r=r, tau=tau)
     grid = VelocityGrid(32, p.expected_vmax())

@@ -12,7 +12,7 @@ import pytest
 
 import kinetic
 from kinetic import Parameters, steady_state
-from kinetic.io import atomic_path
+from kinetic.io.hdf5 import atomic_path
 
 
 def run_cli(*args, cwd):
@@ -156,7 +156,7 @@ def test_cli_free_cooling_run(tmp_path):
     d = json.loads(out.stdout)
     assert d["temperature"] < 0.05 and d["warnings"] == []
     # Haff's law with the cooling state's rate, T0 = T_F = 1
-    from kinetic.cooling import cooling_state
+    from kinetic.homogeneous.cooling import cooling_state
     zeta = cooling_state(kinetic.Parameters(r=0.8, tau=math.inf)).cooling_rate
     run = kinetic.load(tmp_path / "fc.h5")
     assert abs(d["cooling_rate"] / zeta - 1) < 1e-3     # the shape has reached the HCS
@@ -206,7 +206,7 @@ def test_cli_phase_space_run_and_resume(tmp_path):
         assert (tmp_path / name).exists()
     assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
     assert run_cli("run", "rest.toml", "--resume", cwd=tmp_path).returncode == 0
-    from kinetic.phase_run import load_phase_run
+    from kinetic.spatial.run import load_phase_run
     a, b = load_phase_run(tmp_path / "f.h5"), load_phase_run(tmp_path / "p.h5")
     assert np.array_equal(a["series"]["t"], np.arange(0.0, 25.0, 4.0)[:7])
     assert np.array_equal(a["series"]["t"], b["series"]["t"])      # none lost or doubled
@@ -228,7 +228,7 @@ def test_cli_phase_space_shift_transport_resume_equals_uninterrupted(tmp_path):
     assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
     out = run_cli("run", "rest.toml", "--resume", "--json", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
-    from kinetic.phase_run import load_phase_run
+    from kinetic.spatial.run import load_phase_run
     a, b = load_phase_run(tmp_path / "f.h5"), load_phase_run(tmp_path / "p.h5")
     assert np.array_equal(a["series"]["t"], b["series"]["t"])
     assert np.array_equal(a["P"], b["P"])
@@ -303,7 +303,7 @@ def test_cli_phase_space_snapshots_resume_figure_and_gif(tmp_path):
 
 
 def test_cli_phase_space_grid_errors_on_by_default_off_by_option_and_resumed(tmp_path):
-    """The grid errors of a phase-space run (kinetic.phase_errors): in the JSON (the largest
+    """The grid errors of a phase-space run (kinetic.spatial.errors): in the JSON (the largest
     over the records, x + v) and per record in the file; the same after a resume as in the
     uninterrupted run (the companions start from the stored initial density); off with
     [output] grid_errors = false; asked for on a grid without companions, a one-line error."""

@@ -29,7 +29,7 @@ DISPERSION_K = np.linspace(0.0, 1.0, 21)
 LNA_DC = 0.1
 #: the LNA's scaled times for the MD comparison (its onset and S(k, s) are interpolated)
 MD_LNA_TIMES = np.arange(0.0, 12.0 + 1e-9, 0.25)
-#: the warning's threshold of the phase-space runs (kinetic.phase_cooling.WARN_THERMAL_CELLS)
+#: the warning's threshold of the phase-space runs (kinetic.spatial.cooling.WARN_THERMAL_CELLS)
 WARN_THERMAL_CELLS = 3.0
 
 
@@ -319,7 +319,7 @@ class HCSInstability(Group):
                     rows.append(self._row(
                         f"{label}: S, modes {m - 1}-{m + 1} (k l = "
                         f"{2 * math.pi * m / L_mfp:.3f}), s = {s:g}", "S(k, s)", ref,
-                        "LNA around the HCS (kinetic.hcs_fluctuations)", mean, err, tol,
+                        "LNA around the HCS (kinetic.fluctuations.hcs)", mean, err, tol,
                         "within", f"{n_runs} runs x 3 modes; z = {(mean - ref) / err:+.2f}; "
                         f"LNA grid error <= {lna_error:.1g}",
                         tolerance_parts={"sigmas": c["sigmas"], "uncertainty": err,

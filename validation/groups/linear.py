@@ -120,7 +120,7 @@ class LinearModes(Group):
         return out
 
     def rows(self, res, figdir):
-        from kinetic.linear import kramers_eigenvalues
+        from kinetic.linear.modes import kramers_eigenvalues
 
         g = self.name
         rows, figs = [], []

@@ -1,0 +1,329 @@
+"""Phase-space runs from a configuration: py-pde Controller, trackers, atomic HDF5 checkpoints,
+resume, figures. (The I/O layer over :mod:`kinetic.spatial.phase_space`.)
+
+File layout (``kind = "phase-space"``): attrs with the version, parameters, grid, config text;
+``x``, ``v``; ``series/`` t, energy, dissipation, energy_balance_residual (per record) and
+density, velocity, temperature (record x nx); ``checkpoint/P`` the state at the last record,
+with its time. A record is written at every multiple of the output interval; a resumed run starts
+from the checkpoint and appends only later times, so no time point is lost or doubled.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pde
+from pde.trackers.base import TrackerBase
+
+from .._version import __version__
+from ..files import atomic_path
+from ..homogeneous.solver import tail_fraction
+from ..operators import CollisionOperator
+from ..params import ParameterError, Parameters
+from .errors import companion_grids, estimate_grid_errors
+from .phase_space import (
+    FokkerPlanckBoltzmannPDE,
+    MomentsTracker,
+    StrangSplittingSolver,
+    default_dt,
+    homogeneous_initial_state,
+    phase_space_grid,
+)
+from .snapshots import KIND, SERIES, load_phase_run, write_snapshots  # noqa: F401
+from .splitting import LONG_STEP_COLLISIONS
+
+#: the most steps a phase-space run accepts (1e8 steps of the smallest grid take days)
+MAX_STEPS = 1e8
+
+
+def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: dict,
+                   P: np.ndarray, t: float, config_text: str, dt: float,
+                   local_level: int | None = None, transport: str = "explicit",
+                   splitting: dict | None = None, snapshots: dict | None = None,
+                   initial_density: np.ndarray | None = None,
+                   grid_errors: dict | None = None) -> None:
+    """Write the whole file (atomically). ``snapshots``: {"every": K, "previous": the file
+    whose stored snapshots are kept (or None), "P": P to append (or None)};
+    ``initial_density``: n(x) at t = 0 (the grid-error companions start from it);
+    ``grid_errors``: the per-record estimates of :mod:`kinetic.spatial.errors`."""
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs.update({"format": "granular-fpb/kinetic", "kind": KIND, "version": __version__,
+                        "created": _dt.datetime.now(_dt.UTC).isoformat(),
+                        "command": " ".join(sys.argv), "seed": "see config ([initial])",
+                        "parameters": json.dumps(params.to_dict()), "config": config_text,
+                        "grid": json.dumps({"nx": grid.shape[0], "nv": grid.shape[1],
+                                            "length": grid.axes_bounds[0][1],
+                                            "vmax": grid.axes_bounds[1][1]})})
+        f.create_dataset("x", data=grid.axes_coords[0])
+        f.create_dataset("v", data=grid.axes_coords[1])
+        s = f.create_group("series")
+        for k in SERIES:
+            s.create_dataset(k, data=np.asarray(series[k], dtype=np.float64))
+        c = f.create_group("checkpoint")
+        c.create_dataset("P", data=P)
+        c.attrs["t"] = t
+        c.attrs["dt"] = dt
+        c.attrs["local_level"] = -1 if local_level is None else int(local_level)
+        c.attrs["transport"] = transport
+        c.attrs["splitting"] = json.dumps(splitting or {})
+        if snapshots is not None:
+            write_snapshots(f, snapshots["previous"], snapshots["every"], snapshots["P"], t)
+        if initial_density is not None:
+            f.create_dataset("initial/density", data=initial_density)
+        if grid_errors is not None:
+            g = f.create_group("grid_errors")
+            for k, a in grid_errors.items():
+                g.create_dataset(k, data=np.asarray(a, dtype=np.float64))
+
+
+class _CheckpointTracker(TrackerBase):
+    """Writes the file (records so far + state) at every record, skipping times already
+    stored (the initial call of a resumed run)."""
+
+    def __init__(self, moments: MomentsTracker, write, t_min: float, interrupts):
+        super().__init__(interrupts=interrupts)
+        self.moments = moments
+        self.write = write
+        self.t_min = t_min
+
+    def handle(self, field: pde.ScalarField, t: float) -> None:
+        if t > self.t_min + 1e-9:
+            self.write(field.data, t)
+
+
+def plot_phase_run(series: dict, x: np.ndarray, v: np.ndarray, P: np.ndarray, t: float,
+                   heat_path: Path, state_path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plotting import _save
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    n = np.asarray(series["density"])
+    tt = np.asarray(series["t"])
+    im = ax.pcolormesh(x, tt, n, shading="nearest", cmap="viridis")
+    fig.colorbar(im, ax=ax, label="n(x, t)")
+    ax.set_xlabel("x")
+    ax.set_ylabel("t")
+    ax.set_title("density")
+    _save(fig, heat_path)
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    logp = np.log10(np.maximum(P, P.max() * 1e-12))
+    im = ax.pcolormesh(x, v, logp.T, shading="nearest", cmap="magma")
+    fig.colorbar(im, ax=ax, label="log10 P(x, v)")
+    ax.set_xlabel("x")
+    ax.set_ylabel("v")
+    ax.set_title(f"P(x, v) at t = {t:g}")
+    _save(fig, state_path)
+
+
+def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
+    """Run the configured phase-space case; returns the JSON summary."""
+    params = cfg.params
+    grid = phase_space_grid(cfg.length, cfg.nx, cfg.grid)
+    t0 = 0.0
+    prev = None
+    if resume and out.exists():
+        try:
+            prev = load_phase_run(out)
+        except (OSError, ValueError, KeyError) as exc:
+            raise ParameterError(f"cannot resume from {out}: {exc}") from None
+        g = prev["grid"]
+        if prev["params"] != params or (g["nx"], g["nv"]) != grid.shape or \
+                not math.isclose(g["length"], cfg.length):
+            raise ParameterError(f"cannot resume from {out}: it was made with other "
+                                 "parameters or grid")
+        state = pde.ScalarField(grid, prev["P"])
+        t0 = prev["t"]
+        if t0 >= cfg.t_end - 1e-12:
+            print(f"kinetic: {out} already reached t = {t0:g}", file=sys.stderr)
+            return _summary(prev["series"], prev["P"], grid, t0, out, params)
+    elif resume:
+        print(f"kinetic: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
+    if prev is None:
+        state = _initial(cfg, grid)
+    dx, vmax = grid.discretization[0], grid.axes_bounds[1][1]
+    if prev is not None and prev["transport"] != cfg.transport:
+        raise ParameterError(f"cannot resume from {out}: it was run with transport = "
+                             f"{prev['transport']!r}, the config asks for {cfg.transport!r}")
+    if cfg.transport == "shift" and cfg.dt is not None:
+        raise ParameterError("[run] dt is for transport = \"explicit\"; with \"shift\" the "
+                             "steps follow rtol")
+    if cfg.dt is not None and cfg.dt * vmax / dx > 1 + 1e-12:
+        raise ParameterError(f"dt = {cfg.dt:g} violates the transport CFL condition: vmax dt/dx "
+                             f"= {cfg.dt * vmax / dx:.3g} > 1 (need dt <= {dx / vmax:.3g})")
+    frac = tail_fraction(state.data, cfg.grid)
+    start_warnings = []
+    if frac.max() > cfg.tail_tol:
+        start_warnings.append(
+            f"vmax = {vmax:g} is too small for the initial state: {frac[0]:.2g} of the mass, "
+            f"{frac[1]:.2g} of the energy and {frac[2]:.2g} of the fourth moment lie in the "
+            f"outer tenth of the velocity range (tolerance {cfg.tail_tol:g})")
+        print(f"kinetic: warning: {start_warnings[-1]}", file=sys.stderr)
+    if prev is not None and cfg.dt is None:
+        dt = prev["dt"]                   # the step of the run being continued
+    else:
+        dt = cfg.dt if cfg.dt is not None else default_dt(params, grid, state.data, cfg.cfl)
+        dt = float(dt)
+        if cfg.transport == "explicit" and (cfg.t_end - t0) / dt > MAX_STEPS:
+            raise ParameterError(f"t_end = {cfg.t_end:g} needs more than {MAX_STEPS:.0e} steps "
+                                 f"of dt = {dt:.3g} (the transport CFL step); valid: t_end - t0 "
+                                 f"<= {MAX_STEPS * dt:.3g}")
+        if cfg.interval / dt > MAX_STEPS:   # one record interval alone is too many steps
+            raise ParameterError(f"[output] interval = {cfg.interval:g} needs more than "
+                                 f"{MAX_STEPS:.0e} steps of dt = {dt:.3g} (the transport CFL "
+                                 f"step); valid: interval <= {MAX_STEPS * dt:.3g}")
+        dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
+    steps = (cfg.t_end - t0) / dt
+    what = f"steps of dt = {dt:.3g} (the transport CFL step)"
+    if cfg.transport == "shift":            # the split steps follow the collisions' accuracy
+        rows = state.data
+        nu = float((CollisionOperator(params, cfg.grid).frequency(rows) * rows).sum()
+                   / rows.sum()) if params.r < 1 else 0.0
+        steps = max((cfg.t_end - t0) * nu / LONG_STEP_COLLISIONS, (cfg.t_end - t0) / cfg.interval)
+        what = (f"split steps (at most {LONG_STEP_COLLISIONS:g} mean collision times 1/nu = "
+                f"{1 / nu:.3g} each)" if nu > 0 else "records")
+    if steps > MAX_STEPS:
+        raise ParameterError(f"t_end = {cfg.t_end:g} needs about {steps:.3g} {what}; valid: "
+                             f"at most {MAX_STEPS:.0e} steps")
+    moments = MomentsTracker(params, interrupts=cfg.interval)
+    series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
+
+    # snapshots: kept from the resumed file, or from this run's own earlier writes
+    snap_state = {"written": prev is not None}
+    initial_density = prev["initial_density"] if prev is not None else \
+        state.data.sum(axis=1) * grid.discretization[1]
+    errors = None
+    grid_errors, grid_errors_off = _grid_errors_wanted(cfg, grid, initial_density)
+
+    def write(P: np.ndarray, t: float) -> None:
+        s = moments.series()
+        keep = s["t"] > (t0 + 1e-9 if prev is not None else -1.0)
+        merged = {k: list(series[k]) + list(np.asarray(s[k])[keep]) for k in SERIES}
+        snaps = None
+        if cfg.snapshots is not None:
+            record = len(merged["t"]) - 1
+            snaps = {"every": cfg.snapshots, "previous": out if snap_state["written"] else None,
+                     "P": P if record % cfg.snapshots == 0 else None}
+        save_phase_run(out, params, grid, merged, P, t, cfg.text, dt,
+                       solver.info.get("local_level"), cfg.transport,
+                       solver.info.get("splitting"), snaps, initial_density, errors)
+        snap_state["written"] = True
+
+    trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
+                                            cfg.interval)]
+    if progress:
+        trackers.append("progress")
+    eq = FokkerPlanckBoltzmannPDE(params)
+    level = prev["local_level"] if prev is not None and prev["local_level"] >= 0 else None
+    solver = StrangSplittingSolver(eq, rtol=cfg.rtol, local_level=level,
+                                   transport=cfg.transport,
+                                   splitting_state=prev["splitting"] if prev else None)
+    controller = pde.Controller(solver, t_range=(t0, cfg.t_end), tracker=trackers)
+    started = time.perf_counter()
+    final = controller.run(state, dt=dt)
+    wall = {"wall_s": time.perf_counter() - started}
+    write(final.data, cfg.t_end)
+    stored = load_phase_run(out)
+    if grid_errors:
+        profile = initial_density / initial_density.mean()
+        started = time.perf_counter()
+        errors = estimate_grid_errors(params, grid, profile, stored["series"], cfg.t_end,
+                                      cfg.interval, cfg.rtol, cfg.transport, cfg.dt, cfg.cfl)
+        wall["grid_errors_wall_s"] = time.perf_counter() - started
+        write(final.data, cfg.t_end)
+        stored = load_phase_run(out)
+    plot_phase_run(stored["series"], stored["x"], stored["v"], final.data, cfg.t_end,
+                   out.with_name(out.stem + "-density.png"),
+                   out.with_name(out.stem + "-P.png"))
+    summary = _summary(stored["series"], final.data, grid, cfg.t_end, out, params)
+    warns = list(start_warnings) + list(solver.info.get("warnings", []))
+    for w in solver.info.get("warnings", []):
+        print(f"kinetic: warning: {w}", file=sys.stderr)
+    summary.update(steps=int(solver.info.get("steps", 0)), dt=dt,
+                   rejected_steps=int(solver.info.get("rejected_steps", 0)),
+                   local_substeps=int(solver.info.get("local_substeps", 0)),
+                   step_error_estimate=float(solver.info.get("step_error_estimate", 0.0)),
+                   rtol=cfg.rtol, warnings=warns, transport=cfg.transport)
+    summary.update(_grid_error_summary(errors, grid_errors_off, cfg), **wall)
+    if cfg.transport == "shift":
+        sp = solver.info["splitting"]
+        summary["dt"] = None                # no fixed step: see splitting_*
+        summary.update(splitting_error_estimate=float(sp["split_error_sum"]),
+                       splitting_estimates=int(sp["split_estimates"]),
+                       splitting_rejected=int(sp["split_rejected"]),
+                       splitting_floor_hits=int(sp["split_floor_hits"]))
+    return summary
+
+
+def _grid_errors_wanted(cfg, grid: pde.CartesianGrid,
+                        initial_density: np.ndarray | None) -> tuple[bool, str]:
+    """(estimate the grid errors?, why not). Asked for explicitly on a grid that has no
+    companions: ParameterError; by default they are on wherever the grid has them."""
+    if cfg.grid_errors is False:
+        return False, "off ([output] grid_errors = false)"
+    if initial_density is None:
+        return False, "off: the resumed file does not hold the initial density"
+    try:
+        companion_grids(grid)
+    except ParameterError as exc:
+        if cfg.grid_errors:
+            raise
+        return False, f"off: {str(exc).split(';')[0]}"
+    return True, ""
+
+
+def _grid_error_summary(errors: dict | None, off: str, cfg) -> dict:
+    """The JSON's grid-error keys: the largest estimate over the records, per field and
+    direction, and their sum (x + v) as ``density_error``, ``energy_error`` and
+    ``dissipation_error``."""
+    if errors is None:
+        return {"grid_errors": off}
+    out: dict = {"grid_errors": "on"}
+    for key in ("density", "energy", "dissipation"):
+        ex, ev = np.asarray(errors[f"{key}_error_x"]), np.asarray(errors[f"{key}_error_v"])
+        out[f"{key}_error"] = float(np.max(ex + ev))
+        out[f"{key}_error_x"] = float(np.max(ex))
+        out[f"{key}_error_v"] = float(np.max(ev))
+    if "restart" in cfg.initial:
+        out["grid_errors"] = ("on; the companions start from the restart's density profile "
+                              "times their own steady state")
+    return out
+
+
+def _initial(cfg, grid: pde.CartesianGrid) -> pde.ScalarField:
+    init = cfg.initial
+    if "restart" in init:
+        prev = load_phase_run(init["restart"])
+        if prev["P"].shape != grid.shape:
+            raise ParameterError(f"restart file {init['restart']!r} has grid {prev['P'].shape}, "
+                                 f"the config asks for {grid.shape}")
+        return pde.ScalarField(grid, prev["P"])
+    pert = init.get("perturbation", {})
+    return homogeneous_initial_state(cfg.params, grid, mode=pert.get("mode"),
+                                     amplitude=pert.get("amplitude", 0.0),
+                                     random=pert.get("random"), seed=pert.get("seed", 0))
+
+
+def _summary(series: dict, P: np.ndarray, grid, t: float, out: Path, params) -> dict:
+    n = np.asarray(series["density"])
+    amp = np.abs(np.fft.rfft(n, axis=1)[:, 1]) * 2 / n.shape[1] if n.size else np.array([])
+    v = grid.axes_coords[1]
+    dv = grid.discretization[1]
+    edge = (P[:, :2].sum() + P[:, -2:].sum()) / P.sum()
+    return {"t": t, "nx": grid.shape[0], "nv": grid.shape[1], "output": str(out),
+            "energy": float(series["energy"][-1]), "dissipation": float(series["dissipation"][-1]),
+            "energy_balance_residual": float(series["energy_balance_residual"][-1]),
+            "total_mass": float(P.sum() * grid.discretization[0] * dv),
+            "momentum": float((P * v).sum() * grid.discretization[0] * dv),
+            "mode1_amplitude": float(amp[-1]) if amp.size else None,
+            "leakage": float(edge), "records": int(len(series["t"]))}
