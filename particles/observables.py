@@ -101,9 +101,11 @@ def after_ou_kick(snapshots_v: Sequence[np.ndarray], decay, T_F: float
     error); errors by :func:`blocking_error` over the snapshots."""
     k2 = np.empty(len(snapshots_v))
     k4 = np.empty(len(snapshots_v))
+    # decided once: np.ndim of a list of arrays converts the whole list
+    per_snapshot = isinstance(decay, (list, tuple)) or np.ndim(decay) > 0
     for s_, v in enumerate(snapshots_v):
         v = np.asarray(v, dtype=np.float64)
-        a = np.asarray(decay if np.ndim(decay) == 0 else decay[s_], dtype=np.float64)
+        a = np.asarray(decay[s_] if per_snapshot else decay, dtype=np.float64)
         a2 = a * a
         b2 = T_F * (1.0 - a2)
         v2 = v * v
