@@ -7,8 +7,16 @@ gallery's examples (``examples/plot_*.py``) are run by sphinx-gallery."""
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
+
+# The examples' small dense solves (Lyapunov equations, matrix exponentials) run as fast on one
+# BLAS thread, and two threads on shared cores stall each other: beside the test suite's
+# background report, the build took more than 30 minutes instead of 3. Set before numpy is
+# first imported (by the packages, below).
+for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "_ext"))
