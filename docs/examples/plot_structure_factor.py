@@ -46,19 +46,21 @@ r, tau, length = 0.7, 10.0, 200.0
 # from mode 2: mode 1 relaxes over about 500 time units, too slow to sample in a short run
 modes = np.array([2, 3, 4, 6, 8, 11, 16, 23, 32])
 k = 2 * math.pi * modes / length
-curve = np.geomspace(k[0], k[-1], 24)
+# the theory's curve passes through the modes, so their values are computed once
+curve = np.unique(np.concatenate([np.geomspace(k[0], k[-1], 24), k]))
+at_modes = np.searchsorted(curve, k)
 
 # 1. the theory at 20 particles per unit length (Lambda = 1/20) with DSMC's default window
 density = 20.0
 dense = kinetic.Parameters(r=r, tau=tau, density=density, Lambda=1.0 / density)
 window = 2.0 / density                          # DSMC's default l = 2 / n
 lna_dsmc = FluctuatingFPB(dense, window=window)
-S_dsmc_theory = [lna_dsmc.structure_factor(q) for q in curve]
+S_dsmc_theory = np.array([lna_dsmc.structure_factor(q) for q in curve])
 S0 = structure_factor_k0(dense, steady=lna_dsmc.steady)
 # and at the paper's density with local collisions
 paper = kinetic.Parameters(r=r, tau=tau)
 lna_md = FluctuatingFPB(paper, window=0.0)
-S_md_theory = [lna_md.structure_factor(q) for q in curve]
+S_md_theory = np.array([lna_md.structure_factor(q) for q in curve])
 print(f"S(k -> 0) = tau T_F / D = {S0:.3f}; LNA S at mode {modes[0]}: {S_dsmc_theory[0]:.3f} "
       f"(l = {window:g}), {S_md_theory[0]:.3f} (l = 0); its decay time "
       f"{lna_dsmc.decay_time(k[0]):.0f} against a DSMC run of {a.t_end:g}")
@@ -77,10 +79,11 @@ md.run(a.md_t_end, 1.0, snapshot_interval=2.0, progress=False)
 xm = [x for t, x in zip(md.records.snap_t, md.records.snap_x, strict=True) if t >= 2000.0]
 S_md, S_md_err = structure_factor(xm, length, modes)
 
-for m, q, s, ds, s2, ds2 in zip(modes, k, S_dsmc, S_dsmc_err, S_md, S_md_err, strict=True):
-    print(f"mode {m:2d} (k = {q:.4f}): DSMC {s:6.3f} ± {ds:.3f} against "
-          f"{lna_dsmc.structure_factor(q):6.3f};  MD {s2:6.3f} ± {ds2:.3f} against "
-          f"{lna_md.structure_factor(q):6.3f}")
+for m, q, s, ds, th, s2, ds2, th2 in zip(modes, k, S_dsmc, S_dsmc_err,
+                                         S_dsmc_theory[at_modes], S_md, S_md_err,
+                                         S_md_theory[at_modes], strict=True):
+    print(f"mode {m:2d} (k = {q:.4f}): DSMC {s:6.3f} ± {ds:.3f} against {th:6.3f};  "
+          f"MD {s2:6.3f} ± {ds2:.3f} against {th2:6.3f}")
 
 fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
 left.semilogx(curve, S_dsmc_theory, "k-", label=f"linear noise approximation, l = {window:g}")
