@@ -558,6 +558,18 @@ class RingMD(Simulation):
         p = self.params
         return np.exp(-0.5 * (self.pending * p.bath_substep) / p.tau)
 
+    def collision_speeds(self) -> tuple[float, float]:
+        """(:func:`grazing_speed`, :func:`collision_speed_unit`) of the run's parameters,
+        computed once: each is a bisection of the mean-field T in Python, which at one record
+        per unit time had cost a third of a run's wall time at the default step (N = 2000)."""
+        p = self.params
+        cached = getattr(self, "_collision_speeds", None)
+        if cached is None or cached[0] is not p:
+            args = (p.density, p.r, p.tau, p.T_F)
+            cached = (p, grazing_speed(*args), collision_speed_unit(*args))
+            self._collision_speeds = cached
+        return cached[1], cached[2]
+
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         p = self.params
         # each particle's time since its last kick, in sub-steps: a full step to begin with
@@ -580,11 +592,10 @@ class RingMD(Simulation):
         stats = np.zeros(7)
         coll_box = np.zeros(p.n_boxes, dtype=np.int64)
         spectrum = np.zeros(SPEED_OCTAVES, dtype=np.int64)
-        args = (p.density, p.r, p.tau, p.T_F)
+        g_c, speed_unit = self.collision_speeds()
         status = ring_chunk(self.x, self.v, p.length, p.r, p.delta, p.tau, p.T_F, p.dt_bath,
                             n_steps, self.t, seed, p.n_boxes, p.max_collisions, coll_box, stats,
-                            grazing_speed(*args), collision_speed_unit(*args), spectrum,
-                            p.bath_substeps, self.pending)
+                            g_c, speed_unit, spectrum, p.bath_substeps, self.pending)
         if status != 0:
             # without a bath the flight is one segment per record
             where = "bath step" if math.isfinite(p.tau) else "record interval"

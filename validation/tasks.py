@@ -10,6 +10,7 @@ import numpy as np
 
 from particles import observables as obs
 from particles.analysis import d2_radii, known_mean, summarize
+from particles.initial import density_wave_positions
 from particles.models import (
     DSMC,
     DSMCParameters,
@@ -127,11 +128,8 @@ def ring_wave(spec: dict) -> dict:
     rng = np.random.default_rng(spec["seed"] + 10 ** 6)
     k = 2 * np.pi * spec["wave_mode"] / p.length
     A = spec["wave"]
-    u = np.sort(rng.uniform(0, 1, p.n))
-    x = u * p.length
-    for _ in range(60):
-        x -= (x + A / k * (1 - np.cos(k * x)) - u * p.length) / (1 + A * np.sin(k * x))
-    sim.x[:] = x
+    sim.x[:] = density_wave_positions(np.sort(rng.uniform(0, 1, p.n)), p.length, A,
+                                      spec["wave_mode"])
     sim.v[:] = rng.normal(0, math.sqrt(spec["T0"]), p.n)
     sim.v -= sim.v.mean()
     times, amps = [0.0], [float(2 * np.sin(k * sim.x).mean())]
@@ -161,12 +159,7 @@ def dsmc(spec: dict) -> dict:
         A = spec["wave"]
         m = spec.get("wave_mode", 1)
         rng = np.random.default_rng(spec.get("seed", 0) + 10 ** 6)
-        u = rng.uniform(0, 1, p.n)
-        x = u * p.length
-        for _ in range(60):                  # invert the CDF of 1 + A sin(2 pi m x / L)
-            k = 2 * np.pi * m / p.length
-            F = x + A / k * (1 - np.cos(k * x)) - u * p.length
-            x -= F / (1 + A * np.sin(k * x))
+        x = density_wave_positions(rng.uniform(0, 1, p.n), p.length, A, m)
         sim.x[:, 0] = np.mod(x, p.length)
         sim.v[:, 0] = rng.normal(0, math.sqrt(spec["T0"]), p.n)
         sim.v -= sim.v.mean(axis=0)

@@ -36,6 +36,7 @@ from kinetic.spatial.phase_space import (  # noqa: E402
     phase_space_grid,
     solve,
 )
+from particles.initial import density_wave_positions  # noqa: E402
 from particles.models import DSMC, DSMCParameters  # noqa: E402
 
 ap = argparse.ArgumentParser()
@@ -77,11 +78,7 @@ for seed in range(a.seeds):
     sim = DSMC(DSMCParameters(n=a.n, length=length, r=r, tau=tau, Lambda=Lambda, mode="1d"),
                seed=seed)
     rng = np.random.default_rng(seed + 10 ** 6)
-    u = rng.uniform(0, 1, a.n)
-    xs = u * length
-    for _ in range(60):                                    # Newton on the CDF
-        xs -= (xs + amplitude / k * (1 - np.cos(k * xs)) - u * length) \
-            / (1 + amplitude * np.sin(k * xs))
+    xs = density_wave_positions(rng.uniform(0, 1, a.n), length, amplitude, mode=1)
     sim.x[:, 0] = np.mod(xs, length)
     sim.v[:, 0] = rng.normal(0.0, math.sqrt(T0), a.n)
     sim.v -= sim.v.mean(axis=0)
