@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .kernels.boxes import box_occupancy
 from .kernels.dsmc import dsmc_homogeneous_chunk, dsmc_plane_chunk, dsmc_ring_chunk
 from .kernels.ring import SPEED_OCTAVE_OFFSET, SPEED_OCTAVES, ring_chunk
 from .kernels.walls import walls_chunk
@@ -424,10 +425,9 @@ class Simulation:
         return 0.0
 
     def occupancy(self) -> np.ndarray:
-        nb = self.params.n_boxes
-        xs = np.mod(self.x[:, 0] if self.x.ndim == 2 else self.x, self.params.length)
-        return np.bincount(np.minimum((xs / self.params.length * nb).astype(np.int64), nb - 1),
-                           minlength=nb)
+        """N_b: the particles in each of the n_boxes boxes of the ring (first coordinate)."""
+        xs = np.ascontiguousarray(self.x[:, 0]) if self.x.ndim == 2 else self.x
+        return box_occupancy(xs, self.params.length, self.params.n_boxes)
 
     def _snapshot(self) -> None:
         """Store x, v now (once per time: a resumed run does not repeat its last one)."""

@@ -306,3 +306,14 @@ def test_plane_dsmc_dense_cluster_uses_the_exact_weights():
     sd = math.sqrt((np.var(kernel) + np.var(reference)) / len(kernel))
     assert abs(np.mean(kernel) - np.mean(reference)) < 4 * sd, (
         np.mean(kernel), np.mean(reference), sd)
+
+
+def test_box_occupancy_is_numpys_histogram_of_x_mod_L():
+    from particles.kernels.boxes import box_occupancy
+    rng = np.random.default_rng(5)
+    for L, nb in ((1.0, 1), (3.7, 7), (2000.0, 100), (1e-3, 1000)):
+        x = rng.uniform(-50.0, 50.0, 4000) * L
+        x[:40] = np.arange(40) * L / 10.0 - 2 * L        # on the box edges, either sign
+        ref = np.bincount(np.minimum((np.mod(x, L) / L * nb).astype(np.int64), nb - 1),
+                          minlength=nb)
+        assert np.array_equal(box_occupancy(x, L, nb), ref)
