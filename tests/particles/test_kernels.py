@@ -308,7 +308,7 @@ def test_plane_dsmc_dense_cluster_uses_the_exact_weights():
         np.mean(kernel), np.mean(reference), sd)
 
 
-def test_box_occupancy_is_numpys_histogram_of_x_mod_L():
+def test_box_occupancy_is_numpys_histogram_of_x_mod_length():
     from particles.kernels.boxes import box_occupancy
     rng = np.random.default_rng(5)
     for L, nb in ((1.0, 1), (3.7, 7), (2000.0, 100), (1e-3, 1000)):
