@@ -560,8 +560,9 @@ class RingMD(Simulation):
 
     def collision_speeds(self) -> tuple[float, float]:
         """(:func:`grazing_speed`, :func:`collision_speed_unit`) of the run's parameters,
-        computed once: each is a bisection of the mean-field T in Python, which at one record
-        per unit time had cost a third of a run's wall time at the default step (N = 2000)."""
+        computed once per run: each is a bisection of the mean-field T in Python (38 us per
+        record for both; at one record per unit time, about a third of a default-bath run's
+        wall time at N = 200, a few per cent at N = 2000)."""
         p = self.params
         cached = getattr(self, "_collision_speeds", None)
         if cached is None or cached[0] is not p:
