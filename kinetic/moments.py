@@ -1,7 +1,9 @@
 """Velocity moments of P on the grid (midpoint rule), per row.
 
 n = sum P dv;  u = sum v P dv / n;  T = sum (v-u)^2 P dv / n  (granular temperature, mass 1);
-kurtosis = <(v-u)^4> / <(v-u)^2>^2 (3 for a Gaussian); E = <v^2>/2 per particle.
+kurtosis = <(v-u)^4> / <(v-u)^2>^2 (3 for a Gaussian); E = <v^2>/2 per particle;
+q = sum (v-u)^3 P dv / 2 (the heat flux: the energy flux in the local rest frame, per unit time
+and cross-section).
 """
 
 from __future__ import annotations
@@ -50,6 +52,14 @@ def row_moments(P: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
         u = (P * v).sum(axis=-1) * dv / n
         T = (P * (v - u[..., None]) ** 2).sum(axis=-1) * dv / n
     return {"density": n, "velocity": u, "temperature": T}
+
+
+def row_heat_flux(P: np.ndarray, v: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """The heat flux q = sum (v - u)^3 P dv / 2 of every row, u its mean velocity."""
+    P = np.asarray(P, dtype=np.float64)
+    dv = float(v[1] - v[0])
+    u = np.nan_to_num(np.asarray(velocity, dtype=np.float64))
+    return 0.5 * (P * (v - u[..., None]) ** 3).sum(axis=-1) * dv
 
 
 def tail_masses(f: np.ndarray, grid: VelocityGrid, sigmas=(3.0, 4.0)) -> list[float]:

@@ -42,7 +42,8 @@ def known_mean(sim: Simulation) -> float | None:
     cooling and the walls model: use each snapshot's mean). See
     :func:`particles.observables.temperature`."""
     tau = getattr(sim.params, "tau", math.inf)
-    return 0.0 if sim.model in ("ring", "dsmc") and math.isfinite(tau) else None
+    return 0.0 if sim.model in ("ring", "dsmc") and math.isfinite(tau) and \
+        not getattr(sim.params, "walls", False) else None
 
 
 def collision_rates(sim: Simulation, sel: np.ndarray,
@@ -124,12 +125,16 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
         eb = obs.energy_balance(rec["energy"][sel], rec["dissipation"][sel], T_F, tau, dim)
         out.update(energy=eb["energy"], energy_err=eb["energy_err"],
                    dissipation=eb["dissipation"], dissipation_err=eb["dissipation_err"])
-        if sim.model == "walls":
-            inj, dinj = obs.blocking_error(rec["injection"][sel])
+        if sim.model == "walls" or getattr(p, "walls", False):
+            out.update(wall_heat(rec, sel))
+            inj, dinj = out["injection"], out["injection_err"]
             W = eb["dissipation"]
-            out["injection"] = inj
-            out["energy_balance_residual"] = (inj - W) / W if W > 0 else float("nan")
-            out["energy_balance_residual_err"] = math.hypot(dinj, eb["dissipation_err"]) / W \
+            # the steady balance: walls + bath = W (the bath's power from the records' E)
+            bath = (T_F - 2.0 * eb["energy"]) / tau if math.isfinite(tau) else 0.0
+            dbath = 2.0 * eb["energy_err"] / tau if math.isfinite(tau) else 0.0
+            out["energy_balance_residual"] = (inj + bath - W) / W if W > 0 else float("nan")
+            out["energy_balance_residual_err"] = math.sqrt(
+                dinj ** 2 + dbath ** 2 + eb["dissipation_err"] ** 2) / W \
                 if W > 0 else float("nan")
         elif sim.model == "dsmc" and p.rescale:
             # free cooling held at T = T_F: W is the cooling, dT/dt = -2 W = -zeta* rate T
@@ -196,6 +201,18 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
     return out
 
 
+def wall_heat(rec: dict[str, np.ndarray], sel: np.ndarray) -> dict[str, float]:
+    """The heat the walls put in, per particle and unit time, over the records ``sel`` with
+    blocking errors: ``injection`` (both walls), ``injection_left`` and ``injection_right``."""
+    out: dict[str, float] = {}
+    left = rec["injection_left"][sel]
+    total = rec["injection"][sel]
+    for key, series in (("injection", total), ("injection_left", left),
+                        ("injection_right", total - left)):
+        out[key], out[key + "_err"] = obs.blocking_error(series)
+    return out
+
+
 #: the averages over t > t_equil that a free-cooling run (no stationary state) does not report
 STATIONARY_KEYS = ("temperature_err", "kurtosis_err", "energy", "energy_err", "dissipation",
                    "dissipation_err", "energy_balance_residual", "energy_balance_residual_err",
@@ -210,7 +227,8 @@ def is_free_cooling(sim: Simulation) -> bool:
     """No bath and no rescaling: the ring MD or the 1D DSMC of hard rods at tau = inf
     (:mod:`particles.free_cooling`)."""
     p = sim.params
-    if not math.isinf(getattr(p, "tau", math.inf)) or sim.model not in ("ring", "dsmc"):
+    if not math.isinf(getattr(p, "tau", math.inf)) or sim.model not in ("ring", "dsmc") or \
+            getattr(p, "walls", False):
         return False
     return sim.model == "ring" or (p.mode == "1d" and not p.rescale
                                    and p.kernel == "hard-rods")

@@ -84,7 +84,7 @@ def save(sim: Simulation, path: str | os.PathLike, summary: dict | None = None) 
         for k, v in json.loads(_params_json(sim.params)).items():
             gp.attrs[k] = "none" if v is None else v
         g = f.create_group("records")
-        for k in ("t", "energy", "dissipation", "injection", "collisions"):
+        for k in ("t", "energy", "dissipation", "injection", "injection_left", "collisions"):
             g.create_dataset(k, data=np.asarray(getattr(rec, k), dtype=np.float64))
         for k in ("coll_box", "occupancy"):
             g.create_dataset(k, data=np.asarray(getattr(rec, k), dtype=np.int64).reshape(
@@ -146,6 +146,9 @@ def restore(path: str | os.PathLike) -> Simulation:
         rec = Records()
         for k in ("t", "energy", "dissipation", "injection", "collisions"):
             setattr(rec, k, list(g[k][()]))
+        # written before the second thermal wall: the wall at x = 0 injected nothing
+        rec.injection_left = list(g["injection_left"][()]) if "injection_left" in g else \
+            [0.0] * len(rec.t)
         rec.coll_box = list(g["coll_box"][()])
         rec.occupancy = list(g["occupancy"][()])
         if "speed_spectrum" in g:

@@ -21,6 +21,7 @@ import numpy as np
 
 from .kernels.boxes import box_occupancy
 from .kernels.dsmc import dsmc_homogeneous_chunk, dsmc_plane_chunk, dsmc_ring_chunk
+from .kernels.dsmc_walls import dsmc_walls_chunk
 from .kernels.ring import SPEED_OCTAVE_OFFSET, SPEED_OCTAVES, ring_chunk
 from .kernels.walls import walls_chunk
 
@@ -264,9 +265,14 @@ class RingParameters:
         return self.dt_bath / self.bath_substeps
 
 
+WALL_KINDS = ("specular", "thermal")
+
+
 @dataclass(frozen=True)
 class WallsParameters:
-    """Du-Li-Kadanoff walls model: elastic wall at 0, thermal wall at temperature T at L."""
+    """Du-Li-Kadanoff walls model: an elastic wall at 0 (``left = "specular"``) or a second
+    thermal wall at ``T_left`` (``left = "thermal"``: the Pasini-Cordero geometry), and the
+    thermal wall at temperature T at L."""
 
     n: int = 200
     length: float = 200.0
@@ -275,12 +281,25 @@ class WallsParameters:
     delta: float = 1e-3
     max_events: int | None = None
     n_boxes: int = 100
+    left: str = "specular"
+    T_left: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
         object.__setattr__(self, "length", _scale("length", self.length))
         object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
         object.__setattr__(self, "T", _scale("T", self.T))
+        if self.left not in WALL_KINDS:
+            raise ParticleParameterError(f"left = {self.left!r} is invalid; valid: "
+                                         f"{', '.join(WALL_KINDS)}")
+        if self.left == "thermal":
+            if self.T_left is None:
+                raise ParticleParameterError("left = thermal needs the wall's temperature "
+                                             "(left temperature > 0)")
+            object.__setattr__(self, "T_left", _scale("left temperature", self.T_left))
+        elif self.T_left is not None:
+            raise ParticleParameterError(f"a left temperature ({self.T_left!r}) is for a "
+                                         "thermal left wall; left = specular")
         object.__setattr__(self, "delta", _num("delta", self.delta, low=0.0, low_open=False))
         object.__setattr__(self, "n_boxes", _int("n_boxes", self.n_boxes, 1, MAX_PARTICLES))
         if self.max_events is None:
@@ -293,6 +312,7 @@ class WallsParameters:
 
 
 DSMC_MODES = ("1d", "homogeneous", "2d")
+DSMC_BOUNDARIES = ("periodic",) + WALL_KINDS
 
 
 @dataclass(frozen=True)
@@ -306,6 +326,9 @@ class DSMCParameters:
     the variance T_F after every step (globally, on the ring), so that a long run samples the
     cooling state at a fixed cost per collision time and Lambda n sqrt(T_F) t counts the
     scaled time s (see :func:`particles.kernels.dsmc.dsmc_homogeneous_chunk`).
+    left, right: ``periodic`` (the ring, both sides), or walls at x = 0 and L (``1d`` only):
+    ``specular`` or ``thermal`` at ``left_temperature`` / ``right_temperature``
+    (:mod:`particles.kernels.dsmc_walls`); with ``tau = inf`` the walls alone drive the gas.
     """
 
     n: int = 200
@@ -320,8 +343,13 @@ class DSMCParameters:
     l: float | None = None
     n_boxes: int = 100
     rescale: bool = False
+    left: str = "periodic"
+    right: str = "periodic"
+    left_temperature: float | None = None
+    right_temperature: float | None = None
 
     def __post_init__(self) -> None:
+        self._check_walls()
         if self.mode not in DSMC_MODES:
             raise ParticleParameterError(
                 f"mode = {self.mode!r} is invalid; valid: {', '.join(DSMC_MODES)}")
@@ -354,6 +382,34 @@ class DSMCParameters:
         object.__setattr__(self, "l", _num("l", self.l, low=0.0, high=self.length / 2,
                                            high_open=False))
 
+    def _check_walls(self) -> None:
+        for side in ("left", "right"):
+            kind = getattr(self, side)
+            if kind not in DSMC_BOUNDARIES:
+                raise ParticleParameterError(f"{side} = {kind!r} is invalid; valid: "
+                                             f"{', '.join(DSMC_BOUNDARIES)}")
+        if (self.left == "periodic") != (self.right == "periodic"):
+            raise ParticleParameterError(
+                f"left = {self.left} with right = {self.right} is invalid: a periodic side "
+                "needs a periodic other side (the ring)")
+        if self.walls and (self.mode != "1d" or self.rescale):
+            raise ParticleParameterError("walls are for --mode 1d without --rescale")
+        for side in ("left", "right"):
+            kind, T = getattr(self, side), getattr(self, f"{side}_temperature")
+            if kind == "thermal":
+                if T is None:
+                    raise ParticleParameterError(f"{side} = thermal needs the {side} wall's "
+                                                 "temperature (> 0)")
+                object.__setattr__(self, f"{side}_temperature",
+                                   _scale(f"{side} temperature", T))
+            elif T is not None:
+                raise ParticleParameterError(f"a {side} temperature ({T!r}) is for a thermal "
+                                             f"{side} wall; {side} = {kind}")
+
+    @property
+    def walls(self) -> bool:
+        return self.left != "periodic"
+
     @property
     def dim(self) -> int:
         return 2 if self.mode == "2d" else 1
@@ -372,6 +428,7 @@ class Records:
     energy: list = field(default_factory=list)      # time average of E per particle
     dissipation: list = field(default_factory=list)  # W per particle over the interval
     injection: list = field(default_factory=list)   # walls: energy injected per particle
+    injection_left: list = field(default_factory=list)  # walls: of it, by the wall at x = 0
     collisions: list = field(default_factory=list)  # collisions in the interval
     coll_box: list = field(default_factory=list)    # collisions per box in the interval
     grazing: list = field(default_factory=list)     # ring: grazing collisions in the interval
@@ -474,6 +531,7 @@ class Simulation:
             rec.energy.append(out["energy_integral"] / (n * duration))
             rec.dissipation.append(out["dissipated"] / (n * duration))
             rec.injection.append(out.get("injected", 0.0) / (n * duration))
+            rec.injection_left.append(out.get("injected_left", 0.0) / (n * duration))
             rec.collisions.append(out["collisions"])
             rec.coll_box.append(out["coll_box"])
             rec.extend_speeds(out.get("grazing", math.nan), out.get("speed_spectrum"))
@@ -624,15 +682,16 @@ class WallsMD(Simulation):
 
     def _advance(self, duration: float, seed: int) -> dict:
         p = self.params
-        stats = np.zeros(5)
+        stats = np.zeros(7)
         status = walls_chunk(self.x, self.v, p.length, p.r, p.delta, p.T, self.t,
-                             self.t + duration, seed, p.max_events, stats)
+                             self.t + duration, seed, p.max_events, stats,
+                             p.T_left if p.left == "thermal" else 0.0)
         if status != 0:
             raise CollapseError(f"more than {p.max_events} events in one sampling interval at "
                                 f"t = {self.t:g} (inelastic collapse); raise delta")
         cb = np.zeros(p.n_boxes, dtype=np.int64)
         return {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
-                "injected": stats[3], "coll_box": cb}
+                "injected": stats[3], "injected_left": stats[5], "coll_box": cb}
 
 
 class DSMC(Simulation):
@@ -676,16 +735,25 @@ class DSMC(Simulation):
                           f"bound ({stats[6] / max(stats[0], 1.0):.2%} of the collisions); "
                           "their acceptance saturated at 1: reduce dt", RuntimeWarning,
                           stacklevel=2)
-        return {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
-                "coll_box": cb}
+        out = {"collisions": stats[0], "dissipated": stats[1], "energy_integral": stats[2],
+               "coll_box": cb}
+        if p.walls:
+            out.update(injected=stats[6] + stats[7], injected_left=stats[6])
+        return out
 
     def _chunk(self, n_steps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         p = self.params
-        stats = np.zeros(7)
+        stats = np.zeros(10)
         stats[5] = -1.0
         cb = np.zeros(p.n_boxes, dtype=np.int64)
         hard = p.kernel == "hard-rods"
-        if p.mode == "homogeneous":
+        if p.walls:
+            codes = {"specular": 0, "thermal": 1}
+            dsmc_walls_chunk(self.x.reshape(-1), self.v.reshape(-1), p.length, p.r, p.Lambda,
+                             hard, p.l, p.tau, p.T_F, p.dt, n_steps, seed, codes[p.left],
+                             codes[p.right], p.left_temperature or 0.0,
+                             p.right_temperature or 0.0, p.n_boxes, cb, stats)
+        elif p.mode == "homogeneous":
             dsmc_homogeneous_chunk(self.v.reshape(-1), p.length, p.r, p.Lambda, hard, p.tau,
                                    p.T_F, p.dt, n_steps, seed, stats, p.rescale)
         elif p.mode == "1d":

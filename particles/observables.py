@@ -389,3 +389,42 @@ def intermediate_scattering(snapshots_x: Sequence[np.ndarray], length: float,
     n = np.asarray(snapshots_x[0]).size
     _, _, F, dF = mode_statistics(density_modes(snapshots_x, length, modes), n, lags)
     return F, dF
+
+
+def segment_profiles(snapshots_x: Sequence[np.ndarray], snapshots_v: Sequence[np.ndarray],
+                     length: float, bins: int) -> dict[str, np.ndarray]:
+    """Profiles of a gas between walls on ``bins`` equal bins of [0, L], averaged over the
+    snapshots (each a stationary sample): the number density n (particles per unit length),
+    the mean velocity u, the temperature T = <v^2> - <v>^2 and the heat flux
+    q = n <(v - u)^3> / 2 of every bin, pooled over the snapshots (the moments of all the
+    particles that were in the bin), each with the standard error of the blocking of its
+    per-snapshot values (the same pooled ratio computed snapshot by snapshot would be biased
+    for sparse bins; their fluctuation is what sets the error). Returns ``n``, ``u``, ``T``,
+    ``q`` and ``*_err``, and the bin edges."""
+    edges = np.linspace(0.0, length, bins + 1)
+    width = length / bins
+    sums = np.zeros((len(snapshots_x), 4, bins))
+    for s, (x, v) in enumerate(zip(snapshots_x, snapshots_v, strict=True)):
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        v = np.asarray(v, dtype=np.float64).reshape(-1)
+        b = np.minimum((x / width).astype(np.int64), bins - 1)
+        for p in range(4):
+            sums[s, p] = np.bincount(b, weights=v ** p, minlength=bins)[:bins]
+
+    def moments(t: np.ndarray) -> tuple[np.ndarray, ...]:
+        count, s1, s2, s3 = t
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = s1 / count
+            T = s2 / count - u * u
+            q = 0.5 * (s3 - 3 * u * s2 + 2 * u * u * s1) / count
+        return count, u, T, q
+
+    total = sums.sum(axis=0) / len(snapshots_x)
+    count, u, T, q = moments(total)
+    out = {"edges": edges, "n": count / width, "u": u, "T": T, "q": q * count / width}
+    per = [moments(sums[s]) for s in range(len(snapshots_x))]
+    for key, k in (("n", 0), ("u", 1), ("T", 2), ("q", 3)):
+        series = np.array([p[k] * (p[0] / width if key == "q" else 1.0) / (
+            width if key == "n" else 1.0) for p in per])
+        out[f"{key}_err"] = np.array([blocking_error(series[:, b])[1] for b in range(bins)])
+    return out

@@ -1,17 +1,21 @@
-"""The full kinetic equation on a ring, P(x, v, t), on py-pde grids.
+"""The full kinetic equation in phase space, P(x, v, t), on py-pde grids: a ring, or walls.
 
     dP/dt + v dP/dx = (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2 + Q(P, P)
 
 on ``CartesianGrid([[0, L], [-vmax, vmax]], [nx, nv], periodic=[True, False])`` (axis 0 is x,
-axis 1 is v). P is normalised to the number density in phase space: int P dv = n(x).
+axis 1 is v; a ring), or the same grid with ``periodic=[False, False]`` and walls at x = 0 and
+L (:class:`kinetic.spatial.boundary.Boundary`: specular or thermal; given to the PDE, the
+tracker and :func:`phase_space_grid`). P is normalised to the number density in phase space:
+int P dv = n(x).
 
 Pieces (one copy of every kernel, shared with the homogeneous solver):
 
 * py-pde operators ``fpb_bath`` and ``free_streaming``, registered for ``CartesianGrid`` with
   py-pde's backend registry, so ``grid.make_operator("fpb_bath", bc, tau=.., T_F=..)`` and
   ``field.apply_operator(...)`` work like py-pde's own operators. Both impose their boundary
-  conditions themselves (periodic x, zero flux through the v edges), so the ghost cells that
-  py-pde fills are not read; any ``bc`` (e.g. ``"auto_periodic_neumann"``) is accepted.
+  conditions themselves (periodic x or the walls given as ``boundary=``, zero flux through the
+  v edges), so the ghost cells that py-pde fills are not read; any ``bc`` (e.g.
+  ``"auto_periodic_neumann"``) is accepted.
 * :class:`FokkerPlanckBoltzmannPDE`, a ``pde.PDEBase`` with ``evolution_rate`` and
   ``make_evolution_rate``, so py-pde's own solvers can run it (the baseline).
 * :class:`StrangSplittingSolver` (registered as ``"fpb-strang"``): Strang splitting of free
@@ -19,8 +23,8 @@ Pieces (one copy of every kernel, shared with the homogeneous solver):
   step, which is the homogeneous solver's ETD-RK2 step applied to every x cell (bath exact and
   implicit; collisions explicit). Second order; tau imposes no step limit; mass and momentum
   conserved to round-off; positivity kept by rejecting and halving steps.
-* :class:`MomentsTracker`, a py-pde tracker of n(x,t), u(x,t), T(x,t), E(t), W(t) and the
-  energy-balance residual.
+* :class:`MomentsTracker`, a py-pde tracker of n(x,t), u(x,t), T(x,t), q(x,t), E(t), W(t),
+  the heat each wall puts in and the energy-balance residual.
 """
 
 from __future__ import annotations
@@ -40,11 +44,14 @@ from ..homogeneous.solver import DEFAULT_RTOL, HomogeneousSolver
 from ..homogeneous.steady import steady_state
 from ..kernels.bath import bath_coefficients, bath_rows
 from ..kernels.collision import collision_rows
-from ..kernels.transport import stream_rows, streaming_rate_rows
-from ..moments import row_moments
+from ..kernels.transport import streaming_rate_rows
+from ..kernels.walls import streaming_rate_walls
+from ..moments import row_heat_flux, row_moments
 from ..operators import CollisionOperator
 from ..params import SCALE_MAX, SCALE_MIN, ParameterError, Parameters
+from .boundary import RING, Boundary
 from .splitting import AdaptiveSplitting
+from .streaming import Streaming
 
 MIN_NX = 4
 MAX_NX = 2 ** 24
@@ -54,8 +61,8 @@ def velocity_grid_of(grid: pde.CartesianGrid) -> VelocityGrid:
     """The :class:`VelocityGrid` of axis 1 of a phase-space grid (uniform, symmetric)."""
     if not isinstance(grid, pde.CartesianGrid) or grid.dim != 2:
         raise ParameterError("the phase-space grid must be a 2D CartesianGrid (x, v)")
-    if not grid.periodic[0] or grid.periodic[1]:
-        raise ParameterError("the phase-space grid must be periodic in x and not in v")
+    if grid.periodic[1]:
+        raise ParameterError("the phase-space grid must not be periodic in v")
     lo, hi = grid.axes_bounds[1]
     if abs(lo + hi) > 1e-12 * max(abs(lo), abs(hi)):
         raise ParameterError(f"the velocity axis must be symmetric, got [{lo:g}, {hi:g}]")
@@ -64,9 +71,11 @@ def velocity_grid_of(grid: pde.CartesianGrid) -> VelocityGrid:
     return VelocityGrid(grid.shape[1], hi)
 
 
-def phase_space_grid(length: float, nx: int, vgrid: VelocityGrid) -> pde.CartesianGrid:
-    """The (x, v) grid of a ring of ``length`` in ``nx`` cells (length in [1e-30, 1e30],
-    nx an integer in [4, 2^24]) times ``vgrid``."""
+def phase_space_grid(length: float, nx: int, vgrid: VelocityGrid,
+                     boundary: Boundary = RING) -> pde.CartesianGrid:
+    """The (x, v) grid of ``length`` in ``nx`` cells (length in [1e-30, 1e30], nx an integer
+    in [4, 2^24]) times ``vgrid``: periodic in x for a ring (the default ``boundary``), not
+    periodic between walls."""
     try:
         L = float(length)
     except (TypeError, ValueError):
@@ -77,8 +86,27 @@ def phase_space_grid(length: float, nx: int, vgrid: VelocityGrid) -> pde.Cartesi
     n = checked_count("nx", nx, MIN_NX, MAX_NX)
     if not isinstance(vgrid, VelocityGrid):
         raise ParameterError(f"vgrid = {vgrid!r} is invalid; valid: a VelocityGrid")
+    if not isinstance(boundary, Boundary):
+        raise ParameterError(f"boundary = {boundary!r} is invalid; valid: a Boundary")
     return pde.CartesianGrid([[0.0, L], [-vgrid.vmax, vgrid.vmax]], [n, vgrid.nv],
-                             periodic=[True, False])
+                             periodic=[boundary.periodic, False])
+
+
+def check_boundary(grid: pde.CartesianGrid, boundary: Boundary) -> None:
+    """Refuse a boundary that the grid's x axis does not have (periodic for a ring only)."""
+    if not isinstance(boundary, Boundary):
+        raise ParameterError(f"boundary = {boundary!r} is invalid; valid: a Boundary")
+    if bool(grid.periodic[0]) != boundary.periodic:
+        raise ParameterError("the grid is " + ("periodic" if grid.periodic[0] else
+                             "not periodic") + f" in x, the boundary is {boundary.describe()}: "
+                             "make the grid with phase_space_grid(..., boundary)")
+
+
+def streaming_of(grid: pde.CartesianGrid, boundary: Boundary = RING) -> Streaming:
+    """The free streaming of ``grid`` with ``boundary`` (:class:`Streaming`)."""
+    check_boundary(grid, boundary)
+    vg = velocity_grid_of(grid)
+    return Streaming(vg.v, float(grid.discretization[0]), vg.dv, boundary)
 
 
 # ---------------------------------------------------------------- py-pde operator registry
@@ -94,16 +122,26 @@ def _make_bath_operator(grid: pde.CartesianGrid, *, tau: float, T_F: float, back
     return apply
 
 
-def _make_streaming_operator(grid: pde.CartesianGrid, backend=None):
-    """py-pde factory: -v dP/dx, limited upwind finite volumes, periodic in x."""
-    v = velocity_grid_of(grid).v
-    dx = float(grid.discretization[0])
+def _make_streaming_operator(grid: pde.CartesianGrid, *, boundary: Boundary = RING,
+                             backend=None):
+    """py-pde factory: -v dP/dx, limited upwind finite volumes, periodic in x or between the
+    walls of ``boundary``."""
+    st = streaming_of(grid, boundary)
+    v, dx = st.v, st.dx
+    if st.periodic:
+        @numba.njit
+        def apply(arr_full, out, args=None):
+            streaming_rate_rows(np.ascontiguousarray(arr_full[1:-1, 1:-1]), v, dx, out)
+
+        return apply
+    (left, right), (eL, eR) = st.codes, st.emit
 
     @numba.njit
-    def apply(arr_full, out, args=None):
-        streaming_rate_rows(np.ascontiguousarray(arr_full[1:-1, 1:-1]), v, dx, out)
+    def apply_walls(arr_full, out, args=None):
+        streaming_rate_walls(np.ascontiguousarray(arr_full[1:-1, 1:-1]), v, dx, left, right,
+                             eL, eR, out, np.zeros((2, 4)))
 
-    return apply
+    return apply_walls
 
 
 NumpyBackend.register_operator(pde.CartesianGrid, "fpb_bath", _make_bath_operator)
@@ -112,15 +150,21 @@ NumpyBackend.register_operator(pde.CartesianGrid, "free_streaming", _make_stream
 
 # ---------------------------------------------------------------------------- the PDE
 class FokkerPlanckBoltzmannPDE(pde.PDEBase):
-    """dP/dt = -v dP/dx + (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2 + Q(P, P) on (x, v)."""
+    """dP/dt = -v dP/dx + (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2 + Q(P, P) on (x, v), on a ring
+    or between the walls of ``boundary`` (:class:`kinetic.spatial.boundary.Boundary`; the
+    grid must be made with the same boundary, :func:`phase_space_grid`)."""
 
     check_implementation = False
 
-    def __init__(self, params: Parameters, bc="auto_periodic_neumann", parallel: bool = True):
+    def __init__(self, params: Parameters, bc="auto_periodic_neumann", parallel: bool = True,
+                 boundary: Boundary = RING):
         super().__init__()
+        if not isinstance(boundary, Boundary):
+            raise ParameterError(f"boundary = {boundary!r} is invalid; valid: a Boundary")
         self.params = params
         self.bc = bc
         self.parallel = parallel
+        self.boundary = boundary
         self._cache: dict = {}
 
     def _parts(self, grid: pde.CartesianGrid) -> dict:
@@ -129,6 +173,7 @@ class FokkerPlanckBoltzmannPDE(pde.PDEBase):
             vg = velocity_grid_of(grid)
             self._cache[key] = {
                 "vgrid": vg, "dx": grid.discretization[0],
+                "streaming": streaming_of(grid, self.boundary),
                 "collision": CollisionOperator(self.params, vg, parallel=self.parallel),
                 "bath": bath_coefficients(vg.v, self.params.T_F, self.params.tau)}
         return self._cache[key]
@@ -137,7 +182,7 @@ class FokkerPlanckBoltzmannPDE(pde.PDEBase):
         """The right-hand side, through py-pde's operator machinery."""
         grid = state.grid
         parts = self._parts(grid)
-        rate = state.apply_operator("free_streaming", self.bc)
+        rate = state.apply_operator("free_streaming", self.bc, boundary=self.boundary)
         if not self.params.free_cooling:
             rate += state.apply_operator("fpb_bath", self.bc, tau=self.params.tau,
                                          T_F=self.params.T_F)
@@ -153,13 +198,19 @@ class FokkerPlanckBoltzmannPDE(pde.PDEBase):
         lower, diag, upper = parts["bath"]
         rate, active, hi_off, hi_w, lo_off, lo_w = parts["collision"].tables
         with_bath = not self.params.free_cooling
+        st = parts["streaming"]
+        ring = st.periodic
+        (left, right), (eL, eR) = ((0, 0), (v, v)) if ring else (st.codes, st.emit)
 
         @numba.njit
         def rhs(state_data, t=0.0):
             data = np.ascontiguousarray(state_data)
             out = np.empty_like(data)
             tmp = np.empty_like(data)
-            streaming_rate_rows(data, v, dx, out)
+            if ring:
+                streaming_rate_rows(data, v, dx, out)
+            else:
+                streaming_rate_walls(data, v, dx, left, right, eL, eR, out, np.zeros((2, 4)))
             if with_bath:
                 bath_rows(data, lower, diag, upper, tmp)
                 out += tmp
@@ -225,6 +276,7 @@ class StrangSplittingSolver(SolverBase):
                                   parallel=self.pde.parallel, scaled_cooling=False)
         local.extend = False
         half_shift = 0.5 * dt * vg.v / dx
+        stream = self.pde._parts(grid)["streaming"]
         info = self.info
         counts = {"steps": 0, "rejected": 0, "extensions": 0}
         local_state = {"level": info["local_level"], "error_sum": 0.0, "warned": 0.0,
@@ -251,9 +303,9 @@ class StrangSplittingSolver(SolverBase):
             # exponential-matrix products competes with them (measured: 1.6x slower)
             with threadpool_limits(1, user_api="blas"):
                 for k in range(steps):
-                    stream_rows(P, half_shift, buf)
+                    stream(P, half_shift, buf)
                     P = local_step(buf, t_start + k * dt)
-                    stream_rows(P, half_shift, buf)
+                    stream(P, half_shift, buf)
                     P, buf = buf, P
             state_data[...] = P
             info["steps"] += steps
@@ -299,7 +351,8 @@ class StrangSplittingSolver(SolverBase):
         controller = AdaptiveSplitting(
             local_step, vg.v, dx, vg.dv, self.rtol, state=info["splitting"],
             cfl_step=dx / vg.vmax,
-            exact=params.r == 1.0 and params.free_cooling)
+            exact=params.r == 1.0 and params.free_cooling,
+            stream=self.pde._parts(grid)["streaming"])
         info["splitting"] = controller.state
 
         def stepper(state_data: np.ndarray, t_start: float, t_end: float) -> float:
@@ -337,19 +390,30 @@ def default_dt(params: Parameters, grid: pde.CartesianGrid, P: np.ndarray | None
 
 # ------------------------------------------------------------------------- tracker
 class MomentsTracker(TrackerBase):
-    """Records n(x,t), u(x,t), T(x,t), E(t) and W(t) per particle, and the global energy
-    balance residual dE/dt - [(T_F - 2E)/tau - W] (dE/dt of the discrete right-hand side;
-    free streaming conserves the total energy exactly)."""
+    """Records n(x,t), u(x,t), T(x,t) and the heat flux q(x,t) per x cell, E(t) and W(t) per
+    particle, the heat that each wall puts in per particle and unit time (``wall_heat_left``,
+    ``wall_heat_right``; zero on a ring and at a specular wall), and the global energy-balance
+    residual
 
-    def __init__(self, params: Parameters, interrupts=1):
+        dE/dt - [(T_F - 2E)/tau + wall heat - W]
+
+    with dE/dt of the discrete right-hand side (free streaming conserves the energy of a ring
+    exactly; between walls its energy rate is the walls' heat, from the same boundary fluxes).
+    Pass the run's ``boundary`` (:class:`kinetic.spatial.boundary.Boundary`)."""
+
+    def __init__(self, params: Parameters, interrupts=1, boundary: Boundary = RING):
         super().__init__(interrupts=interrupts)
         self.params = params
+        self.boundary = boundary
         self.times: list[float] = []
         self.density: list[np.ndarray] = []
         self.velocity: list[np.ndarray] = []
         self.temperature: list[np.ndarray] = []
+        self.heat_flux: list[np.ndarray] = []
         self.energy: list[float] = []
         self.dissipation: list[float] = []
+        self.wall_heat_left: list[float] = []
+        self.wall_heat_right: list[float] = []
         self.energy_balance_residual: list[float] = []
         self._ops: dict = {}
 
@@ -359,6 +423,7 @@ class MomentsTracker(TrackerBase):
         if "coll" not in self._ops:
             self._ops["coll"] = CollisionOperator(self.params, vg)
             self._ops["bath"] = bath_coefficients(vg.v, self.params.T_F, self.params.tau)
+            self._ops["streaming"] = streaming_of(grid, self.boundary)
         P = field.data
         m = row_moments(P, vg.v)
         dx = grid.discretization[0]
@@ -370,33 +435,54 @@ class MomentsTracker(TrackerBase):
             tmp = np.empty_like(rate)
             bath_rows(np.ascontiguousarray(P), *self._ops["bath"], tmp)
             rate += tmp
+        heat = {"heat_left": 0.0, "heat_right": 0.0}
+        if not self.boundary.periodic:
+            st = self._ops["streaming"]
+            rate += st.rate(P)
+            heat = st.wall_fluxes(P)
         dEdt = float((0.5 * vg.v ** 2 * rate).sum() * vg.dv * dx / N)
         bath = 0.0 if self.params.free_cooling else (self.params.T_F - 2 * E) / self.params.tau
+        walls = (heat["heat_left"] + heat["heat_right"]) / N
         self.times.append(float(t))
         self.density.append(m["density"])
         self.velocity.append(m["velocity"])
         self.temperature.append(m["temperature"])
+        self.heat_flux.append(row_heat_flux(P, vg.v, m["velocity"]))
         self.energy.append(E)
         self.dissipation.append(W)
-        self.energy_balance_residual.append(dEdt - (bath - W))
+        self.wall_heat_left.append(heat["heat_left"] / N)
+        self.wall_heat_right.append(heat["heat_right"] / N)
+        self.energy_balance_residual.append(dEdt - (bath + walls - W))
 
     def series(self) -> dict[str, np.ndarray]:
         return {"t": np.asarray(self.times), "density": np.asarray(self.density),
                 "velocity": np.asarray(self.velocity),
                 "temperature": np.asarray(self.temperature),
+                "heat_flux": np.asarray(self.heat_flux),
                 "energy": np.asarray(self.energy), "dissipation": np.asarray(self.dissipation),
+                "wall_heat_left": np.asarray(self.wall_heat_left),
+                "wall_heat_right": np.asarray(self.wall_heat_right),
                 "energy_balance_residual": np.asarray(self.energy_balance_residual)}
 
 
 # ------------------------------------------------------------------------- initial states
 def homogeneous_initial_state(params: Parameters, grid: pde.CartesianGrid, *,
                               mode: int | None = None, amplitude: float = 0.0,
-                              random: float | None = None, seed: int = 0) -> pde.ScalarField:
-    """The homogeneous steady state (Newton) times a density perturbation 1 + A sin(2 pi m x/L)
-    or 1 + eps xi(x) (xi uniform in [-1, 1], zero mean, from ``seed``). The total number of
-    particles is that of the unperturbed state."""
+                              random: float | None = None, seed: int = 0,
+                              temperature: float | None = None) -> pde.ScalarField:
+    """A uniform state times a density perturbation 1 + A sin(2 pi m x/L) (m an integer in
+    [1, nx/2): a higher mode would alias on the grid) or 1 + eps xi(x) (xi uniform in [-1, 1],
+    zero mean, from ``seed``). The uniform state is the Gaussian at ``temperature`` if it is
+    given, else the homogeneous steady state (Newton; the Gaussian at T_F without a bath). The
+    total number of particles is that of the unperturbed state."""
     vg = velocity_grid_of(grid)
-    if params.free_cooling:
+    if temperature is not None:
+        T0 = float(temperature)
+        if not (T0 > 0 and math.isfinite(T0)):
+            raise ParameterError(f"temperature = {temperature!r} is invalid; valid range "
+                                 "(0, inf)")
+        Pv = vg.gaussian(params.density, T0)
+    elif params.free_cooling:
         Pv = vg.gaussian(params.density, params.T_F)
     else:
         Pv = steady_state(params, vg).P
@@ -404,8 +490,11 @@ def homogeneous_initial_state(params: Parameters, grid: pde.CartesianGrid, *,
     L = grid.axes_bounds[0][1] - grid.axes_bounds[0][0]
     profile = np.ones_like(x)
     if mode is not None:
-        if isinstance(mode, bool) or int(mode) != mode or mode < 1:
-            raise ParameterError(f"perturbation mode = {mode!r} is invalid; valid: integer >= 1")
+        highest = (x.size + 1) // 2 - 1
+        if isinstance(mode, bool) or int(mode) != mode or not 1 <= mode <= highest:
+            raise ParameterError(f"perturbation mode = {mode!r} is invalid; valid: integer in "
+                                 f"[1, {highest}] (below nx/2 = {x.size / 2:g}: a higher mode "
+                                 "aliases on the x grid)")
         profile = profile + amplitude * np.sin(2 * np.pi * int(mode) * x / L)
     if random is not None:
         xi = np.random.default_rng(seed).uniform(-1.0, 1.0, x.size)
@@ -418,12 +507,12 @@ def homogeneous_initial_state(params: Parameters, grid: pde.CartesianGrid, *,
 
 def solve(params: Parameters, state: pde.ScalarField, t_end: float, *, dt: float | None = None,
           trackers=None, cfl: float = 0.5, rtol: float = DEFAULT_RTOL,
-          transport: str = "explicit") -> pde.ScalarField:
+          transport: str = "explicit", boundary: Boundary = RING) -> pde.ScalarField:
     """Run :class:`StrangSplittingSolver` with py-pde's Controller and the given trackers
     (``rtol`` bounds the splitting error and the local step's error; with
     ``transport="explicit"`` the fixed step is ``dt``, by default the CFL step bounded by
-    ``cfl``)."""
-    eq = FokkerPlanckBoltzmannPDE(params)
+    ``cfl``). ``boundary``: the walls (the grid must have them, :func:`phase_space_grid`)."""
+    eq = FokkerPlanckBoltzmannPDE(params, boundary=boundary)
     if dt is None:
         dt = default_dt(params, state.grid, state.data, cfl)
     solver = StrangSplittingSolver(eq, rtol=rtol, transport=transport)

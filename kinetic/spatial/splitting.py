@@ -106,12 +106,16 @@ class AdaptiveSplitting:
     max_frequency : ``nu_max(P)``, the largest collision loss frequency of a state (0 if
         there are no collisions).
     rtol : the splitting error accepted per step (norm above).
+    stream : ``stream(P, shift, out)``, the free streaming by ``shift`` cells per column
+        (default :func:`~kinetic.kernels.transport.stream_rows`, a ring; walls:
+        :class:`kinetic.spatial.streaming.Streaming`).
     """
 
     def __init__(self, local_step: Callable, v: np.ndarray, dx: float, dv: float, rtol: float,
                  state: dict | None = None, cfl_step: float = 0.0, exact: bool = False,
-                 on_accept: Callable | None = None):
+                 on_accept: Callable | None = None, stream: Callable = stream_rows):
         self.local_step = local_step
+        self.stream = stream
         self.on_accept = on_accept
         self._token = None
         self.cfl_step = cfl_step
@@ -134,13 +138,13 @@ class AdaptiveSplitting:
             self._buf = np.empty_like(P)
         half = 0.5 * h * self.v / self.dx
         buf = self._buf
-        stream_rows(P, half, buf)
+        self.stream(P, half, buf)
         Q = self.local_step(buf, h, self.state)
         self._token = None
         if isinstance(Q, tuple):
             Q, self._token = Q
         out = np.empty_like(P)
-        stream_rows(np.ascontiguousarray(Q), half, out)
+        self.stream(np.ascontiguousarray(Q), half, out)
         return out
 
     def advance(self, P: np.ndarray, segment: float) -> np.ndarray:

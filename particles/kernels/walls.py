@@ -1,10 +1,12 @@
-"""Event-driven MD of the Du-Li-Kadanoff walls model (PRL 74, 1268 (1995)).
+"""Event-driven MD of the Du-Li-Kadanoff walls model (PRL 74, 1268 (1995)), and of the same
+gas between two thermal walls (Pasini and Cordero, PRE 63, 041302 (2001)).
 
-N inelastic point particles on [0, L], no bulk bath: the wall at x = 0 reflects elastically, the
-wall at x = L is thermal at temperature T: a particle hitting it leaves with v = -|w|, |w| drawn
-from the flux-weighted distribution |w| exp(-w^2/2T)/T (so |w| = sqrt(-2 T ln U)). Same collision
-rule and collapse regularisation (elastic below |g| = delta) as the ring. Heap items: pairs
-0..N-2, N-1 = the left wall, N = the right wall.
+N inelastic point particles on [0, L], no bulk bath. The wall at x = L is thermal at temperature
+T: a particle hitting it leaves with v = -|w|, |w| drawn from the flux-weighted distribution
+|w| exp(-w^2/2T)/T (so |w| = sqrt(-2 T ln U)). The wall at x = 0 reflects elastically
+(``T_left = 0``) or is thermal at ``T_left`` > 0 in the same way. Same collision rule and
+collapse regularisation (elastic below |g| = delta) as the ring. Heap items: pairs 0..N-2,
+N-1 = the left wall, N = the right wall.
 """
 
 import math
@@ -42,10 +44,11 @@ def _event_time(item, now, x, v, tl, L):
 
 
 @njit(cache=True)
-def walls_chunk(x, v, L, r, delta, T, t0, t1, seed, max_events, stats):
+def walls_chunk(x, v, L, r, delta, T, t0, t1, seed, max_events, stats, T_left=0.0):
     """Advance from t0 to t1. stats (accumulated): [0] collisions, [1] energy dissipated,
-    [2] time integral of E = sum v^2/2, [3] energy injected by the thermal wall, [4] wall hits.
-    Returns 0, or 1 when more than ``max_events`` events happened (collapse)."""
+    [2] time integral of E = sum v^2/2, [3] energy injected by the walls (both), [4] hits of
+    the wall at L, [5] energy injected by the wall at 0 (0 if it is elastic), [6] hits of the
+    wall at 0. Returns 0, or 1 when more than ``max_events`` events happened (collapse)."""
     state = seed_state(seed)
     n = x.shape[0]
     m = n + 1
@@ -77,7 +80,16 @@ def walls_chunk(x, v, L, r, delta, T, t0, t1, seed, max_events, stats):
             tl[k] = tc
             if item == n - 1:
                 x[k] = 0.0
-                v[k] = -v[k]
+                stats[6] += 1
+                if T_left > 0.0:
+                    w = math.sqrt(-2.0 * T_left * math.log(1.0 - uniform(state)))
+                    gain = 0.5 * (w * w - v[k] * v[k])
+                    stats[3] += gain
+                    stats[5] += gain
+                    energy += gain
+                    v[k] = w
+                else:
+                    v[k] = -v[k]
             else:
                 x[k] = L
                 w = -math.sqrt(-2.0 * T * math.log(1.0 - uniform(state)))
