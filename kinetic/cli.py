@@ -486,7 +486,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         cfg.rtol = args.rtol
     out = check_writable(args.out or cfg.output)
     check_memory(cfg.grid.nv)
-    if cfg.phase_space and cfg.params.free_cooling:
+    if cfg.phase_space and cfg.params.free_cooling and not cfg.walls:
         return _cmd_phase_cooling(args, cfg, out)
     if cfg.phase_space:
         return _cmd_phase_space(args, cfg, out)
@@ -555,11 +555,24 @@ def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
                                      not args.no_progress and sys.stderr.isatty()))
     if args.json:
         print(json.dumps(summary))
+    elif summary["boundary"]["left"] != "periodic":
+        steady = summary.get("steady")
+        state = "" if steady is None else (
+            f" (steady state {'reached' if steady['reached'] else 'NOT reached'}: change "
+            f"per unit time {steady['residual']:.2g}, tolerance {steady['tolerance']:g})")
+        errors = "" if "energy_error" not in summary else \
+            f" ± {summary['energy_error']:.2g} (grid)"
+        print(f"run between walls to t = {summary['t']:g}{state} on {summary['nx']} x "
+              f"{summary['nv']} cells: E = {summary['energy']:.6g}{errors}, W = "
+              f"{summary['dissipation']:.6g}, wall heat {summary['wall_heat_left']:.6g} "
+              f"(x = 0) + {summary['wall_heat_right']:.6g} (x = L) per particle; heat balance "
+              f"{summary['heat_balance']}; wrote {out} and PNGs")
     else:
         print(f"phase-space run to t = {summary['t']:g} on {summary['nx']} x {summary['nv']} "
               f"cells: mode-1 density amplitude {summary['mode1_amplitude']}, energy balance "
               f"residual {summary['energy_balance_residual']:.3g}; wrote {out} and PNGs")
-    return 0
+    steady = summary.get("steady")
+    return 1 if steady is not None and not steady["reached"] else 0
 
 
 def _cmd_phase_cooling(args: argparse.Namespace, cfg, out) -> int:

@@ -58,7 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
                  "of Puglisi et al., PRL 81, 3848 (1998): ring MD, walls model, DSMC.")
     sub = ap.add_subparsers(dest="model", required=True, parser_class=_Parser)
     for name, hlp in (("ring", "event-driven MD on the ring with the Langevin bath"),
-                      ("walls", "Du-Li-Kadanoff walls model (elastic + thermal wall)"),
+                      ("walls", "Du-Li-Kadanoff walls model (elastic or thermal wall at 0, "
+                                "thermal wall at L)"),
                       ("dsmc", "the paper's Bird-like DSMC (1D ring, homogeneous, 2D)")):
         s = sub.add_parser(name, help=hlp)
         s.add_argument("--n", type=_i, default=200, help="number of particles (>= 2)")
@@ -102,6 +103,11 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "walls":
             s.add_argument("--max-events", type=_i, default=None,
                            help="events per sampling interval that stop the run")
+            s.add_argument("--left", default="specular",
+                           help="the wall at x = 0: specular (elastic, the default) or thermal")
+            s.add_argument("--left-temperature", type=_f, default=None,
+                           help="temperature of a thermal wall at x = 0 (the wall at L is at "
+                           "--tf)")
         if name == "dsmc":
             s.add_argument("--mode", default="1d", help="1d, homogeneous or 2d")
             s.add_argument("--homogeneous", action="store_true", help="same as --mode homogeneous")
@@ -110,6 +116,15 @@ def build_parser() -> argparse.ArgumentParser:
                            help="collision-rate prefactor (1 for point particles)")
             s.add_argument("--dt", type=_f, default=None, help="DSMC time step (< tau)")
             s.add_argument("--l", type=_f, default=None, help="collision range")
+            s.add_argument("--left", default="periodic",
+                           help="1d: the boundary at x = 0: periodic (the ring, the default), "
+                           "specular or thermal (walls need --right too)")
+            s.add_argument("--right", default="periodic",
+                           help="1d: the boundary at x = L: periodic, specular or thermal")
+            s.add_argument("--left-temperature", type=_f, default=None,
+                           help="temperature of a thermal wall at x = 0")
+            s.add_argument("--right-temperature", type=_f, default=None,
+                           help="temperature of a thermal wall at x = L")
             s.add_argument("--rescale", action="store_true",
                            help="free cooling (--tau inf, homogeneous or 1d): dilate the "
                            "velocities back to the variance T_F after every step (samples the "
@@ -124,10 +139,13 @@ def make_params(a: argparse.Namespace):
                               bath_substeps=a.bath_substeps, max_collisions=a.max_collisions,
                               **common)
     if a.model == "walls":
-        return WallsParameters(T=a.tf, delta=a.delta, max_events=a.max_events, **common)
+        return WallsParameters(T=a.tf, delta=a.delta, max_events=a.max_events, left=a.left,
+                               T_left=a.left_temperature, **common)
     mode = "homogeneous" if a.homogeneous else a.mode
     return DSMCParameters(tau=a.tau, T_F=a.tf, Lambda=a.Lambda, kernel=a.kernel, mode=mode,
-                          dt=a.dt, l=a.l, rescale=a.rescale, **common)
+                          dt=a.dt, l=a.l, rescale=a.rescale, left=a.left, right=a.right,
+                          left_temperature=a.left_temperature,
+                          right_temperature=a.right_temperature, **common)
 
 
 #: the largest run accepted: particle-time units (N t_end), steps (t_end / dt) and records
@@ -230,7 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         print(json.dumps(summary))
     else:
-        keys = ("temperature", "kurtosis", "energy", "dissipation", "energy_balance_residual",
+        keys = ("temperature", "kurtosis", "energy", "dissipation", "injection_left",
+                "injection_right", "energy_balance_residual",
                 "collision_rate_resolved", "collision_rate_per_particle",
                 "grazing_collision_fraction", "scaled_time", "temperature_over_haff",
                 "cooling_exponent", "clustering_onset_t", "d2", "collisions",

@@ -24,6 +24,11 @@
                                                default: a fixed step within the CFL bound
                                                vmax dt/dx <= 1) or "shift" (any CFL, the
                                                steps set by rtol, kinetic.spatial.splitting))
+    [boundary] left, right, left_temperature, (phase space only: walls at x = 0 and L,
+               right_temperature               "specular" or "thermal" (at its temperature);
+                                               no [boundary] table: a ring. Runs in real time
+                                               t, with or without the bath; [run] steady_tol
+                                               stops at the steady state)
     [output]   file, interval, snapshots,     (HDF5 path; time between records/checkpoints;
                grid_errors                     phase space: P(x, v) stored every `snapshots`
                                                records, chunked and compressed; grid_errors:
@@ -34,6 +39,13 @@
 Phase-space free cooling (tau = inf with nx and length, :mod:`kinetic.spatial.cooling_run`)
 runs in the scaled time s = int Lambda n v0 dt: ``[run] s_end`` instead of t_end, the interval
 in s, shift transport only; ``[initial] temperature`` is the ring's initial temperature.
+
+Between walls (``[boundary]``, :mod:`kinetic.spatial.boundary`) a run starts from the uniform
+Gaussian at ``[initial] temperature`` (default: the homogeneous steady state with a bath, the
+mean of the walls' temperatures without one) or from ``restart``, and ``[run] steady_tol`` (the
+relative change of P per unit time between two records, L1 norm) ends it at the steady state.
+The default velocity range holds the Gaussian of the hottest of the walls, the bath and the
+initial state to 1e-14 of its peak.
 
 Unknown sections or keys are rejected with the list of valid ones.
 """
@@ -47,6 +59,7 @@ from pathlib import Path
 
 from ..grid import VelocityGrid
 from ..params import ParameterError, Parameters
+from ..spatial.boundary import RING, Boundary
 
 SCHEMA: dict[str, dict[str, type | tuple]] = {
     "physics": {"r": (int, float), "tau": (int, float, str), "T_F": (int, float),
@@ -54,8 +67,11 @@ SCHEMA: dict[str, dict[str, type | tuple]] = {
     "grid": {"nv": int, "vmax": (int, float), "nx": int, "length": (int, float)},
     "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
     "run": {"t_end": (int, float), "s_end": (int, float), "dt": (int, float), "rtol": (int, float),
-            "tail_tol": (int, float), "nv_max": int, "cfl": (int, float), "transport": str},
+            "tail_tol": (int, float), "nv_max": int, "cfl": (int, float), "transport": str,
+            "steady_tol": (int, float)},
     "output": {"file": str, "interval": (int, float), "snapshots": int, "grid_errors": bool},
+    "boundary": {"left": str, "right": str, "left_temperature": (int, float),
+                 "right_temperature": (int, float)},
 }
 
 
@@ -89,10 +105,16 @@ class RunConfig:
     transport: str = "explicit"
     snapshots: int | None = None
     grid_errors: bool | None = None
+    boundary: Boundary = RING
+    steady_tol: float | None = None
 
     @property
     def phase_space(self) -> bool:
         return self.nx is not None
+
+    @property
+    def walls(self) -> bool:
+        return not self.boundary.periodic
 
 
 def parse_config(path: str | Path) -> RunConfig:
@@ -124,6 +146,17 @@ def parse_config(path: str | Path) -> RunConfig:
             want = SCHEMA[section][key]
             if (want is bool) != isinstance(value, bool) or not isinstance(value, want):
                 raise ConfigError(f"{p}: [{section}] {key} = {value!r} has the wrong type")
+    boundary = RING
+    if "boundary" in data:
+        if "nx" not in data.get("grid", {}):
+            raise ConfigError(f"{p}: [boundary] is for phase-space runs ([grid] nx, length)")
+        try:
+            boundary = Boundary(**data["boundary"])
+        except ParameterError as exc:
+            raise ConfigError(f"{p}: [boundary] {exc}") from None
+        if boundary.periodic:
+            boundary = RING
+    walls = not boundary.periodic
     phys = dict(data.get("physics", {}))
     tau = phys.get("tau", 100.0)
     if isinstance(tau, str):
@@ -141,7 +174,15 @@ def parse_config(path: str | Path) -> RunConfig:
             raise ParameterError(f"[initial] temperature = {T0!r} is invalid; valid range "
                                  "(0, inf)")
         vmax = grid_cfg.get("vmax")
-        if params.free_cooling:
+        if walls:
+            if vmax is None:    # the hottest Gaussian the run meets, to 1e-14 of its peak
+                hottest = max(boundary.temperatures() + ([T0] if T0 is not None else []) +
+                              ([] if params.free_cooling else [params.T_F]))
+                vmax = math.sqrt(2 * hottest * 14 * math.log(10))
+                if not params.free_cooling:
+                    vmax = max(vmax, params.expected_vmax())
+            grid = VelocityGrid.for_parameters(params, grid_cfg.get("nv"), vmax)
+        elif params.free_cooling:
             from ..homogeneous.cooling import scaled_grid
 
             grid = scaled_grid(params, grid_cfg.get("nv"), vmax)
@@ -155,8 +196,12 @@ def parse_config(path: str | Path) -> RunConfig:
         raise ConfigError(f"{p}: {exc}") from None
     run = data.get("run", {})
     # free cooling in phase space runs in the scaled time s (kinetic.spatial.cooling_run)
-    end_key = "s_end" if params.free_cooling and "nx" in data.get("grid", {}) else "t_end"
+    end_key = "s_end" if params.free_cooling and "nx" in data.get("grid", {}) and not walls \
+        else "t_end"
     other = "t_end" if end_key == "s_end" else "s_end"
+    if walls and "s_end" in run:
+        raise ConfigError(f"{p}: [run] s_end is for free cooling on a ring; between walls a "
+                          "run is in real time: give [run] t_end")
     if other in run:
         raise ConfigError(f"{p}: [run] {other} is not for this run: " + (
             "phase-space free cooling runs in the scaled time s, give [run] s_end"
@@ -186,6 +231,14 @@ def parse_config(path: str | Path) -> RunConfig:
                           "explicit, shift")
     if "transport" in run and "nx" not in data.get("grid", {}):
         raise ConfigError(f"{p}: [run] transport is for phase-space runs ([grid] nx, length)")
+    steady_tol = run.get("steady_tol")
+    if steady_tol is not None:
+        if not (0 < steady_tol < 1) or not math.isfinite(steady_tol):
+            raise ConfigError(f"{p}: [run] steady_tol = {steady_tol!r} is invalid; valid range "
+                              "(0, 1) (the relative change of P per unit time between records)")
+        if "nx" not in data.get("grid", {}) or end_key == "s_end":
+            raise ConfigError(f"{p}: [run] steady_tol is for phase-space runs in real time "
+                              "([grid] nx, length; with walls, or with a bath)")
     rtol = float(run.get("rtol", 1e-4))
     if not (0 < rtol < 1):
         raise ConfigError(f"{p}: [run] rtol = {rtol!r} is invalid; valid range (0, 1)")
@@ -239,7 +292,7 @@ def parse_config(path: str | Path) -> RunConfig:
             if key == "seed" and not 0 <= value < 2 ** 63:
                 raise ConfigError(f"{p}: [initial] perturbation seed = {value!r} is invalid; "
                                   "valid: an integer in [0, 2^63)")
-        if params.free_cooling:
+        if params.free_cooling and not walls:
             for section, key, why in (
                     ("run", "dt", "its steps follow rtol"), ("run", "cfl", "its steps follow rtol"),
                     ("output", "snapshots", "it stores f(x, c) at the last record only"),
@@ -256,12 +309,17 @@ def parse_config(path: str | Path) -> RunConfig:
             if params.r == 1.0:
                 raise ConfigError(f"{p}: r = 1 does not cool; phase-space free cooling needs "
                                   "r < 1")
-        elif "temperature" in init:
-            raise ConfigError(f"{p}: [initial] temperature is for homogeneous runs; a "
-                              "phase-space run starts from the homogeneous steady state")
+        elif "temperature" in init and not walls:
+            raise ConfigError(f"{p}: [initial] temperature is for homogeneous runs and runs "
+                              "between walls; a phase-space run on a ring starts from the "
+                              "homogeneous steady state")
+        if walls and ("flow" in pert or "band" in pert):
+            raise ConfigError(f"{p}: [initial] perturbation flow and band are for free cooling "
+                              "on a ring")
     elif "perturbation" in init or "restart" in init:
         raise ConfigError(f"{p}: [initial] perturbation/restart need [grid] nx and length")
     return RunConfig(params, grid, t_end, None if dt is None else float(dt), cfl, T0,
                      str(out.get("file", p.with_suffix(".h5").name)), interval, text,
                      gc.get("nx"), None if "length" not in gc else float(gc["length"]), init,
-                     rtol, tail_tol, nv_max, transport, snapshots, grid_errors)
+                     rtol, tail_tol, nv_max, transport, snapshots, grid_errors, boundary,
+                     None if steady_tol is None else float(steady_tol))

@@ -21,8 +21,9 @@ The x estimate is made at nv/2 (errors in x and v add to leading order, so the x
 not depend on nv at that order); this makes the two companions cost about 1/4 + 1/8 of the run.
 
 The companions start from the run's initial density profile n0(x) (pair-averaged for nx/2)
-times the homogeneous steady state of their own velocity grid, which is how every configured
-initial state is built, so they are the same case on a coarser grid. A run from a ``restart``
+times the homogeneous steady state of their own velocity grid (or the Gaussian at the run's
+initial temperature, between walls), which is how every configured initial state is built, so
+they are the same case on a coarser grid, with the same walls. A run from a ``restart``
 file keeps only the restart's density profile this way (its velocity structure is not carried
 to the companions), and the summary says so.
 """
@@ -37,6 +38,7 @@ import pde
 from ..grid import VelocityGrid
 from ..homogeneous.steady import steady_state
 from ..params import ParameterError, Parameters
+from .boundary import RING, Boundary
 from .phase_space import (
     FokkerPlanckBoltzmannPDE,
     MomentsTracker,
@@ -56,7 +58,8 @@ def restrict_pairs(a: np.ndarray) -> np.ndarray:
     return 0.5 * (a[..., 0::2] + a[..., 1::2])
 
 
-def companion_grids(grid: pde.CartesianGrid) -> tuple[pde.CartesianGrid, pde.CartesianGrid]:
+def companion_grids(grid: pde.CartesianGrid, boundary: Boundary = RING
+                    ) -> tuple[pde.CartesianGrid, pde.CartesianGrid]:
     """The (nx, nv/2) and (nx/2, nv/2) grids of a run on ``grid``; ParameterError if they do
     not exist (odd counts, fewer than 16 velocity or 4 x cells)."""
     nx, nv = grid.shape
@@ -66,29 +69,34 @@ def companion_grids(grid: pde.CartesianGrid) -> tuple[pde.CartesianGrid, pde.Car
     vg = velocity_grid_of(grid)
     length = float(grid.axes_bounds[0][1] - grid.axes_bounds[0][0])
     coarse_v = VelocityGrid(nv // 2, vg.vmax)
-    return (phase_space_grid(length, nx, coarse_v), phase_space_grid(length, nx // 2, coarse_v))
+    return (phase_space_grid(length, nx, coarse_v, boundary),
+            phase_space_grid(length, nx // 2, coarse_v, boundary))
 
 
-def companion_state(params: Parameters, profile: np.ndarray,
-                    grid: pde.CartesianGrid) -> pde.ScalarField:
-    """profile(x) (relative density, mean 1, on ``grid``'s x cells) times the homogeneous
-    steady state of ``grid``'s velocity grid (a Gaussian at T_F without a bath)."""
+def companion_state(params: Parameters, profile: np.ndarray, grid: pde.CartesianGrid,
+                    temperature: float | None = None) -> pde.ScalarField:
+    """profile(x) (relative density, mean 1, on ``grid``'s x cells) times the Gaussian at
+    ``temperature``, or the homogeneous steady state of ``grid``'s velocity grid (a Gaussian
+    at T_F without a bath)."""
     vg = velocity_grid_of(grid)
-    Pv = vg.gaussian(params.density, params.T_F) if params.free_cooling else \
-        steady_state(params, vg).P
+    if temperature is not None:
+        Pv = vg.gaussian(params.density, temperature)
+    else:
+        Pv = vg.gaussian(params.density, params.T_F) if params.free_cooling else \
+            steady_state(params, vg).P
     return pde.ScalarField(grid, profile[:, None] * Pv[None, :])
 
 
 def run_companion(params: Parameters, state: pde.ScalarField, t_end: float, interval: float,
                   rtol: float, transport: str, dt: float | None = None,
-                  cfl: float = 0.5) -> dict[str, np.ndarray]:
+                  cfl: float = 0.5, boundary: Boundary = RING) -> dict[str, np.ndarray]:
     """The companion's records (t, density per x cell, energy and dissipation per particle).
     ``dt`` and ``cfl`` as the run's ([run] dt, cfl; explicit transport): a given dt is used
     as it is (the CFL condition of the coarser grids is looser), the default is the
     companion's own CFL step, so the x companion refines at a fixed Courant number."""
-    tracker = MomentsTracker(params, interrupts=interval)
-    solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(params), rtol=rtol,
-                                   transport=transport)
+    tracker = MomentsTracker(params, interrupts=interval, boundary=boundary)
+    solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(params, boundary=boundary),
+                                   rtol=rtol, transport=transport)
     if dt is None:
         dt = default_dt(params, state.grid, state.data, cfl)
     dt = interval / math.ceil(interval / dt * (1 - 1e-12))
@@ -122,12 +130,14 @@ def grid_error_series(run: dict, fine_v: dict, coarse: dict) -> dict[str, np.nda
 def estimate_grid_errors(params: Parameters, grid: pde.CartesianGrid, profile: np.ndarray,
                          run: dict, t_end: float, interval: float, rtol: float,
                          transport: str, dt: float | None = None,
-                         cfl: float = 0.5) -> dict[str, np.ndarray]:
+                         cfl: float = 0.5, boundary: Boundary = RING,
+                         temperature: float | None = None) -> dict[str, np.ndarray]:
     """Run both companions from the initial density ``profile`` (relative, on the run's x
     cells) to ``t_end`` and return :func:`grid_error_series` against the run's records."""
-    grid_v, grid_xv = companion_grids(grid)
-    fine_v = run_companion(params, companion_state(params, profile, grid_v), t_end, interval,
-                           rtol, transport, dt, cfl)
-    coarse = run_companion(params, companion_state(params, restrict_pairs(profile), grid_xv),
-                           t_end, interval, rtol, transport, dt, cfl)
+    grid_v, grid_xv = companion_grids(grid, boundary)
+    fine_v = run_companion(params, companion_state(params, profile, grid_v, temperature), t_end,
+                           interval, rtol, transport, dt, cfl, boundary)
+    coarse = run_companion(params, companion_state(params, restrict_pairs(profile), grid_xv,
+                                                   temperature),
+                           t_end, interval, rtol, transport, dt, cfl, boundary)
     return grid_error_series(run, fine_v, coarse)

@@ -50,6 +50,7 @@ from ..moments import row_heat_flux, row_moments
 from ..operators import CollisionOperator
 from ..params import SCALE_MAX, SCALE_MIN, ParameterError, Parameters
 from .boundary import RING, Boundary
+from .resolution import resolution
 from .splitting import AdaptiveSplitting
 from .streaming import Streaming
 
@@ -392,8 +393,9 @@ def default_dt(params: Parameters, grid: pde.CartesianGrid, P: np.ndarray | None
 class MomentsTracker(TrackerBase):
     """Records n(x,t), u(x,t), T(x,t) and the heat flux q(x,t) per x cell, E(t) and W(t) per
     particle, the heat that each wall puts in per particle and unit time (``wall_heat_left``,
-    ``wall_heat_right``; zero on a ring and at a specular wall), and the global energy-balance
-    residual
+    ``wall_heat_right``; zero on a ring and at a specular wall), what the grid resolves
+    (:func:`kinetic.spatial.resolution.resolution`; ``resolution`` keeps the per-cell measures
+    of every record) and the global energy-balance residual
 
         dE/dt - [(T_F - 2E)/tau + wall heat - W]
 
@@ -415,6 +417,7 @@ class MomentsTracker(TrackerBase):
         self.wall_heat_left: list[float] = []
         self.wall_heat_right: list[float] = []
         self.energy_balance_residual: list[float] = []
+        self.resolution: list[dict] = []
         self._ops: dict = {}
 
     def handle(self, field: pde.ScalarField, t: float) -> None:
@@ -453,6 +456,7 @@ class MomentsTracker(TrackerBase):
         self.wall_heat_left.append(heat["heat_left"] / N)
         self.wall_heat_right.append(heat["heat_right"] / N)
         self.energy_balance_residual.append(dEdt - (bath + walls - W))
+        self.resolution.append(resolution(P, vg.v))
 
     def series(self) -> dict[str, np.ndarray]:
         return {"t": np.asarray(self.times), "density": np.asarray(self.density),
@@ -462,7 +466,9 @@ class MomentsTracker(TrackerBase):
                 "energy": np.asarray(self.energy), "dissipation": np.asarray(self.dissipation),
                 "wall_heat_left": np.asarray(self.wall_heat_left),
                 "wall_heat_right": np.asarray(self.wall_heat_right),
-                "energy_balance_residual": np.asarray(self.energy_balance_residual)}
+                "energy_balance_residual": np.asarray(self.energy_balance_residual),
+                **{k: np.asarray([r[k] for r in self.resolution])
+                   for k in ("thermal_width_cells", "peak_width_cells", "max_density")}}
 
 
 # ------------------------------------------------------------------------- initial states

@@ -1,11 +1,17 @@
 """Phase-space runs from a configuration: py-pde Controller, trackers, atomic HDF5 checkpoints,
 resume, figures. (The I/O layer over :mod:`kinetic.spatial.phase_space`.)
 
-File layout (``kind = "phase-space"``): attrs with the version, parameters, grid, config text;
-``x``, ``v``; ``series/`` t, energy, dissipation, energy_balance_residual (per record) and
-density, velocity, temperature (record x nx); ``checkpoint/P`` the state at the last record,
-with its time. A record is written at every multiple of the output interval; a resumed run starts
-from the checkpoint and appends only later times, so no time point is lost or doubled.
+File layout (``kind = "phase-space"``): attrs with the version, parameters, grid, boundary,
+config text (and ``steady``: whether the steady state was reached, with its residual); ``x``,
+``v``; ``series/`` t, energy, dissipation, energy_balance_residual, wall_heat_left,
+wall_heat_right and the resolution measures (per record) and density, velocity, temperature,
+heat_flux (record x nx); ``checkpoint/P`` the state at the last record, with its time. A record
+is written at every multiple of the output interval; a resumed run starts from the checkpoint
+and appends only later times, so no time point is lost or doubled.
+
+With ``[run] steady_tol`` the run stops at the first record where the relative change of P per
+unit time since the last record, ||P(t_k) - P(t_k-1)||_1 / (||P(t_k)||_1 (t_k - t_k-1)), is
+below it (or at t_end, and says so).
 """
 
 from __future__ import annotations
@@ -20,13 +26,14 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pde
-from pde.trackers.base import TrackerBase
+from pde.trackers.base import FinishedSimulation, TrackerBase
 
 from .._version import __version__
 from ..files import atomic_path
 from ..homogeneous.solver import tail_fraction
 from ..operators import CollisionOperator
 from ..params import ParameterError, Parameters
+from .boundary import RING, Boundary
 from .errors import companion_grids, estimate_grid_errors
 from .phase_space import (
     FokkerPlanckBoltzmannPDE,
@@ -36,6 +43,7 @@ from .phase_space import (
     homogeneous_initial_state,
     phase_space_grid,
 )
+from .resolution import WARN_CELLS, unresolved_range
 from .snapshots import KIND, SERIES, load_phase_run, write_snapshots  # noqa: F401
 from .splitting import LONG_STEP_COLLISIONS
 
@@ -48,11 +56,13 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
                    local_level: int | None = None, transport: str = "explicit",
                    splitting: dict | None = None, snapshots: dict | None = None,
                    initial_density: np.ndarray | None = None,
-                   grid_errors: dict | None = None) -> None:
+                   grid_errors: dict | None = None, boundary: Boundary = RING,
+                   steady: dict | None = None) -> None:
     """Write the whole file (atomically). ``snapshots``: {"every": K, "previous": the file
     whose stored snapshots are kept (or None), "P": P to append (or None)};
     ``initial_density``: n(x) at t = 0 (the grid-error companions start from it);
-    ``grid_errors``: the per-record estimates of :mod:`kinetic.spatial.errors`."""
+    ``grid_errors``: the per-record estimates of :mod:`kinetic.spatial.errors`; ``steady``:
+    the steady-state criterion's outcome (``[run] steady_tol``)."""
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update({"format": "granular-fpb/kinetic", "kind": KIND, "version": __version__,
                         "created": _dt.datetime.now(_dt.UTC).isoformat(),
@@ -60,7 +70,10 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
                         "parameters": json.dumps(params.to_dict()), "config": config_text,
                         "grid": json.dumps({"nx": grid.shape[0], "nv": grid.shape[1],
                                             "length": grid.axes_bounds[0][1],
-                                            "vmax": grid.axes_bounds[1][1]})})
+                                            "vmax": grid.axes_bounds[1][1]}),
+                        "boundary": json.dumps(boundary.to_dict())})
+        if steady is not None:
+            f.attrs["steady"] = json.dumps(steady)
         f.create_dataset("x", data=grid.axes_coords[0])
         f.create_dataset("v", data=grid.axes_coords[1])
         s = f.create_group("series")
@@ -85,17 +98,35 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
 
 class _CheckpointTracker(TrackerBase):
     """Writes the file (records so far + state) at every record, skipping times already
-    stored (the initial call of a resumed run)."""
+    stored (the initial call of a resumed run); with ``steady_tol``, measures the relative
+    change of P per unit time since the last record and ends the run (py-pde's
+    FinishedSimulation) once it is below the tolerance."""
 
-    def __init__(self, moments: MomentsTracker, write, t_min: float, interrupts):
+    def __init__(self, moments: MomentsTracker, write, t_min: float, interrupts,
+                 steady_tol: float | None = None, steady: dict | None = None):
         super().__init__(interrupts=interrupts)
         self.moments = moments
         self.write = write
         self.t_min = t_min
+        self.steady_tol = steady_tol
+        self.steady = steady if steady is not None else {}
+        self._last: tuple[float, np.ndarray] | None = None
 
     def handle(self, field: pde.ScalarField, t: float) -> None:
+        reached = False
+        if self.steady_tol is not None:
+            if self._last is not None and t > self._last[0]:
+                t0, P0 = self._last
+                change = float(np.abs(field.data - P0).sum() / (np.abs(field.data).sum()
+                                                                 * (t - t0)))
+                reached = change < self.steady_tol
+                self.steady.update(residual=change, t=float(t), reached=reached)
+            self._last = (float(t), field.data.copy())
         if t > self.t_min + 1e-9:
             self.write(field.data, t)
+        if reached:
+            raise FinishedSimulation(f"steady state: relative change of P per unit time "
+                                     f"{self.steady['residual']:.3g} < {self.steady_tol:g}")
 
 
 def plot_phase_run(series: dict, x: np.ndarray, v: np.ndarray, P: np.ndarray, t: float,
@@ -129,7 +160,8 @@ def plot_phase_run(series: dict, x: np.ndarray, v: np.ndarray, P: np.ndarray, t:
 def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     """Run the configured phase-space case; returns the JSON summary."""
     params = cfg.params
-    grid = phase_space_grid(cfg.length, cfg.nx, cfg.grid)
+    boundary = cfg.boundary
+    grid = phase_space_grid(cfg.length, cfg.nx, cfg.grid, boundary)
     t0 = 0.0
     prev = None
     if resume and out.exists():
@@ -139,14 +171,20 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
             raise ParameterError(f"cannot resume from {out}: {exc}") from None
         g = prev["grid"]
         if prev["params"] != params or (g["nx"], g["nv"]) != grid.shape or \
-                not math.isclose(g["length"], cfg.length):
+                not math.isclose(g["length"], cfg.length) or prev["boundary"] != boundary:
             raise ParameterError(f"cannot resume from {out}: it was made with other "
-                                 "parameters or grid")
+                                 "parameters, grid or boundary")
         state = pde.ScalarField(grid, prev["P"])
         t0 = prev["t"]
-        if t0 >= cfg.t_end - 1e-12:
-            print(f"kinetic: {out} already reached t = {t0:g}", file=sys.stderr)
-            return _summary(prev["series"], prev["P"], grid, t0, out, params)
+        done = prev["steady"] is not None and prev["steady"].get("reached") and \
+            cfg.steady_tol is not None and prev["steady"]["residual"] < cfg.steady_tol
+        if t0 >= cfg.t_end - 1e-12 or done:
+            print(f"kinetic: {out} already reached t = {t0:g}" + (
+                " and the steady state" if done else ""), file=sys.stderr)
+            summary = _summary(prev["series"], prev["P"], grid, t0, out, params, boundary)
+            if prev["steady"] is not None:
+                summary["steady"] = prev["steady"]
+            return summary
     elif resume:
         print(f"kinetic: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
     if prev is None:
@@ -195,8 +233,11 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     if steps > MAX_STEPS:
         raise ParameterError(f"t_end = {cfg.t_end:g} needs about {steps:.3g} {what}; valid: "
                              f"at most {MAX_STEPS:.0e} steps")
-    moments = MomentsTracker(params, interrupts=cfg.interval)
+    moments = MomentsTracker(params, interrupts=cfg.interval, boundary=boundary)
     series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
+    steady = None if cfg.steady_tol is None else {
+        "tolerance": cfg.steady_tol, "reached": False, "residual": None, "t": None,
+        "criterion": "||P(t_k) - P(t_k-1)||_1 / (||P(t_k)||_1 (t_k - t_k-1)) < tolerance"}
 
     # snapshots: kept from the resumed file, or from this run's own earlier writes
     snap_state = {"written": prev is not None}
@@ -216,14 +257,16 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                      "P": P if record % cfg.snapshots == 0 else None}
         save_phase_run(out, params, grid, merged, P, t, cfg.text, dt,
                        solver.info.get("local_level"), cfg.transport,
-                       solver.info.get("splitting"), snaps, initial_density, errors)
+                       solver.info.get("splitting"), snaps, initial_density, errors,
+                       boundary, steady)
         snap_state["written"] = True
 
-    trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
-                                            cfg.interval)]
+    checkpoints = _CheckpointTracker(moments, write, t0 if prev else -1.0, cfg.interval,
+                                     cfg.steady_tol, steady)
+    trackers = [moments, checkpoints]
     if progress:
         trackers.append("progress")
-    eq = FokkerPlanckBoltzmannPDE(params)
+    eq = FokkerPlanckBoltzmannPDE(params, boundary=boundary)
     level = prev["local_level"] if prev is not None and prev["local_level"] >= 0 else None
     solver = StrangSplittingSolver(eq, rtol=cfg.rtol, local_level=level,
                                    transport=cfg.transport,
@@ -232,22 +275,34 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     started = time.perf_counter()
     final = controller.run(state, dt=dt)
     wall = {"wall_s": time.perf_counter() - started}
-    write(final.data, cfg.t_end)
+    t_final = cfg.t_end
+    if steady is not None and steady["reached"]:
+        t_final = steady["t"]             # the record at which the run stopped (written)
+    else:
+        write(final.data, cfg.t_end)
     stored = load_phase_run(out)
     if grid_errors:
         profile = initial_density / initial_density.mean()
         started = time.perf_counter()
-        errors = estimate_grid_errors(params, grid, profile, stored["series"], cfg.t_end,
-                                      cfg.interval, cfg.rtol, cfg.transport, cfg.dt, cfg.cfl)
+        errors = estimate_grid_errors(params, grid, profile, stored["series"], t_final,
+                                      cfg.interval, cfg.rtol, cfg.transport, cfg.dt, cfg.cfl,
+                                      boundary, _initial_temperature(cfg))
         wall["grid_errors_wall_s"] = time.perf_counter() - started
-        write(final.data, cfg.t_end)
+        write(final.data, t_final)
         stored = load_phase_run(out)
-    plot_phase_run(stored["series"], stored["x"], stored["v"], final.data, cfg.t_end,
+    plot_phase_run(stored["series"], stored["x"], stored["v"], final.data, t_final,
                    out.with_name(out.stem + "-density.png"),
                    out.with_name(out.stem + "-P.png"))
-    summary = _summary(stored["series"], final.data, grid, cfg.t_end, out, params)
+    summary = _summary(stored["series"], final.data, grid, t_final, out, params, boundary)
     warns = list(start_warnings) + list(solver.info.get("warnings", []))
-    for w in solver.info.get("warnings", []):
+    warns += _resolution_warnings(moments, grid)
+    if steady is not None:
+        summary["steady"] = dict(steady)
+        if not steady["reached"]:
+            warns.append(f"the steady state was not reached by t_end = {cfg.t_end:g}: the "
+                         "relative change of P per unit time at the last record is "
+                         f"{steady['residual']:.3g} > steady_tol = {cfg.steady_tol:g}")
+    for w in warns[len(start_warnings):]:
         print(f"kinetic: warning: {w}", file=sys.stderr)
     summary.update(steps=int(solver.info.get("steps", 0)), dt=dt,
                    rejected_steps=int(solver.info.get("rejected_steps", 0)),
@@ -274,7 +329,7 @@ def _grid_errors_wanted(cfg, grid: pde.CartesianGrid,
     if initial_density is None:
         return False, "off: the resumed file does not hold the initial density"
     try:
-        companion_grids(grid)
+        companion_grids(grid, cfg.boundary)
     except ParameterError as exc:
         if cfg.grid_errors:
             raise
@@ -300,6 +355,43 @@ def _grid_error_summary(errors: dict | None, off: str, cfg) -> dict:
     return out
 
 
+def _initial_temperature(cfg) -> float | None:
+    """The uniform start's temperature: ``[initial] temperature``; between walls without a
+    bath, the mean of the thermal walls' temperatures (a gas between specular walls has no
+    temperature but its start's: T_F); None for the homogeneous steady state."""
+    T0 = cfg.initial.get("temperature")
+    if T0 is None and cfg.walls and cfg.params.free_cooling:
+        temps = cfg.boundary.temperatures()
+        T0 = float(np.mean(temps)) if temps else cfg.params.T_F
+    return T0
+
+
+def _resolution_warnings(moments: MomentsTracker, grid: pde.CartesianGrid) -> list[str]:
+    """One warning per measure that falls below :data:`WARN_CELLS`: where in x at the last
+    record, or, if the last record resolves it, the first record that did not."""
+    out = []
+    if not moments.resolution:
+        return out
+    x = grid.axes_coords[0]
+    dv = grid.discretization[1]
+    for key, what in (("thermal_cells", "thermal width sqrt(T(x))"),
+                      ("peak_cells", "narrowest peak of P(x, v) (half width at half "
+                                     "maximum / 1.18)")):
+        last = len(moments.times) - 1
+        order = [last] + list(range(last))      # the last record first, then the earliest
+        found = next((k for k in order
+                      if unresolved_range(moments.resolution[k][key], x) is not None), None)
+        if found is not None:
+            t, res = moments.times[found], moments.resolution[found]
+            where = unresolved_range(res[key], x)
+            low = float(np.nanmin(res[key]))
+            out.append(f"at t = {t:g} the {what} is {low:.3g} < {WARN_CELLS:g} cells of v "
+                       f"(dv = {dv:.3g}) for x in [{where[0]:.4g}, {where[1]:.4g}]: the v grid "
+                       "does not resolve the state there (a cold, dense layer, or a narrow "
+                       "beam); refine [grid] nv")
+    return out
+
+
 def _initial(cfg, grid: pde.CartesianGrid) -> pde.ScalarField:
     init = cfg.initial
     if "restart" in init:
@@ -311,10 +403,12 @@ def _initial(cfg, grid: pde.CartesianGrid) -> pde.ScalarField:
     pert = init.get("perturbation", {})
     return homogeneous_initial_state(cfg.params, grid, mode=pert.get("mode"),
                                      amplitude=pert.get("amplitude", 0.0),
-                                     random=pert.get("random"), seed=pert.get("seed", 0))
+                                     random=pert.get("random"), seed=pert.get("seed", 0),
+                                     temperature=_initial_temperature(cfg))
 
 
-def _summary(series: dict, P: np.ndarray, grid, t: float, out: Path, params) -> dict:
+def _summary(series: dict, P: np.ndarray, grid, t: float, out: Path, params,
+             boundary: Boundary = RING) -> dict:
     n = np.asarray(series["density"])
     amp = np.abs(np.fft.rfft(n, axis=1)[:, 1]) * 2 / n.shape[1] if n.size else np.array([])
     v = grid.axes_coords[1]
@@ -326,4 +420,27 @@ def _summary(series: dict, P: np.ndarray, grid, t: float, out: Path, params) -> 
             "total_mass": float(P.sum() * grid.discretization[0] * dv),
             "momentum": float((P * v).sum() * grid.discretization[0] * dv),
             "mode1_amplitude": float(amp[-1]) if amp.size else None,
-            "leakage": float(edge), "records": int(len(series["t"]))}
+            "leakage": float(edge), "records": int(len(series["t"])),
+            "boundary": boundary.to_dict(), **_walls_summary(series, boundary, params),
+            **{f"min_{k}": float(np.nanmin(series[k])) if np.size(series[k]) else None
+               for k in ("thermal_width_cells", "peak_width_cells")},
+            "max_density": float(np.nanmax(series["max_density"]))
+            if np.size(series["max_density"]) else None}
+
+
+def _walls_summary(series: dict, boundary: Boundary, params: Parameters) -> dict:
+    """Between walls: the last record's heat from each wall (per particle and unit time) and
+    the balance (wall heat + bath power - W) / W, zero in a steady state up to the
+    energy-balance residual; the profiles n(x), T(x), q(x) of the last record."""
+    if boundary.periodic or not len(series["t"]):
+        return {}
+    last = {k: float(np.asarray(series[k])[-1]) for k in ("wall_heat_left", "wall_heat_right",
+                                                          "dissipation", "energy")}
+    bath = 0.0 if params.free_cooling else (params.T_F - 2 * last["energy"]) / params.tau
+    supply = last["wall_heat_left"] + last["wall_heat_right"] + bath
+    W = last["dissipation"]
+    return {"wall_heat_left": last["wall_heat_left"], "wall_heat_right": last["wall_heat_right"],
+            "heat_balance": (supply - W) / W if W > 0 else None,
+            "density_profile": np.asarray(series["density"])[-1].tolist(),
+            "temperature_profile": np.asarray(series["temperature"])[-1].tolist(),
+            "heat_flux_profile": np.asarray(series["heat_flux"])[-1].tolist()}

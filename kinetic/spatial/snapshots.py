@@ -26,10 +26,15 @@ import h5py
 import numpy as np
 
 from ..params import ParameterError, Parameters
+from .boundary import RING, Boundary
 
 KIND = "phase-space"
 SERIES = ("t", "energy", "dissipation", "energy_balance_residual", "density", "velocity",
-          "temperature")
+          "temperature", "heat_flux", "wall_heat_left", "wall_heat_right",
+          "thermal_width_cells", "peak_width_cells", "max_density")
+#: series that files written before the walls do not hold (read as NaN)
+LATER_SERIES = ("heat_flux", "wall_heat_left", "wall_heat_right", "thermal_width_cells",
+                "peak_width_cells", "max_density")
 
 #: gzip level of the snapshots (4: most of the gain of 9 at a fraction of its time)
 GZIP_LEVEL = 4
@@ -66,10 +71,13 @@ def write_snapshots(f: h5py.File, previous: Path | None, every: int, P: np.ndarr
 @dataclass
 class PhaseSpaceRun:
     """A stored phase-space run: the records (``series``: t, energy, dissipation, the energy
-    balance residual per record; density, velocity, temperature per record and x cell), the
-    checkpoint P at ``t``, the stored snapshots of P (if the run kept any) and the per-record
-    grid error estimates (``grid_errors``: density_error_x, ..., see
-    :mod:`kinetic.spatial.errors`; None if the run made none)."""
+    balance residual, the heat each wall put in (``wall_heat_left``, ``wall_heat_right``) and
+    the resolution measures (``thermal_width_cells``, ``peak_width_cells``, ``max_density``,
+    :mod:`kinetic.spatial.resolution`) per record; density, velocity, temperature and
+    heat_flux per record and x cell), the checkpoint P at ``t``, the stored snapshots of P (if
+    the run kept any), the per-record grid error estimates (``grid_errors``: density_error_x,
+    ..., see :mod:`kinetic.spatial.errors`; None if the run made none) and the ``boundary``
+    (:class:`kinetic.spatial.boundary.Boundary`)."""
 
     path: Path
     params: Parameters
@@ -84,6 +92,8 @@ class PhaseSpaceRun:
     version: str = ""
     config: str = ""
     grid_errors: dict | None = None
+    boundary: Boundary = RING
+    steady: dict | None = None
 
     @classmethod
     def from_file(cls, path: str | os.PathLike) -> PhaseSpaceRun:
@@ -93,7 +103,8 @@ class PhaseSpaceRun:
             every = int(f["snapshots"].attrs["every"]) if "snapshots" in f else None
             version, config = str(f.attrs["version"]), str(f.attrs.get("config", ""))
         return cls(Path(path), d["params"], d["grid"], d["x"], d["v"], d["series"], d["P"],
-                   d["t"], times, every, version, config, d["grid_errors"])
+                   d["t"], times, every, version, config, d["grid_errors"], d["boundary"],
+                   d["steady"])
 
     @property
     def snapshots(self) -> int:
@@ -217,8 +228,14 @@ def load_phase_run(path) -> dict:
         if f.attrs.get("kind") != KIND:
             raise ValueError(f"{path} does not hold a phase-space run")
         g = json.loads(f.attrs["grid"])
+        shapes = {k: f["series"]["density" if k == "heat_flux" else "t"].shape
+                  for k in LATER_SERIES}
+        series = {k: f["series"][k][()] if k in f["series"] else np.full(shapes[k], np.nan)
+                  for k in SERIES}
         return {"params": Parameters.from_dict(json.loads(f.attrs["parameters"])),
-                "grid": g, "series": {k: f["series"][k][()] for k in SERIES},
+                "grid": g, "series": series,
+                "boundary": Boundary.from_dict(json.loads(f.attrs.get("boundary", "{}"))),
+                "steady": json.loads(f.attrs["steady"]) if "steady" in f.attrs else None,
                 "P": f["checkpoint/P"][()], "t": float(f["checkpoint"].attrs["t"]),
                 "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()],
                 "local_level": int(f["checkpoint"].attrs.get("local_level", -1)),
