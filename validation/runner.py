@@ -35,8 +35,8 @@ def code_fingerprint() -> str:
     import particles
 
     here = Path(__file__).parent
-    files = [here / name for name in ("tasks.py", "hcs_tasks.py", "hcs_growth.py",
-                                      "hcs_fluctuations.py")]
+    files = [here / name for name in ("tasks.py", "hcs_tasks.py", "walls_tasks.py",
+                                      "hcs_growth.py", "hcs_fluctuations.py")]
     for package in (kinetic, particles):
         root = Path(package.__file__).parent
         files += sorted(root.rglob("*.py"))

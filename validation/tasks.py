@@ -22,9 +22,10 @@ from particles.models import (
 )
 
 from .hcs_tasks import KINDS as HCS_KINDS
+from .walls_tasks import KINDS as WALLS_KINDS
 
 #: Bump when what a task returns changes: stored runs of older versions are then run again.
-TASK_VERSION = 9
+TASK_VERSION = 10
 
 
 def _hist(vs, scale: bool, bins: int = 61, vrange=None, mean=None) -> dict:
@@ -520,7 +521,7 @@ KINDS = {"exit": exit_worker, "ring": ring, "md_bath": md_bath, "ring_wave": rin
          "linear_kramers": linear_kramers, "linear_response": linear_response,
          "linear_map": linear_map, "fluct_run": fluct_run, "fluct_theory": fluct_theory,
          "fluct_shift": fluct_shift,
-         "benchmarks": benchmarks, **HCS_KINDS}
+         "benchmarks": benchmarks, **HCS_KINDS, **WALLS_KINDS}
 
 
 def run_task(spec: dict) -> dict:

@@ -15,7 +15,8 @@
     [run]      t_end (required; s_end for     (dt: largest step; rtol: local error per step;
                phase-space free cooling),
                tail_tol, nv_max, cfl,          tail_tol: share of the mass, energy or fourth
-               transport
+               transport, steady_tol,
+               steady_method
                                                moment allowed in the outer tenth of the range
                                                before it is extended, up to nv_max cells;
                                                cfl: phase space only, the splitting step's
@@ -42,10 +43,16 @@ in s, shift transport only; ``[initial] temperature`` is the ring's initial temp
 
 Between walls (``[boundary]``, :mod:`kinetic.spatial.boundary`) a run starts from the uniform
 Gaussian at ``[initial] temperature`` (default: the homogeneous steady state with a bath, the
-mean of the walls' temperatures without one) or from ``restart``, and ``[run] steady_tol`` (the
-relative change of P per unit time between two records, L1 norm) ends it at the steady state.
-The default velocity range holds the Gaussian of the hottest of the walls, the bath and the
-initial state to 1e-14 of its peak.
+mean of the walls' temperatures without one) or from ``restart``. The default velocity range
+holds the Gaussian of the hottest of the walls, the bath and the initial state to 1e-14 of its
+peak.
+
+``[run] steady_tol`` makes a phase-space run in real time a steady-state run
+(:mod:`kinetic.spatial.steady_run`): it stops once the relative change of P per unit time (L1
+norm) is below the tolerance. ``steady_method = "stepping"`` (the default) steps there in two
+phases of fixed split steps (2h, then h; h = [run] dt, or a quarter of the mean collision
+time) and reports the step error; ``"newton"`` (walls only, no t_end) solves the
+semi-discrete steady state directly.
 
 Unknown sections or keys are rejected with the list of valid ones.
 """
@@ -68,13 +75,15 @@ SCHEMA: dict[str, dict[str, type | tuple]] = {
     "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
     "run": {"t_end": (int, float), "s_end": (int, float), "dt": (int, float), "rtol": (int, float),
             "tail_tol": (int, float), "nv_max": int, "cfl": (int, float), "transport": str,
-            "steady_tol": (int, float)},
+            "steady_tol": (int, float), "steady_method": str},
     "output": {"file": str, "interval": (int, float), "snapshots": int, "grid_errors": bool},
     "boundary": {"left": str, "right": str, "left_temperature": (int, float),
                  "right_temperature": (int, float)},
 }
 
 
+#: how a steady state is found (``[run] steady_method``)
+STEADY_METHODS = ("stepping", "newton")
 #: the longest phase-space free-cooling run in the scaled time s, and the most records a run
 #: may ask for
 S_END_MAX = 1000.0
@@ -107,6 +116,7 @@ class RunConfig:
     grid_errors: bool | None = None
     boundary: Boundary = RING
     steady_tol: float | None = None
+    steady_method: str = "stepping"
 
     @property
     def phase_space(self) -> bool:
@@ -207,6 +217,22 @@ def parse_config(path: str | Path) -> RunConfig:
             "phase-space free cooling runs in the scaled time s, give [run] s_end"
             if end_key == "s_end" else "s_end is for phase-space free cooling (tau = inf "
             "with [grid] nx); give [run] t_end"))
+    steady_method = run.get("steady_method", "stepping")
+    if steady_method not in STEADY_METHODS:
+        raise ConfigError(f"{p}: [run] steady_method = {steady_method!r} is invalid; valid: "
+                          f"{', '.join(STEADY_METHODS)}")
+    if "steady_method" in run and "steady_tol" not in run:
+        raise ConfigError(f"{p}: [run] steady_method needs steady_tol (a steady-state run)")
+    direct = steady_method == "newton" and "steady_tol" in run
+    if direct:
+        if not walls:
+            raise ConfigError(f"{p}: [run] steady_method = \"newton\" is for runs between "
+                              "walls ([boundary]); a ring's steady state is homogeneous: "
+                              "kinetic steady")
+        if end_key in run:
+            raise ConfigError(f"{p}: [run] t_end is for stepping; the newton steady solve has "
+                              "no time")
+        run = dict(run, t_end=1.0)          # no time: one record, the steady state
     if end_key not in run:
         raise ConfigError(f"{p}: [run] {end_key} is required")
     t_end = float(run[end_key])
@@ -322,4 +348,4 @@ def parse_config(path: str | Path) -> RunConfig:
                      str(out.get("file", p.with_suffix(".h5").name)), interval, text,
                      gc.get("nx"), None if "length" not in gc else float(gc["length"]), init,
                      rtol, tail_tol, nv_max, transport, snapshots, grid_errors, boundary,
-                     None if steady_tol is None else float(steady_tol))
+                     None if steady_tol is None else float(steady_tol), steady_method)

@@ -239,16 +239,24 @@ class StrangSplittingSolver(SolverBase):
     (the phase-space grid is fixed; it is not extended).
 
     ``transport="shift"`` (:meth:`_make_shift_stepper`) streams at any CFL and takes the
-    steps of :class:`kinetic.spatial.splitting.AdaptiveSplitting`; its local step is the stabilised
-    ETD-RK2 (:func:`kinetic.homogeneous.solver.stabilised_etd_step`), stable at any step.
+    steps of :class:`kinetic.spatial.splitting.AdaptiveSplitting` (or steps of at most
+    ``shift_step`` with no estimate of their splitting error: the steady states of
+    :mod:`kinetic.spatial.steady` measure it by refining the step); its local step is the
+    stabilised ETD-RK2 (:func:`kinetic.homogeneous.solver.stabilised_etd_step`), stable at any
+    step.
     """
 
     name = "fpb-strang"
 
     def __init__(self, pde: FokkerPlanckBoltzmannPDE, *, rtol: float = DEFAULT_RTOL,
                  backend: str = "numpy", local_level: int | None = None,
-                 transport: str = "explicit", splitting_state: dict | None = None):
+                 transport: str = "explicit", splitting_state: dict | None = None,
+                 shift_step: float | None = None):
         super().__init__(pde, backend="numpy")
+        if shift_step is not None and (transport != "shift" or not shift_step > 0):
+            raise ParameterError(f"shift_step = {shift_step!r} is invalid; valid: a step > 0 "
+                                 "with transport = \"shift\"")
+        self.shift_step = shift_step
         if transport not in TRANSPORTS:
             raise ParameterError(f"transport = {transport!r} is invalid; valid: "
                                  f"{', '.join(TRANSPORTS)}")
@@ -353,7 +361,7 @@ class StrangSplittingSolver(SolverBase):
             local_step, vg.v, dx, vg.dv, self.rtol, state=info["splitting"],
             cfl_step=dx / vg.vmax,
             exact=params.r == 1.0 and params.free_cooling,
-            stream=self.pde._parts(grid)["streaming"])
+            stream=self.pde._parts(grid)["streaming"], fixed_step=self.shift_step)
         info["splitting"] = controller.state
 
         def stepper(state_data: np.ndarray, t_start: float, t_end: float) -> float:
@@ -421,6 +429,8 @@ class MomentsTracker(TrackerBase):
         self._ops: dict = {}
 
     def handle(self, field: pde.ScalarField, t: float) -> None:
+        if self.times and t <= self.times[-1]:
+            return                      # once per time (a run continued from its last record)
         grid = field.grid
         vg = velocity_grid_of(grid)
         if "coll" not in self._ops:

@@ -9,9 +9,7 @@ heat_flux (record x nx); ``checkpoint/P`` the state at the last record, with its
 is written at every multiple of the output interval; a resumed run starts from the checkpoint
 and appends only later times, so no time point is lost or doubled.
 
-With ``[run] steady_tol`` the run stops at the first record where the relative change of P per
-unit time since the last record, ||P(t_k) - P(t_k-1)||_1 / (||P(t_k)||_1 (t_k - t_k-1)), is
-below it (or at t_end, and says so).
+``[run] steady_tol`` runs are :mod:`kinetic.spatial.steady_run`'s (the same layout).
 """
 
 from __future__ import annotations
@@ -26,7 +24,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pde
-from pde.trackers.base import FinishedSimulation, TrackerBase
+from pde.trackers.base import TrackerBase
 
 from .._version import __version__
 from ..files import atomic_path
@@ -98,35 +96,17 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
 
 class _CheckpointTracker(TrackerBase):
     """Writes the file (records so far + state) at every record, skipping times already
-    stored (the initial call of a resumed run); with ``steady_tol``, measures the relative
-    change of P per unit time since the last record and ends the run (py-pde's
-    FinishedSimulation) once it is below the tolerance."""
+    stored (the initial call of a resumed run)."""
 
-    def __init__(self, moments: MomentsTracker, write, t_min: float, interrupts,
-                 steady_tol: float | None = None, steady: dict | None = None):
+    def __init__(self, moments: MomentsTracker, write, t_min: float, interrupts):
         super().__init__(interrupts=interrupts)
         self.moments = moments
         self.write = write
         self.t_min = t_min
-        self.steady_tol = steady_tol
-        self.steady = steady if steady is not None else {}
-        self._last: tuple[float, np.ndarray] | None = None
 
     def handle(self, field: pde.ScalarField, t: float) -> None:
-        reached = False
-        if self.steady_tol is not None:
-            if self._last is not None and t > self._last[0]:
-                t0, P0 = self._last
-                change = float(np.abs(field.data - P0).sum() / (np.abs(field.data).sum()
-                                                                 * (t - t0)))
-                reached = change < self.steady_tol
-                self.steady.update(residual=change, t=float(t), reached=reached)
-            self._last = (float(t), field.data.copy())
         if t > self.t_min + 1e-9:
             self.write(field.data, t)
-        if reached:
-            raise FinishedSimulation(f"steady state: relative change of P per unit time "
-                                     f"{self.steady['residual']:.3g} < {self.steady_tol:g}")
 
 
 def plot_phase_run(series: dict, x: np.ndarray, v: np.ndarray, P: np.ndarray, t: float,
@@ -158,7 +138,12 @@ def plot_phase_run(series: dict, x: np.ndarray, v: np.ndarray, P: np.ndarray, t:
 
 
 def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
-    """Run the configured phase-space case; returns the JSON summary."""
+    """Run the configured phase-space case; returns the JSON summary (steady-state runs:
+    :func:`kinetic.spatial.steady_run.run_steady`)."""
+    if cfg.steady_tol is not None:
+        from .steady_run import run_steady
+
+        return run_steady(cfg, out, resume, progress)
     params = cfg.params
     boundary = cfg.boundary
     grid = phase_space_grid(cfg.length, cfg.nx, cfg.grid, boundary)
@@ -176,15 +161,9 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                                  "parameters, grid or boundary")
         state = pde.ScalarField(grid, prev["P"])
         t0 = prev["t"]
-        done = prev["steady"] is not None and prev["steady"].get("reached") and \
-            cfg.steady_tol is not None and prev["steady"]["residual"] < cfg.steady_tol
-        if t0 >= cfg.t_end - 1e-12 or done:
-            print(f"kinetic: {out} already reached t = {t0:g}" + (
-                " and the steady state" if done else ""), file=sys.stderr)
-            summary = _summary(prev["series"], prev["P"], grid, t0, out, params, boundary)
-            if prev["steady"] is not None:
-                summary["steady"] = prev["steady"]
-            return summary
+        if t0 >= cfg.t_end - 1e-12:
+            print(f"kinetic: {out} already reached t = {t0:g}", file=sys.stderr)
+            return _summary(prev["series"], prev["P"], grid, t0, out, params, boundary)
     elif resume:
         print(f"kinetic: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
     if prev is None:
@@ -235,9 +214,6 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                              f"at most {MAX_STEPS:.0e} steps")
     moments = MomentsTracker(params, interrupts=cfg.interval, boundary=boundary)
     series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
-    steady = None if cfg.steady_tol is None else {
-        "tolerance": cfg.steady_tol, "reached": False, "residual": None, "t": None,
-        "criterion": "||P(t_k) - P(t_k-1)||_1 / (||P(t_k)||_1 (t_k - t_k-1)) < tolerance"}
 
     # snapshots: kept from the resumed file, or from this run's own earlier writes
     snap_state = {"written": prev is not None}
@@ -258,12 +234,11 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         save_phase_run(out, params, grid, merged, P, t, cfg.text, dt,
                        solver.info.get("local_level"), cfg.transport,
                        solver.info.get("splitting"), snaps, initial_density, errors,
-                       boundary, steady)
+                       boundary)
         snap_state["written"] = True
 
-    checkpoints = _CheckpointTracker(moments, write, t0 if prev else -1.0, cfg.interval,
-                                     cfg.steady_tol, steady)
-    trackers = [moments, checkpoints]
+    trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
+                                            cfg.interval)]
     if progress:
         trackers.append("progress")
     eq = FokkerPlanckBoltzmannPDE(params, boundary=boundary)
@@ -276,10 +251,7 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     final = controller.run(state, dt=dt)
     wall = {"wall_s": time.perf_counter() - started}
     t_final = cfg.t_end
-    if steady is not None and steady["reached"]:
-        t_final = steady["t"]             # the record at which the run stopped (written)
-    else:
-        write(final.data, cfg.t_end)
+    write(final.data, cfg.t_end)
     stored = load_phase_run(out)
     if grid_errors:
         profile = initial_density / initial_density.mean()
@@ -296,12 +268,6 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     summary = _summary(stored["series"], final.data, grid, t_final, out, params, boundary)
     warns = list(start_warnings) + list(solver.info.get("warnings", []))
     warns += _resolution_warnings(moments, grid)
-    if steady is not None:
-        summary["steady"] = dict(steady)
-        if not steady["reached"]:
-            warns.append(f"the steady state was not reached by t_end = {cfg.t_end:g}: the "
-                         "relative change of P per unit time at the last record is "
-                         f"{steady['residual']:.3g} > steady_tol = {cfg.steady_tol:g}")
     for w in warns[len(start_warnings):]:
         print(f"kinetic: warning: {w}", file=sys.stderr)
     summary.update(steps=int(solver.info.get("steps", 0)), dt=dt,

@@ -37,6 +37,11 @@ not fall with h; a pair above rtol at that step is accepted and counted
 (``split_floor_hits``). Where the splitting is exact (r = 1 without a bath: the local step is
 the identity) no estimate is made.
 
+With ``fixed_step`` the controller makes no estimate: every segment is cut into the dyadic
+steps segment / 2^level no longer than it (the steady states of
+:mod:`kinetic.spatial.steady`, whose splitting error is measured by refining the step and
+stepping again, not per step).
+
 ``split_error_sum`` adds up every step's estimate (the last one made, for the steps between
 two estimates): a bound on the accumulated splitting error of the fields, in the same relative
 norm, where errors add rather than grow.
@@ -109,13 +114,17 @@ class AdaptiveSplitting:
     stream : ``stream(P, shift, out)``, the free streaming by ``shift`` cells per column
         (default :func:`~kinetic.kernels.transport.stream_rows`, a ring; walls:
         :class:`kinetic.spatial.streaming.Streaming`).
+    fixed_step : take steps of at most this length and make no error estimate (module
+        docstring).
     """
 
     def __init__(self, local_step: Callable, v: np.ndarray, dx: float, dv: float, rtol: float,
                  state: dict | None = None, cfl_step: float = 0.0, exact: bool = False,
-                 on_accept: Callable | None = None, stream: Callable = stream_rows):
+                 on_accept: Callable | None = None, stream: Callable = stream_rows,
+                 fixed_step: float | None = None):
         self.local_step = local_step
         self.stream = stream
+        self.fixed_step = fixed_step
         self.on_accept = on_accept
         self._token = None
         self.cfl_step = cfl_step
@@ -157,11 +166,14 @@ class AdaptiveSplitting:
         finest = max(0, math.floor(math.log2(piece / self.cfl_step))) if \
             0 < self.cfl_step < piece else 0
         level = min(st["split_level"] or 0, finest)
+        fixed = self.fixed_step is not None
+        if fixed:
+            level = max(0, math.ceil(math.log2(piece / self.fixed_step) - 1e-12))
         depth = level                       # position counted in steps of piece / 2^depth
         pos = 0
         while pos < 2 ** depth:
             h = math.ldexp(piece, -level)
-            if st["since_check"] >= CHECK_EVERY and not self.exact:
+            if st["since_check"] >= CHECK_EVERY and not (self.exact or fixed):
                 coarse = self.strang(P, h)
                 half = self.strang(P, 0.5 * h)
                 tokens = [self._token]
