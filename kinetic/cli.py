@@ -559,7 +559,8 @@ def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
         steady = summary.get("steady")
         state = "" if steady is None else (
             f" (steady state {'reached' if steady['reached'] else 'NOT reached'}: change "
-            f"per unit time {steady['residual']:.2g}, tolerance {steady['tolerance']:g})")
+            f"per unit time {steady['residual'] if steady['residual'] is not None else 'n/a'}"
+            f", tolerance {steady['tolerance']:g})")
         errors = "" if "energy_error" not in summary else \
             f" ± {summary['energy_error']:.2g} (grid)"
         print(f"run between walls to t = {summary['t']:g}{state} on {summary['nx']} x "

@@ -5,7 +5,9 @@
 Reports medians over repeats: collision-operator evaluations per second and ordered pair
 updates per second for nv = 64..512 with the fitted scaling exponent, serial against threaded
 rows, the steady-state (Newton) wall time at nv = 256, and the cost of reaching the same state
-by time stepping.
+by time stepping; between walls (:func:`bench_walls`), the walls model's steady state at
+L = 5 mean free paths on the default grid by the direct solve, and the cost per unit time of
+stepping between walls against the ring on the same grid.
 """
 
 from __future__ import annotations
@@ -113,6 +115,65 @@ def bench_modes(quick: bool) -> dict:
     return {"nv": 256, "n_k": len(ks), "wall_s": statistics.median(walls)}
 
 
+def bench_walls(quick: bool) -> dict:
+    """The walls model (specular wall, thermal wall at T_w = 1, no bath, r = 0.9) at
+    L = N = 5 mean free paths on the default grid of ``kinetic run`` (nv = 256, vmax = the
+    wall's Gaussian to 1e-14 of its peak; nx = 32, dx = 0.16 mean free paths): the direct
+    steady solve to a residual of 1e-8 (median of 3); and 8 split steps of the stepping's
+    step (a quarter of the mean collision time) between the walls and on a ring of the same
+    grid and state, timed alternately (median of 3 each): the walls' cost per unit time."""
+    import math
+
+    import pde
+
+    from kinetic.spatial.boundary import Boundary
+    from kinetic.spatial.newton import solve_steady_newton
+    from kinetic.spatial.phase_space import (
+        FokkerPlanckBoltzmannPDE,
+        StrangSplittingSolver,
+        homogeneous_initial_state,
+        phase_space_grid,
+    )
+    from kinetic.spatial.steady import steady_step
+
+    p = Parameters(r=0.9, tau=math.inf)
+    walls = Boundary("specular", "thermal", None, 1.0)
+    vg = VelocityGrid(256, math.sqrt(2 * 14 * math.log(10)))
+    grid = phase_space_grid(5.0, 32, vg, walls)
+    start = homogeneous_initial_state(p, grid, temperature=1.0)
+    solve_steady_newton(p, start, walls, tol=1e-2)              # compile
+    times, info = [], {}
+    for _ in range(3):
+        t0 = time.perf_counter()
+        out, info = solve_steady_newton(p, start, walls, tol=1e-8)
+        times.append(time.perf_counter() - t0)
+    h = steady_step(p, grid, out.data)
+    per_step = {}
+    for name, boundary in (("walls", walls), ("ring", Boundary())):
+        g = phase_space_grid(5.0, 32, vg, boundary)
+        state = pde.ScalarField(g, out.data)
+        solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p, boundary=boundary),
+                                       transport="shift", shift_step=h)
+        pde.Controller(solver, t_range=h, tracker=None).run(state.copy(), dt=h)  # compile
+        per_step[name] = []
+    for _ in range(3):
+        for name, boundary in (("walls", walls), ("ring", Boundary())):
+            g = phase_space_grid(5.0, 32, vg, boundary)
+            solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p, boundary=boundary),
+                                           transport="shift", shift_step=h)
+            t0 = time.perf_counter()
+            pde.Controller(solver, t_range=8 * h, tracker=None).run(
+                pde.ScalarField(g, out.data), dt=8 * h)
+            per_step[name].append((time.perf_counter() - t0) / (8 * h))
+    wall_per_t = {k: statistics.median(v) for k, v in per_step.items()}
+    return {"nx": 32, "nv": 256, "vmax": vg.vmax, "length": 5.0,
+            "newton_wall_s": statistics.median(times), "newton_wall_s_all": times,
+            "newton_iterations": info["iterations"], "newton_residual": info["residual"],
+            "split_step": h, "walls_wall_s_per_unit_time": wall_per_t["walls"],
+            "ring_wall_s_per_unit_time": wall_per_t["ring"],
+            "walls_over_ring": wall_per_t["walls"] / wall_per_t["ring"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
@@ -121,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     machine = machine_info()
     print(f"CPU: {machine['cpu']}")
     result = {"machine": machine, "collision": bench_collision(args.quick),
-              "rows": bench_rows(args.quick), "steady": bench_steady(args.quick)}
+              "rows": bench_rows(args.quick), "steady": bench_steady(args.quick),
+              "walls": bench_walls(args.quick)}
     print("| nv | Q evals/s | ordered pair updates/s |")
     print("|---:|---:|---:|")
     for r in result["collision"]:
@@ -137,6 +199,11 @@ def main(argv: list[str] | None = None) -> int:
           f"time stepping {s['timestep_wall_s']:.2f} s to t = {s['timestep_simulated_t']:.0f} "
           f"(residual {s['timestep_residual']:.1e}, max rel. difference "
           f"{s['max_rel_difference']:.1e}); ratio {s['speedup']:.0f}x")
+    w = result["walls"]
+    print(f"\nwalls model L = 5 on ({w['nx']}, {w['nv']}): direct steady solve "
+          f"{w['newton_wall_s']:.2f} s ({w['newton_iterations']} iterations); stepping "
+          f"{w['walls_wall_s_per_unit_time']:.3g} s per unit time between walls, "
+          f"{w['ring_wall_s_per_unit_time']:.3g} on the ring ({w['walls_over_ring']:.2f}x)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=1)

@@ -23,7 +23,8 @@ from .groups.paper import (
 )
 from .groups.performance import Performance
 from .groups.spatial import DensityWave, MDvsKinetic
+from .groups.walls import Walls
 
 GROUPS = [PaperD2, VelocityDistribution, Boxes, EnergyBalance, ThermodynamicLimit, DSMC2D,
           KineticDSMC, DensityWave, MDvsKinetic, Cooling, LinearModes, Fluctuations,
-          MDBathStep, HCSInstability, Performance]
+          MDBathStep, HCSInstability, Walls, Performance]

@@ -351,6 +351,7 @@ def benchmarks(spec: dict) -> dict:
     out = {"machine": machine_info(), "kinetic_collision": bench_kinetic.bench_collision(quick),
            "kinetic_steady": bench_kinetic.bench_steady(quick),
            "kinetic_modes": bench_kinetic.bench_modes(quick),
+           "kinetic_walls": bench_kinetic.bench_walls(quick),
            "ring": bench_particles.bench_ring(quick),
            "dsmc": bench_particles.bench_dsmc(quick),
            "ring_bath_default": bench_particles.bench_bath_default(quick)}

@@ -36,10 +36,12 @@ def _bins(P: np.ndarray, v: np.ndarray, dv: float, bins: int) -> dict[str, list]
 
 
 def _steady_walls(spec: dict, nx: int, nv: int) -> dict:
-    """One steady state between walls on (nx, nv): stepped to ``steady_tol``."""
+    """One steady state between walls on (nx, nv) to ``steady_tol``: solved directly
+    (``method`` "newton", the default) or stepped (``"stepping"``)."""
     import pde
 
     from kinetic import Parameters, VelocityGrid
+    from kinetic.spatial.newton import solve_steady_newton
     from kinetic.spatial.phase_space import (
         MomentsTracker,
         homogeneous_initial_state,
@@ -57,14 +59,19 @@ def _steady_walls(spec: dict, nx: int, nv: int) -> dict:
     state = homogeneous_initial_state(p, grid, temperature=T0)
     m0 = float(state.data.sum())
     started = time.perf_counter()
-    tracker = MomentsTracker(p, interrupts=spec["interval"], boundary=b)
-    out, info = solve_steady(p, state, t_max=spec["t_max"], tol=spec["steady_tol"],
-                             interval=spec["interval"], boundary=b,
-                             transport=spec.get("transport", "shift"),
-                             rtol=spec.get("rtol", 1e-3), trackers=[tracker])
+    if spec.get("method", "newton") == "newton":
+        out, info = solve_steady_newton(p, state, b, tol=spec["steady_tol"],
+                                        max_iter=spec.get("max_iter", 400))
+        info.pop("history")
+    else:
+        out, info = solve_steady(p, state, t_max=spec["t_max"], tol=spec["steady_tol"],
+                                 interval=spec["interval"], boundary=b,
+                                 rtol=spec.get("rtol", 1e-3))
+        for key in ("density_profile", "temperature_profile"):
+            (info["step_error"] or {}).pop(key, None)
     wall = time.perf_counter() - started
     final = MomentsTracker(p, boundary=b)
-    final.handle(pde.ScalarField(grid, out.data), info["t_final"])
+    final.handle(pde.ScalarField(grid, out.data), 0.0)
     s = final.series()
     res = final.resolution[-1]
     x = grid.axes_coords[0]
@@ -87,12 +94,15 @@ def _steady_walls(spec: dict, nx: int, nv: int) -> dict:
 
 
 def kinetic_walls(spec: dict) -> dict:
-    """The steady state between walls on (nx, nv) and on its grid-error companions (nx, nv/2)
-    and (nx/2, nv/2) (kinetic.spatial.errors' convention: the x error from the pair at nv/2,
-    the v error from nv against nv/2)."""
+    """The steady state between walls on (nx, nv) and (``companions``, the default) on its
+    grid-error companions (nx, nv/2) and (nx/2, nv/2) (kinetic.spatial.errors' convention:
+    the x error from the pair at nv/2, the v error from nv against nv/2)."""
     nx, nv = spec["nx"], spec["nv"]
-    return {"run": _steady_walls(spec, nx, nv), "fine_v": _steady_walls(spec, nx, nv // 2),
-            "coarse": _steady_walls(spec, nx // 2, nv // 2)}
+    out = {"run": _steady_walls(spec, nx, nv)}
+    if spec.get("companions", True):
+        out.update(fine_v=_steady_walls(spec, nx, nv // 2),
+                   coarse=_steady_walls(spec, nx // 2, nv // 2))
+    return out
 
 
 def kinetic_walls_exact(spec: dict) -> dict:
@@ -149,8 +159,8 @@ def kinetic_walls_exact(spec: dict) -> dict:
     bath = Parameters(r=1.0, tau=spec["tau_bath"])
     spec2 = Boundary("specular", "specular")
     vg = VelocityGrid(spec["nv"] // 2, math.sqrt(2 * 14 * math.log(10)))
-    grid = phase_space_grid(spec["length"], spec["nx"], vg, spec2)
-    P = solve(bath, lumpy(grid), 40 * spec["tau_bath"], transport="shift", boundary=spec2,
+    grid = phase_space_grid(spec["bath_length"], spec["nx"], vg, spec2)
+    P = solve(bath, lumpy(grid), 120 * spec["tau_bath"], transport="shift", boundary=spec2,
               rtol=1e-3).data
     ref = homogeneous_initial_state(bath, grid).data[0]
     ref = ref * (P.sum() / P.shape[0]) / ref.sum()

@@ -38,6 +38,7 @@ import time
 import numpy as np
 import pde
 import scipy.linalg
+from threadpoolctl import threadpool_limits
 
 from ..distribution import clip_roundoff
 from ..operators import BathOperator, CollisionOperator
@@ -139,8 +140,23 @@ def solve_steady_newton(params: Parameters, state: pde.ScalarField, boundary: Bo
     rhs = eq.make_evolution_rate(state)
     collision = CollisionOperator(params, vg)
     bath = None if params.free_cooling else BathOperator(params, vg).dense()
-    diag, lower, upper, wall_left, wall_right = streaming_jacobian(vg.v, dx, boundary)
+    streaming = streaming_jacobian(vg.v, dx, boundary)
     P = np.array(state.data, dtype=np.float64)
+    with threadpool_limits(1, user_api="blas"):
+        return _iterate(grid, P, rhs, collision, bath, streaming, params, tol, max_iter,
+                        time_limit, progress)
+
+
+def _iterate(grid, P, rhs, collision, bath, streaming, params, tol, max_iter, time_limit,
+             progress) -> tuple[pde.ScalarField, dict]:
+    """The iteration of :func:`solve_steady_newton`, with one BLAS thread: the per-block
+    LAPACK calls are small, and two threads on two cores beside numba's made a solve 2 to
+    10 times slower (4.1 s against 7 to 44 s at nx = 32, nv = 256)."""
+    from .phase_space import velocity_grid_of
+
+    vg = velocity_grid_of(grid)
+    dx = float(grid.discretization[0])
+    diag, lower, upper, wall_left, wall_right = streaming
     mass = P.sum()
 
     def residual(F: np.ndarray, P: np.ndarray) -> float:

@@ -11,13 +11,16 @@ ratio), and the distance from the steady state is about t_relax times the last c
 (``distance``, relative in L1).
 
 The steady state of a split scheme is its step's fixed point, which differs from the steady
-state of the discretised equation by the splitting error, O(h^2). So a steady run has two
-phases: it steps at 2h until the criterion holds, then at h until it holds again and for at
-least two relaxation times of the first phase (so that it has relaxed to the new fixed point,
-not only slowed down). The difference of the two fixed points, over 3 (Richardson at order 2),
-is the step error of the final one (``step_error``). The default h is a quarter of the mean
-collision time of the start (and a quarter of tau with a bath); without collisions and bath
-the splitting is exact and one phase suffices.
+state of the discretised equation by the splitting error, which vanishes with h. So a steady
+run has two phases: it steps at 2h until the criterion holds, then at h until it holds again
+and for at least two relaxation times of the first phase (so that it has relaxed to the new
+fixed point, not only slowed down). The difference of the two fixed points is the step error of
+the final one (``step_error``): the package's convention for errors, an upper bound where the
+error is monotone of order >= 1 in h. (Richardson's third of it, for order 2, is not safe here:
+the local step's sub-steps follow their own error control, and the fixed point's error was
+measured at order 1.2 between h = 0.22 and 0.44 in the walls model.) The default h is a quarter
+of the mean collision time of the start (and a quarter of tau with a bath); without collisions
+and bath the splitting is exact and one phase suffices.
 """
 
 from __future__ import annotations
@@ -117,14 +120,14 @@ def observables(P: np.ndarray, grid: pde.CartesianGrid, params: Parameters) -> d
 
 
 def step_errors(coarse: dict, fine: dict) -> dict:
-    """The step error of the fine phase's fixed point: |fine - coarse| / 3 (order 2), for E,
-    W (``energy``, ``dissipation``) and, rms over x, for n and T (``density``,
+    """The step error of the fine phase's fixed point: |fine - coarse| (module docstring),
+    for E, W (``energy``, ``dissipation``) and, rms over x, for n and T (``density``,
     ``temperature``); ``*_profile``: per x cell."""
     out = {}
     for key in ("energy", "dissipation"):
-        out[key] = abs(fine[key] - coarse[key]) / 3.0
+        out[key] = abs(fine[key] - coarse[key])
     for key in ("density", "temperature"):
-        d = np.abs(np.asarray(fine[key]) - np.asarray(coarse[key])) / 3.0
+        d = np.abs(np.asarray(fine[key]) - np.asarray(coarse[key]))
         out[key] = float(np.sqrt(np.mean(d * d)))
         out[f"{key}_profile"] = d.tolist()
     return out

@@ -28,7 +28,7 @@ from .errors import companion_grids, companion_state, restrict_pairs
 from .newton import solve_steady_newton
 from .phase_space import MomentsTracker, phase_space_grid
 from .snapshots import SERIES, load_phase_run
-from .steady import observables, solve_steady
+from .steady import observables, solve_steady, steady_step
 
 
 class _Writer(TrackerBase):
@@ -78,6 +78,7 @@ def _companion_errors(cfg, grid: pde.CartesianGrid, profile: np.ndarray,
 def run_steady(cfg, out: Path, resume: bool, progress: bool) -> dict:
     """Solve the configured steady state; returns the JSON summary."""
     from .run import (
+        MAX_STEPS,
         _grid_error_summary,
         _grid_errors_wanted,
         _initial,
@@ -112,6 +113,12 @@ def run_steady(cfg, out: Path, resume: bool, progress: bool) -> dict:
     elif resume:
         print(f"kinetic: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
     state = pde.ScalarField(grid, prev["P"]) if prev is not None else _initial(cfg, grid)
+    if cfg.steady_method == "stepping":
+        h = cfg.dt if cfg.dt is not None else steady_step(params, grid, state.data)
+        if h is not None and cfg.t_end / h > MAX_STEPS:
+            raise ParameterError(f"t_end = {cfg.t_end:g} needs about {cfg.t_end / h:.3g} split "
+                                 f"steps of {h:.3g} (a quarter of the mean collision time); "
+                                 f"valid: at most {MAX_STEPS:.0e} steps")
     initial_density = prev["initial_density"] if prev is not None else \
         state.data.sum(axis=1) * grid.discretization[1]
     grid_errors, grid_errors_off = _grid_errors_wanted(cfg, grid, initial_density)
@@ -161,16 +168,19 @@ def run_steady(cfg, out: Path, resume: bool, progress: bool) -> dict:
     summary["steady"] = json.loads(json.dumps(steady, default=float))
     warns = _resolution_warnings(moments, grid)
     if not info["reached"]:
-        warns.append(f"the steady state was not reached: the residual is "
-                     f"{info['residual']:.3g} > steady_tol = {cfg.steady_tol:g}" +
+        last = "not measured" if info["residual"] is None else f"{info['residual']:.3g}"
+        warns.append(f"the steady state was not reached: the residual is {last}, the target "
+                     f"steady_tol = {cfg.steady_tol:g}" +
                      (f" ({info['message']})" if info.get("message") else ""))
+        summary["message"] = warns[-1]
     step = info.get("step_error")
     if cfg.steady_method == "stepping" and step is None:
         warns.append("the step error of the steady state is not estimated (the first phase "
                      "did not reach the criterion)")
     for w in warns:
         print(f"kinetic: warning: {w}", file=sys.stderr)
-    summary.update(rtol=cfg.rtol, warnings=warns, transport="shift",
+    summary.update(converged=bool(info["reached"]), rtol=cfg.rtol, warnings=warns,
+                   transport="shift",
                    **_grid_error_summary(errors, grid_errors_off, cfg), **wall)
     if step is not None:
         summary.update({f"{k}_step_error": float(step[k])

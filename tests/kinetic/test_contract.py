@@ -118,6 +118,17 @@ def toml_document() -> st.SearchStrategy[str]:
         ("run", "s_end"): st.one_of(st.floats(0.01, 2.0), st.just(1e300)),
         ("run", "rtol"): st.sampled_from([1e-3, 1e-4, 0.5]),
         ("output", "interval"): st.one_of(st.floats(0.01, 1.0), st.just(1e-12)),
+        # walls: the kinds (and bad ones), temperatures at and beyond the valid range
+        ("boundary", "left"): st.sampled_from(["specular", "thermal", "thermal", "periodic",
+                                               "sticky"]),
+        ("boundary", "right"): st.sampled_from(["specular", "thermal", "thermal", "periodic",
+                                                "sticky"]),
+        ("boundary", "left_temperature"): st.sampled_from([1.0, 2.0, 0.5, 0.0, -1.0, 1e30,
+                                                           1e31]),
+        ("boundary", "right_temperature"): st.sampled_from([1.0, 4.0, 0.5, 0.0, -2.0, 1e30,
+                                                            1e-31]),
+        ("run", "steady_tol"): st.sampled_from([1e-2, 1e-3, 1e-6, 0.0, 1.5]),
+        ("run", "steady_method"): st.sampled_from(["stepping", "newton", "newton", "euler"]),
     }
     entries = []
     for (section, key) in [(s, k) for s in SCHEMA for k in SCHEMA[s]]:

@@ -15,8 +15,8 @@ EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
-    "linear_modes": 13, "performance": 19, "fluctuations": 24, "md_bath_step": 73,
-    "hcs_instability": 58,
+    "linear_modes": 13, "performance": 21, "fluctuations": 24, "md_bath_step": 73,
+    "hcs_instability": 58, "walls": 22,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
 #: must pass. The others hold the paper's values (reproduced or not), physics without a
@@ -25,7 +25,7 @@ EXPECTED = {
 #: resolve that, one short quick run per step does not, so its quick verdicts are not required
 #: to pass, only to follow their rules)
 CODE_CHECKS = ("kinetic_vs_dsmc", "kinetic_cooling", "kinetic_vs_spatial_dsmc",
-               "paper_energy_balance", "linear_modes", "hcs_instability")
+               "paper_energy_balance", "linear_modes", "hcs_instability", "walls")
 
 
 def recompute(r: dict) -> str:
@@ -73,7 +73,8 @@ def test_every_verdict_is_recomputable_from_its_row(report):
                 "maxwell_cooling.png", "hcs_kurtosis.png", "md_vs_kinetic.png",
                 "linear_dsmc.png", "stability_map.png", "structure_factor.png",
                 "boltzmann_grad.png", "md_bath_step.png", "hcs_dispersion.png",
-                "hcs_clusters.png", "hcs_structure.png"):
+                "hcs_clusters.png", "hcs_structure.png", "walls_limit.png",
+                "walls_pasini_cordero.png", "walls_profiles.png", "walls_pv.png"):
         assert (out / "figures" / fig).exists()
 
 
@@ -92,6 +93,10 @@ def test_code_checks_pass_and_rows_compare_what_they_claim(report):
                 assert "dsmc_window_half_spread" in parts or "dsmc_departure" in parts
         if r["group"] == "kinetic_vs_spatial_dsmc":
             assert "DSMC" in r["comparison"]
+        if r["group"] == "walls" and "DSMC" in r["comparison"] and r["rule"] != "info":
+            # kinetic against DSMC: the DSMC's statistics and the kinetic grid error, no more
+            assert set(r["tolerance_parts"]) == {"sigmas", "uncertainty",
+                                                 "kinetic_grid_error"}, r
         if r["group"] == "hcs_instability":
             # MD is info (not molecularly chaotic); the exact k -> 0 rows hold to 1e-6 zeta*
             assert r["rule"] == "info" or not r["name"].startswith("ring MD"), r

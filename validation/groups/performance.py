@@ -76,6 +76,24 @@ class Performance(Group):
                             f"{t['modes_wall_s']:g} s on the reference host", work, None, 0.0,
                             "below", f"kinetic: {md['wall_s']:.2f} s on {cpu} (2 cores, "
                             "LAPACK's own threads)", inputs={"wall_s": md["wall_s"]}))
+        if "kinetic_walls" in out:
+            w = out["kinetic_walls"]
+            work = w["newton_wall_s"] * stream
+            rows.append(row(g, f"walls model L=5 steady state, default grid ({w['nx']}, "
+                            f"{w['nv']})", "wall time x stream rate (the work in baseline "
+                            "updates)", t["walls_steady_wall_s"] * t["stream_reference"],
+                            f"{t['walls_steady_wall_s']:g} s on the reference host", work, None,
+                            0.0, "below", f"kinetic: direct solve to a residual of 1e-8, median "
+                            f"{w['newton_wall_s']:.2f} s of 3 (" + ", ".join(
+                                f"{x:.2f}" for x in w["newton_wall_s_all"]) + f") on {cpu} "
+                            f"(2 cores), {w['newton_iterations']} iterations",
+                            inputs={"wall_s": w["newton_wall_s"]}))
+            rows.append(row(g, "stepping between walls against the ring, same grid",
+                            "wall time per unit simulated time, walls / ring", None, "",
+                            w["walls_over_ring"], None, None, "info",
+                            f"{w['walls_wall_s_per_unit_time']:.3g} s against "
+                            f"{w['ring_wall_s_per_unit_time']:.3g} s per unit time, split step "
+                            f"{w['split_step']:.3g} (medians of 3, alternated)"))
         bath = out.get("ring_bath_default", [])
         for n in sorted({b["N"] for b in bath}):
             old, new = (next(b for b in bath if b["N"] == n and b["default"] is d
