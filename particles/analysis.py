@@ -171,7 +171,9 @@ def summarize(sim: Simulation, t_equil: float = 0.0) -> dict:
             exceeded = sim.counters.get("g_max_exceeded", 0.0)
             out["g_max_exceeded"] = int(exceeded)
             out["g_max_exceeded_share"] = exceeded / max(sim.counters["collisions"], 1.0)
-    if sim.model == "ring" or (sim.model == "dsmc" and p.mode != "homogeneous"):
+    if sim.model == "ring" or (sim.model == "dsmc" and p.mode != "homogeneous" and
+                               not p.walls):
+        # C(R) with minimum-image distances: a ring or a periodic square, not walls
         dim = 2 if sim.model == "dsmc" and p.mode == "2d" else 1
         if xs:
             radii, fit = d2_radii(p.length, p.n, dim)

@@ -63,9 +63,15 @@ def test_ring_contract(opts):
     run_particles(_argv("ring", opts))
 
 
+wall_kind = st.sampled_from(["specular", "thermal", "thermal", "periodic", "sticky", ""])
+wall_temperature = number_text(st.sampled_from([1.0, 2.0, 0.5, 1e-30, 1e30]))
+
+
 @settings(**SETTINGS, max_examples=examples(0.6))
 @given(st.tuples(*common, option("--t-end", t_end),
-                 option("--delta", number_text(st.sampled_from([1e-3, 0.0, 0.1])))))
+                 option("--delta", number_text(st.sampled_from([1e-3, 0.0, 0.1]))),
+                 option("--left", wall_kind),
+                 option("--left-temperature", wall_temperature)))
 def test_walls_contract(opts):
     run_particles(_argv("walls", opts))
 
@@ -76,7 +82,10 @@ def test_walls_contract(opts):
                  option("--mode", st.sampled_from(["1d", "homogeneous", "2d", "3d"])),
                  option("--kernel", st.sampled_from(["hard-rods", "maxwell", "x"])),
                  option("--dt", number_text(st.sampled_from([0.01, 0.1]))),
-                 option("--l", number_text(st.sampled_from([0.5, 2.0])))))
+                 option("--l", number_text(st.sampled_from([0.5, 2.0]))),
+                 option("--left", wall_kind), option("--right", wall_kind),
+                 option("--left-temperature", wall_temperature),
+                 option("--right-temperature", wall_temperature)))
 def test_dsmc_contract(opts):
     run_particles(_argv("dsmc", opts))
 
