@@ -243,8 +243,12 @@ def _cmd_steady(args: argparse.Namespace) -> int:
         if params.free_cooling:
             from .homogeneous.cooling import cooling_state
 
+            def progress(message: str) -> None:     # on a terminal only: a solve near
+                print(f"kinetic: {message}", file=sys.stderr, flush=True)   # r = 1 is minutes
+
             result = cooling_state(params, grid, tol=args.residual_tol, target=args.tol,
-                                   nv_max=args.nv_max)
+                                   nv_max=args.nv_max,
+                                   progress=progress if sys.stderr.isatty() else None)
             x, values = result.grid.v, result.f
         else:
             result = steady_state(params, None if args.nv is None and args.vmax is None

@@ -111,6 +111,12 @@ def peak_width(r: float) -> float:
 CELLS_PER_PEAK = 88.0
 
 
+#: the fewest cells per peak width the default grid may have when the cell cap binds (its
+#: companion at twice the spacing has half as many): r = 0.999 has 49 and converges by
+#: continuation in r; above the r where the capped grid falls below this, the default grid is
+#: refused up front (:func:`default_dc`)
+MIN_CELLS_PER_PEAK = 40.0
+
 #: above this r (hard rods) the default spacing follows the peaks: at r = 0.95 the grid of
 #: 2 dc = 0.1 that the error estimate needs no longer converges (measured), at r = 0.9 it does
 NARROW_PEAKS_R = 0.9
@@ -124,8 +130,32 @@ def default_dc(params: Parameters) -> float:
     so does its companion at twice the spacing, in 222 s)."""
     if params.kernel == "hard-rods" and NARROW_PEAKS_R < params.r < 1.0:
         dc = min(DEFAULT_DC, peak_width(params.r) / CELLS_PER_PEAK)
-        return max(dc, 2.0 * default_cmax(params) / DEFAULT_NV_MAX)
+        capped = 2.0 * default_cmax(params) / DEFAULT_NV_MAX
+        if capped > dc and peak_width(params.r) / capped < MIN_CELLS_PER_PEAK:
+            r_max = highest_resolved_r(params)
+            raise ParameterError(
+                f"r = {params.r:g} is invalid on the default grid: the cooling state's peaks "
+                f"(width 4 (1 - r)^0.43 = {peak_width(params.r):.3g}) get "
+                f"{peak_width(params.r) / capped:.3g} cells at the cap of {DEFAULT_NV_MAX} "
+                f"cells, fewer than {MIN_CELLS_PER_PEAK:g}; valid: r <= {r_max:.6g} (or give "
+                "nv and vmax)")
+        return max(dc, capped)
     return DEFAULT_DC
+
+
+def highest_resolved_r(params: Parameters) -> float:
+    """The largest r (hard rods) whose peaks the capped default grid resolves with
+    MIN_CELLS_PER_PEAK cells: 4 (1 - r)^0.43 = MIN_CELLS_PER_PEAK 2 cmax / DEFAULT_NV_MAX
+    (cmax taken at that r; it is constant near r = 1)."""
+    r = 0.999
+    for _ in range(50):                      # fixed point in cmax(r), converges at once
+        p = Parameters(**{**params.to_dict(), "r": r, "tau": math.inf})
+        width = MIN_CELLS_PER_PEAK * 2.0 * default_cmax(p) / DEFAULT_NV_MAX
+        r_new = 1.0 - (width / 4.0) ** (1.0 / 0.43)
+        if abs(r_new - r) < 1e-12:
+            break
+        r = r_new
+    return r
 
 
 def scaled_grid(params: Parameters, nv: int | None = None, cmax: float | None = None,
@@ -439,7 +469,7 @@ def _state_numbers(eq: CoolingEquation, f: np.ndarray) -> dict[str, float]:
 def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
                   tol: float = 1e-10, error_estimate: bool = True,
                   initial: np.ndarray | None = None, target: float | None = None,
-                  nv_max: int = 4096) -> CoolingStateResult:
+                  nv_max: int = 4096, progress=None) -> CoolingStateResult:
     """The homogeneous cooling state: Newton on the scaled equation (see the module docstring),
     from a unit Gaussian; falls back to relaxing in s if Newton fails, and says so.
 
@@ -453,6 +483,9 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
     ``message`` says what was reached. (Maxwell: the cooling rate only, the kurtosis being
     infinite.)
 
+    ``progress(message)``, if given, is told of every solve as it starts (the CLI prints them
+    on a terminal: near r = 1 a solve is minutes).
+
     Maxwell kernel: the exact HCS has tails c^-4 and no finite kurtosis (module docstring); the
     grid state is returned, ``kurtosis`` is inf, ``kurtosis_grid`` the truncated value (it grows
     with the range), and ``exact`` holds the exact tail masses for comparison.
@@ -465,7 +498,7 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
     refined: list[str] = []
     while True:
         out = _cooling_state_on(params, grid, tol, error_estimate or target is not None,
-                                initial)
+                                initial, progress)
         if target is None or not out.converged:
             break
         out.error_target = target
@@ -485,8 +518,14 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
 
 
 def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
-                      error_estimate: bool, initial: np.ndarray | None) -> CoolingStateResult:
+                      error_estimate: bool, initial: np.ndarray | None,
+                      progress=None) -> CoolingStateResult:
     """One cooling-state solve on one grid (:func:`cooling_state` without the target)."""
+
+    def say(message: str) -> None:
+        if progress is not None:
+            progress(message)
+
     if not params.free_cooling:
         raise ParameterError("the cooling state needs tau = inf")
     if params.r == 1.0:
@@ -500,6 +539,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     check_memory(grid.nv)
     eq = CoolingEquation(params, grid)
     f0 = grid.gaussian(1.0, 1.0) if initial is None else np.asarray(initial, dtype=float)
+    say(f"cooling state at r = {params.r:g}: Newton on {grid.nv} cells")
     f, ok, res, its, message = newton_cooling_state(eq, f0, tol)
     warnings: list[str] = []
     if not ok and initial is None and params.kernel == "hard-rods" and params.r > 0.9:
@@ -507,7 +547,8 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
         # from the state at 1 - 2 (1 - r) on the same grid (recursively, down to r = 0.9)
         lower = Parameters(**{**params.to_dict(), "r": max(0.9, 1.0 - 2.0 * (1.0 - params.r)),
                               "tau": math.inf})
-        start = _cooling_state_on(lower, grid, tol, False, None)
+        say(f"Newton at r = {params.r:g} failed; continuing from r = {lower.r:g}")
+        start = _cooling_state_on(lower, grid, tol, False, None, progress)
         if start.converged:
             f1, ok1, res1, its1, message1 = newton_cooling_state(eq, start.f, tol)
             its += start.iterations + its1
@@ -517,6 +558,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
                 warnings.append(f"Newton from a Gaussian failed; converged by continuation in "
                                 f"r from r = {lower.r:g}")
     if not ok:
+        say(f"relaxing in time at r = {params.r:g} ({grid.nv} cells)")
         f1, res1, why = relax_cooling_state(eq, f0)
         f, ok, res, its2, message2 = newton_cooling_state(eq, f1, tol)
         its += its2
@@ -539,6 +581,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     out.tail_fraction = float(fr.max())
     truncation = float(fr[2])   # relative effect on the fourth moment, at most
     if error_estimate and grid.nv >= 64:
+        say(f"the error estimate: the companion on {grid.nv // 2} cells")
         coarse = VelocityGrid(grid.nv // 2, grid.vmax)
         eqc = CoolingEquation(params, coarse)
         # from the fine state's cell pairs (the same range: cells pair exactly), which near

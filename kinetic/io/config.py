@@ -265,6 +265,9 @@ def parse_config(path: str | Path) -> RunConfig:
         if "nx" not in data.get("grid", {}) or end_key == "s_end":
             raise ConfigError(f"{p}: [run] steady_tol is for phase-space runs in real time "
                               "([grid] nx, length; with walls, or with a bath)")
+        if "snapshots" in data.get("output", {}):
+            raise ConfigError(f"{p}: [output] snapshots is for runs in time; a steady-state "
+                              "run stores its final state (checkpoint/P)")
     rtol = float(run.get("rtol", 1e-4))
     if not (0 < rtol < 1):
         raise ConfigError(f"{p}: [run] rtol = {rtol!r} is invalid; valid range (0, 1)")

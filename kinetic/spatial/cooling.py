@@ -247,9 +247,11 @@ class PhaseCoolingSolver:
         fstar = hcs.f / (hcs.f.sum() * self.grid.dv)
         profile = np.ones(self.nx)
         if mode is not None:
-            if isinstance(mode, bool) or int(mode) != mode or mode < 1:
+            highest = (self.nx + 1) // 2 - 1
+            if isinstance(mode, bool) or int(mode) != mode or not 1 <= mode <= highest:
                 raise ParameterError(f"perturbation mode = {mode!r} is invalid; valid: "
-                                     "integer >= 1")
+                                     f"integer in [1, {highest}] (below nx/2 = "
+                                     f"{self.nx / 2:g}: a higher mode aliases on the x grid)")
             profile = profile + amplitude * np.sin(2 * np.pi * int(mode) * self.x / self.length)
         if band is not None and (isinstance(band, bool) or int(band) != band or
                                  not 1 <= band <= self.nx // 2):

@@ -31,7 +31,8 @@ from tests.contract import (
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
-r_text = number_text(st.floats(0.05, 1.0))
+# r near 1 too: above r = 0.99937 the cooling state's default grid is refused up front
+r_text = number_text(st.one_of(st.floats(0.05, 1.0), st.sampled_from([0.9999, 0.99999])))
 tau_text = number_text(st.sampled_from([0.01, 1.0, 100.0, 1e-30, 1e30, math.inf]))
 scale_text = number_text(st.sampled_from([1.0, 0.5, 2.0, 1e-30, 1e30]))
 small_nv = number_text(st.integers(16, 48))
@@ -148,7 +149,7 @@ def toml_document() -> st.SearchStrategy[str]:
     pert = st.sampled_from([None] * 3 + [{"mode": 1, "amplitude": 0.01},
                                          {"random": 0.01, "seed": 1}] * 2 +
                            [{"mode": 0, "amplitude": 0.5}, {"amplitude": 2.0, "mode": 1},
-                            {"colour": 1}])
+                            {"mode": 100, "amplitude": 0.01}, {"colour": 1}])
 
     def render(items, extra, perturbation) -> str:
         sections: dict[str, list[str]] = {}
@@ -264,6 +265,8 @@ def test_linear_and_fluctuating_contract(r, tau, k, window):
 
 # ------------------------------------------------ the inputs that broke the contract (issue)
 @pytest.mark.parametrize("argv, named", [
+    (["steady", "--tau", "inf", "--r", "0.9999"], "r"),    # ran past 120 s with no word
+    (["modes", "--tau", "inf", "--r", "0.9999", "--k", "0.1"], "r"),
     (["steady", "--tf", "1e300"], "T_F"),                  # was an OverflowError
     (["steady", "--tau", "1e-300"], "tau"),                # was converged with residual 2e287
     (["modes", "--k", "1e300"], "k"),                      # was round-off as growth rates
@@ -312,6 +315,10 @@ def test_cooling_state_meets_its_error_target():
 
 
 @pytest.mark.parametrize("body, named", [
+    # a mode at or above nx/2 aliased silently (ring and free-cooling ring)
+    ("[run]\nt_end = 1.0\n[initial]\nperturbation = {mode = 2, amplitude = 0.01}\n", "mode"),
+    ("[physics]\ntau = \"inf\"\n[run]\ns_end = 1.0\n[initial]\n"
+     "perturbation = {mode = 3, amplitude = 0.01}\n", "mode"),
     # found by the harness (an OverflowError): a record interval of 1e308 steps of dt
     ("[run]\nt_end = 1.0\n[output]\ninterval = 1e308\n", "interval"),
     ("[run]\nt_end = 1e308\n[output]\ninterval = 1e308\n", "t_end"),
