@@ -327,14 +327,23 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
         check_writable(png)
     op = hcs_operator(params, grid)
     count = min(args.count, grid.nv)
-    eigenvalues, labels, responses = [], [], []
+    # the grid errors of the responses: the same on the grid of twice the spacing
+    companion = None
+    if args.times is not None and grid.nv >= 64:
+        companion = hcs_operator(params, VelocityGrid(grid.nv // 2 + grid.nv // 2 % 2,
+                                                      grid.vmax))
+    eigenvalues, labels, responses, response_errors = [], [], [], []
     for k in args.k:
         lin = LinearizedFPB(params, k, steady=op)
         ms = lin.modes(count)
         eigenvalues.append([m.eigenvalue for m in ms])
         labels.append([m.label for m in ms])
         if args.times is not None:
-            responses.append(lin.density_response(args.times))
+            resp = lin.density_response(args.times)
+            responses.append(resp)
+            if companion is not None:
+                other = LinearizedFPB(params, k, steady=companion).density_response(args.times)
+                response_errors.append(np.abs(resp - other))
     growth = [max(w.real for w in ws) for ws in eigenvalues]
     exact = exact_k0_eigenvalues(params.kernel, op.zeta)
     at_k0 = k0_eigenvalues(op)
@@ -351,21 +360,52 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
         "nv": grid.nv, "cmax": grid.vmax, **params.to_dict()}
     if args.critical:
         summary.update(critical_wavenumber(params, op=op).summary())
+    warned = []
     if args.times is not None:
         summary["times"] = list(args.times)
         summary["density_response"] = [[[z.real, z.imag] for z in resp] for resp in responses]
+        summary["density_response_error"] = [e.tolist() for e in response_errors] \
+            if companion is not None else None
+        summary["error_convention"] = (
+            "|value(dc) - value(2 dc)|: the same on the grid of twice the spacing, an upper "
+            "bound of the grid error where it falls at order >= 1 (the density response of the "
+            "hard-rod HCS converges at order 3 with the scaling identities of "
+            "kinetic.linear.hcs.with_hcs_identities)")
+        if params.kernel == "hard-rods":
+            from .linear.hcs import small_k_density_response
+
+            R2 = small_k_density_response(op.zeta, -0.5 * op.zeta, args.times)
+            summary["density_response_euler_order"] = [(1.0 + k * k * R2).tolist()
+                                                       for k in args.k]
+            summary["density_response_euler_order_note"] = (
+                "1 + k^2 R2(s), the linearised hydrodynamics of the HCS at Euler order: exact "
+                "to O(k^2); the unstable branch adds O(k^4) e^{lambda s} (valid where that is "
+                "small)")
+        for k, resp, err in zip(args.k, responses, response_errors, strict=False):
+            for z, e, t in zip(resp, err, args.times, strict=True):
+                if abs(z) > 0 and e > 0.1 * abs(z):
+                    warned.append(f"the density response at k = {k:g}, s = {t:g} is "
+                                  f"{z.real:.4g} with a grid error {e:.2g} (> 10 %): refine "
+                                  "--nv")
     if args.structure_factor:
         from .fluctuations.hcs import CoolingFluctuations
 
         fl = CoolingFluctuations(params, window=args.window, operator=op)
         summary["structure_factor"] = [fl.structure_factor(k, args.times).tolist()
                                        for k in args.k]
+        if companion is not None:
+            flc = CoolingFluctuations(params, window=args.window, operator=companion)
+            summary["structure_factor_error"] = [
+                np.abs(np.asarray(S) - flc.structure_factor(k, args.times)).tolist()
+                for k, S in zip(args.k, summary["structure_factor"], strict=True)]
         summary["window"] = args.window
         summary["structure_factor_convention"] = (
             "S(k, s) = <|n_k|^2>/N per particle at the scaled times s, from the homogeneous "
             "ideal gas of the HCS at s = 0 (S = 1); linear noise approximation, valid while S "
             "is small against the particles per mean free path; window: DSMC's half-width of "
             "partners in mean free paths")
+    summary["warnings"] = warned
+    _report_warnings(warned)
     save_modes(summary, op, out)
     if not args.no_plot:
         plot_dispersion(args.k, eigenvalues, labels, png,

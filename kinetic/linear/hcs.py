@@ -19,10 +19,25 @@ For Maxwell molecules the streaming term is really -i k c v0(s) / v0(0) in these
 time unit does not scale with v0): the spectrum is then the instantaneous one, k measured in
 units of 1 / (l v0(s) / v0(0)); its k -> 0 values are exact all the same.
 
-Exact values at k = 0 (derived in the docstring of :func:`exact_k0_eigenvalues`):
-density 0 and momentum zeta*/2 hold on the discrete operator to round-off; the temperature
-value (-zeta*/2 for hard rods, 0 for Maxwell) rests on the scaling of Q, which the grid keeps
-only to its order, so it holds within the grid error and converges at order 2 in dc.
+Exact values at k = 0 (derived in the docstring of :func:`exact_k0_eigenvalues`): density 0,
+momentum zeta*/2 and temperature -zeta*/2 (hard rods; 0 for Maxwell). The first two hold on
+the discrete operator by its conservation laws and the momentum identity; the temperature
+value rests on the scaling of Q, which the grid keeps only to its order (O(dc^2)), and so does
+the dilation's energy identity sum c^2 (A f*) dc = sum c^2 f* dc. For hard rods both are
+restored exactly by a rank-two correction in the even sector (:func:`with_hcs_identities`,
+O(dc^2), mass and momentum untouched). For Maxwell molecules they are broken by the truncated
+c^-4 tail at O(1/cmax), not by dc, and are left as the grid has them.
+
+Why it matters: a pure density perturbation f* e^{ikx} (what a user starts from) reaches the
+growing momentum branch at O(k^2) through the pressure it carries, c^2 . (L_0 - zeta*/2)^-1 f*,
+and in the continuum that coefficient vanishes: f* = (f* + v_T) - v_T is the density mode
+minus the temperature mode v_T = d(c f*)/dc, and the pressure's first push (+1, while the
+denser gas is as hot) and its later pull (-1, once it has cooled faster) cancel, 2/zeta* -
+2/zeta* = 0. On the grid both identities fail at O(dc^2) and the cancellation with them: the
+growing branch gets a spurious O(dc^2 k^2) amplitude, amplified by exp(zeta* s / 2). Measured
+at r = 0.5, k l = 0.0942, s = 35: n_k(s)/n_k(0) = 7550, 639, 192, 90.7 at nv = 100, 200, 400,
+798 without the correction (order 2, converging to 58.4 by Richardson from 400, 798, 1596);
+134, 78.2, 60.5, 58.5 with it (order 3, limit 58.3), while the growth rate moves by 1e-5.
 
 The critical wavenumber k_c (:func:`critical_wavenumber`) is where the largest growth rate
 crosses zero: modes with k < k_c grow (relative to the HCS, i.e. faster than the thermal
@@ -112,8 +127,85 @@ def hcs_operator(params: Parameters, grid: VelocityGrid | None = None,
     f = state.f
     eq.set_dilation(f)
     zeta = eq.zeta_shape(f)
-    A = with_momentum_identity(eq.A.toarray(), state.grid.v, f)
-    return HCSOperator(params, state, zeta, eq.collision.jacobian(f) + zeta * A)
+    dilation = eq.A.toarray()
+    A = with_momentum_identity(dilation, state.grid.v, f)
+    base = eq.collision.jacobian(f) + zeta * A
+    if params.kernel == "hard-rods":
+        # (Maxwell molecules: the truncated c^-4 tail, not dc, breaks these identities, at
+        # O(1/cmax); they are left as the grid has them)
+        base = with_hcs_identities(base, dilation, f, state.grid.v, zeta,
+                                   exact_k0_eigenvalues(params.kernel, zeta)["temperature"])
+    return HCSOperator(params, state, zeta, base)
+
+
+def with_hcs_identities(L0: np.ndarray, A: np.ndarray, f: np.ndarray, c: np.ndarray,
+                        zeta: float, lam_T: float) -> np.ndarray:
+    """L_0' = L_0 + a m^T + b w^T, the k = 0 operator with the continuum's structure in the
+    hydrodynamic even sector made exact (module docstring):
+
+    * the temperature mode v_T' = v_T + kappa (c^2 - <c^2>) f*, v_T = -2 A f* the HCS
+      family's direction, with kappa such that sum c^2 v_T' = -2 sum c^2 f* (the dilation's
+      energy identity on f*);
+    * L_0' f* = (zeta/2) v_T' (the fixed point's relation, with that v_T') and
+      L_0' v_T' = lam_T v_T' (the scaling of Q: lam_T = -zeta/2 for hard rods, 0 for
+      Maxwell molecules).
+
+    m and w are moments dual to (f*, v_T') (m.f* = 1, m.v_T' = 0, w.f* = 0, w.v_T' = 1): the
+    least-norm combinations of the raw moments 1, c^2, c^4 (c in thermal speeds; weights dc
+    omitted, the grid is uniform); a = (zeta/2) v_T' - L_0 f*, b = lam_T v_T' - L_0 v_T'. Both
+    corrections are even, O(dc^2) and of zero mass, so 1^T L_0' = 1^T L_0 = 0 and every odd
+    vector (the momentum sector, c^T L_0' = c^T L_0) is left as it was. ``A`` is the plain
+    dilation the HCS was solved with.
+
+    Any duals remove the spurious O(k^2) amplitude; they differ in the O(dc^2) error left at
+    O(k^4), and these converge best among those measured (the density response at r = 0.5,
+    k l = 0.0942, s = 35 on nv = 200, 400, 798: 78.2, 60.5, 58.5, monotone, order 3, also at
+    r = 0.2 and 0.7; duals in span{1, c^2} alone: 54.9, 55.3, 57.3, not monotone; L_0's own
+    left eigenvectors: 42.3, 52.5, 56.6; the limit is 58.3)."""
+    f = np.asarray(f, dtype=np.float64)
+    c2 = c * c
+    vT = -2.0 * (A @ f)
+    shape = (c2 - float(c2 @ f) / float(f.sum())) * f        # even, zero mass
+    kappa = (-2.0 * float(c2 @ f) - float(c2 @ vT)) / float(c2 @ shape)
+    vTp = vT + kappa * shape
+    moments = np.stack([np.ones_like(c), c2, c2 * c2])        # functionals on the cells
+    dual = np.linalg.pinv(moments @ np.stack([f, vTp]).T)     # rows: the combinations
+    m, w = dual @ moments                                      # m.f = 1, m.vT' = 0; w dual
+    a = 0.5 * zeta * vTp - L0 @ f
+    b = lam_T * vTp - L0 @ vTp
+    return L0 + np.outer(a, m) + np.outer(b, w)
+
+
+def small_k_density_response(zeta: float, lam_T: float, times) -> np.ndarray:
+    """R2(s) of the density response n_k(s)/n_k(0) = 1 + k^2 R2(s) + O(k^4) of a pure density
+    perturbation f* e^{ikx}: the linearised hydrodynamics of the cooling state at Euler order,
+    exact at this order (k in 1/l, s the scaled time).
+
+    By Dyson's expansion in the streaming -i k c, with 1^T L_0 = 0, c^T L_0 = (zeta/2) c^T and
+    f* = v_n - v_T (the density mode minus the temperature mode, L_0 v_T = lam_T v_T, with the
+    pressures c^2 . v_n = -1 and c^2 . v_T = -2 per unit density):
+
+        R2(s) = - int_0^s ds1 int_0^s1 ds2 e^{(zeta/2)(s1 - s2)} (-1 + 2 e^{lam_T s2}).
+
+    The density is moved by the flow (-i k j), the flow by the pressure gradient, and the
+    pressure of the denser gas is first +1 (as hot), then -1 once it has cooled faster. For hard
+    rods (lam_T = -zeta/2) the inner integral is (2/zeta)(1 - e^{-zeta s1/2}): no growth at
+    this order, R2 = -(2/zeta)(s - (2/zeta)(1 - e^{-zeta s/2})); the unstable branch enters at
+    O(k^4). For Maxwell molecules (lam_T = 0) it grows as e^{zeta s/2} already at O(k^2)."""
+    s = np.asarray(times, dtype=np.float64)
+    a = 0.5 * zeta
+    b = lam_T - a
+    if b == 0.0:
+        raise ParameterError("lam_T = zeta/2: the temperature and momentum modes coincide")
+
+    def int_exp(rate: float, upto: np.ndarray) -> np.ndarray:
+        """int_0^upto e^{rate u} du."""
+        return upto if rate == 0.0 else np.expm1(rate * upto) / rate
+
+    # the inner integral is -(e^{a s1} - 1)/a + 2 (e^{lam_T s1} - e^{a s1}) / (lam_T - a),
+    # so the outer one is a sum of int_exp
+    outer = -(int_exp(a, s) - s) / a + 2.0 * (int_exp(lam_T, s) - int_exp(a, s)) / b
+    return -outer
 
 
 def exact_k0_eigenvalues(kernel: str, zeta: float) -> dict[str, float]:

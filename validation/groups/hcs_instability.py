@@ -178,12 +178,15 @@ class HCSInstability(Group):
             coarse = out["coarse_values"]["temperature"] / zc
             grid_error = abs(measured - coarse)
             if kernel == "hard-rods":
+                # exact on the grid since the scaling identities are enforced
+                # (kinetic.linear.hcs.with_hcs_identities): a round-off check like the
+                # density's and the momentum's (the grid's own O(dc^2) value is a test's)
                 rows.append(self._row(
                     f"{label}: temperature eigenvalue", "lambda / zeta*", -0.5,
-                    "exact (the scaling of Q for hard rods)", measured, grid_error, grid_error,
-                    "within", f"grid error |lambda(dc) - lambda(2 dc)| / zeta* = "
-                    f"{grid_error:.2g} (order 2 in dc)",
-                    tolerance_parts={"grid_error": grid_error}))
+                    "exact (the scaling of Q for hard rods, enforced on the grid by "
+                    "with_hcs_identities)", measured, None, exact, "within",
+                    f"nv = {out['nv']}, dc = {out['dc']:.4g}; against dc x 2: "
+                    f"{grid_error:.2g}", tolerance_parts={"exact": exact}))
             else:
                 rows.append(self._row(
                     f"{label}: temperature eigenvalue", "lambda / zeta*", 0.0,

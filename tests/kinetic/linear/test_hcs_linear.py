@@ -8,6 +8,7 @@ import pytest
 
 from kinetic.grid import VelocityGrid
 from kinetic.homogeneous.cooling import CoolingEquation, scaled_grid
+from kinetic.kernels.dilation import with_momentum_identity
 from kinetic.linear.hcs import (
     critical_wavenumber,
     exact_k0_eigenvalues,
@@ -66,17 +67,83 @@ def test_the_dilation_alone_breaks_the_momentum_value(rods):
     assert np.min(np.abs(w - 0.5 * rods.zeta)) > 1e-7 * rods.zeta
 
 
-def test_temperature_eigenvalue_within_its_grid_error_at_order_two(rods, rods_coarse):
-    """-zeta/2 rests on the scaling of Q, which the grid keeps to second order in dc: the
-    deviation at the default dc is below |lambda(dc) - lambda(2 dc)| (the package's error
-    estimate), and it falls about 4x from dc = 0.2 to 0.1 to 0.05."""
+def plain_operator(op):
+    """J + zeta* A' without the scaling identities (the grid's own structure)."""
+    eq = CoolingEquation(op.params, op.grid)
+    eq.set_dilation(op.f)
+    return eq.collision.jacobian(op.f) + op.zeta * with_momentum_identity(
+        eq.A.toarray(), op.grid.v, op.f)
+
+
+def test_temperature_eigenvalue_exact_with_the_identities(rods, rods_coarse):
+    """-zeta/2 rests on the scaling of Q, which the grid keeps to second order in dc (the
+    plain operator's deviation falls about 4x from dc = 0.2 to 0.1 to 0.05); the rank-two
+    correction makes it exact, leaves the mass and the momentum sector as they were, and is
+    itself vanishes with dc at least as dc^2."""
     p, g = rods.params, rods.grid
     coarsest = hcs_operator(p, VelocityGrid(2 * round(g.nv / 8), g.vmax))
-    lam = [k0_eigenvalues(op)["temperature"] for op in (coarsest, rods_coarse, rods)]
-    dev = [x + 0.5 * op.zeta for x, op in zip(lam, (coarsest, rods_coarse, rods), strict=True)]
-    assert abs(dev[2]) <= abs(lam[2] - lam[1])
+    ops = (coarsest, rods_coarse, rods)
+    dev = []
+    for op in ops:
+        w = np.linalg.eigvals(plain_operator(op)).real
+        dev.append(float(w[np.argmin(np.abs(w + 0.5 * op.zeta))] + 0.5 * op.zeta))
+        assert abs(k0_eigenvalues(op)["temperature"] + 0.5 * op.zeta) < 1e-9 * op.zeta
     assert 3.0 < dev[0] / dev[1] < 5.0 and 3.0 < dev[1] / dev[2] < 5.0
-    assert abs(dev[2]) < 2e-3 * rods.zeta
+    correction = [np.abs(op.base - plain_operator(op)).max() for op in ops]
+    assert correction[1] / correction[2] > 3.0 and correction[0] / correction[1] > 3.0
+    c = rods.grid.v
+    odd = c * rods.f
+    assert np.abs((rods.base - plain_operator(rods)) @ odd).max() <= 1e-13 * np.abs(odd).max()
+
+
+def test_density_wave_response_converges_and_its_error_covers(rods):
+    """The start a user makes, a pure density perturbation f* e^{ikx} (r = 0.5, k l = 0.0942,
+    s = 35): on the default grid within 5 % of the Richardson limit of the plain operator on
+    nv/2 and nv (an independent route, order 2), within its own grid error of it, while the
+    plain default grid is more than 30 % off (the spurious O(dc^2 k^2) coupling)."""
+    import scipy.linalg
+
+    p = Parameters(r=0.5, tau=math.inf)
+    g = scaled_grid(p)
+    k, s = 0.0942, [35.0]
+    fine = hcs_operator(p, g)
+    half = hcs_operator(p, VelocityGrid(g.nv // 2 + g.nv // 2 % 2, g.vmax))
+
+    def response(L, op):
+        x = scipy.linalg.expm((L - 1j * k * np.diag(op.grid.v)) * s[0]) @ op.f
+        return float(x.sum().real / op.f.sum())
+
+    plain = [response(plain_operator(op), op) for op in (half, fine)]
+    reference = plain[1] + (plain[1] - plain[0]) / 3.0
+    here = LinearizedFPB(p, k, steady=fine).density_response(s)[0].real
+    error = abs(here - LinearizedFPB(p, k, steady=half).density_response(s)[0].real)
+    assert abs(here - reference) <= 0.05 * reference, (here, reference)
+    assert abs(here - reference) <= error, (here, reference, error)
+    assert abs(plain[1] - reference) > 0.3 * reference
+
+
+@pytest.mark.parametrize("r", [0.1, 0.9])
+def test_small_k_density_response_is_euler_hydrodynamics(r):
+    """At k l = 0.001 and 0.002, s = 10: the k^2 coefficient of the response (Richardson in
+    k removes the k^4 term) equals the exact Euler-order R2(s) within 1e-4 relative; the plain
+    operator is further off (the broken cancellation: 8 % at r = 0.1)."""
+    import scipy.linalg
+
+    from kinetic.linear.hcs import small_k_density_response
+
+    p = Parameters(r=r, tau=math.inf)
+    op = hcs_operator(p, VelocityGrid(200, scaled_grid(p).vmax))
+    c, s = op.grid.v, 10.0
+    R2 = small_k_density_response(op.zeta, -0.5 * op.zeta, [s])[0]
+
+    def coefficient(L):
+        X = [((scipy.linalg.expm((L - 1j * k * np.diag(c)) * s) @ op.f).sum().real
+              / op.f.sum() - 1.0) / k ** 2 for k in (1e-3, 2e-3)]
+        return (4 * X[0] - X[1]) / 3
+
+    corrected = abs(coefficient(op.base) / R2 - 1)
+    assert corrected < 1e-4
+    assert abs(coefficient(plain_operator(op)) / R2 - 1) > 3 * corrected
 
 
 def test_maxwell_temperature_value_converges_with_the_range(maxwell):
