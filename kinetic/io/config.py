@@ -324,8 +324,7 @@ def parse_config(path: str | Path) -> RunConfig:
         if params.free_cooling and not walls:
             for section, key, why in (
                     ("run", "dt", "its steps follow rtol"), ("run", "cfl", "its steps follow rtol"),
-                    ("output", "snapshots", "it stores f(x, c) at the last record only"),
-                    ("output", "grid_errors", "it has no grid-error companions yet")):
+                    ("output", "snapshots", "it stores f(x, c) at the last record only")):
                 if key in data.get(section, {}):
                     raise ConfigError(f"{p}: [{section}] {key} is not for phase-space free "
                                       f"cooling: {why}")

@@ -3,10 +3,14 @@ figures (the I/O layer over :mod:`kinetic.spatial.cooling`).
 
 File layout (``kind = "phase-cooling"``): attrs with the version, parameters, grid (nx, nv,
 length, cmax), config text, the cooling state's rate zeta* and the initial temperature; ``x``
-and ``c``; ``series/`` s, t, log_scale, energy, temperature, haff_temperature, ... per record
+and ``c``; ``initial/`` the start's density and momentum fields and temperature (the grid-error
+companions start from them); ``grid_errors/`` the per-record estimates of
+:func:`kinetic.spatial.errors.estimate_cooling_grid_errors` (the driven ring's convention: (nx,
+nv/2) and (nx/2, nv/2), on by default, ``[output] grid_errors = false`` turns them off);
+``series/`` s, t, log_scale, energy, temperature, haff_temperature, ... per record
 (:data:`SCALAR_SERIES`) and density, velocity, local_temperature (record x nx);
-``checkpoint/f`` the scaled state f(x, c) at the last record (P = n f / v0, v = v0 c) with s, t,
-ln v0^2, the splitting controller's state and the counters in its attrs. The whole file is
+``checkpoint/f`` the scaled state f(x, c) at the last record (P = n f / v0, v = v0 c) with s,
+t, ln v0^2, the splitting controller's state and the counters in its attrs. The whole file is
 rewritten atomically at every record; a resumed run starts from the checkpoint and repeats the
 uninterrupted one bit for bit.
 
@@ -39,6 +43,12 @@ from .cooling import (
     PhaseCoolingSolver,
     haff_temperature,
 )
+from .errors import (
+    companion_grids,
+    cooling_initial_fields,
+    estimate_cooling_grid_errors,
+)
+from .phase_space import phase_space_grid
 
 KIND = "phase-cooling"
 SCALAR_SERIES = ("s", "t", "log_scale", "energy", "temperature", "thermal_temperature",
@@ -60,6 +70,8 @@ class PhaseCoolingRun:
     series: dict
     state: CoolingRingState
     attrs: dict
+    initial: dict | None = None
+    grid_errors: dict | None = None
 
     @property
     def s(self) -> float:
@@ -83,12 +95,19 @@ class PhaseCoolingRun:
             return cls(Path(path), Parameters.from_dict(json.loads(f.attrs["parameters"])),
                        json.loads(f.attrs["grid"]), f["x"][()], f["c"][()],
                        {k: f["series"][k][()] for k in f["series"]}, state,
-                       {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()})
+                       {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()},
+                       {k: f["initial"][k][()] for k in f["initial"]} if "initial" in f
+                       else None,
+                       {k: f["grid_errors"][k][()] for k in f["grid_errors"]}
+                       if "grid_errors" in f else None)
 
 
 def save_phase_cooling(path, solver: PhaseCoolingSolver, series: dict, state: CoolingRingState,
-                       config_text: str, extra: dict) -> None:
-    """Write the whole file atomically (layout in the module docstring)."""
+                       config_text: str, extra: dict, initial: dict | None = None,
+                       grid_errors: dict | None = None) -> None:
+    """Write the whole file atomically (layout in the module docstring); ``initial``: the
+    start's density and momentum fields (the grid-error companions start from them);
+    ``grid_errors``: the per-record estimates (:mod:`kinetic.spatial.errors`)."""
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update({"format": "granular-fpb/kinetic", "kind": KIND, "version": __version__,
                         "created": _dt.datetime.now(_dt.UTC).isoformat(),
@@ -112,6 +131,14 @@ def save_phase_cooling(path, solver: PhaseCoolingSolver, series: dict, state: Co
         cp.attrs.update({"s": state.s, "t": state.t, "log_scale": state.log_scale,
                          "splitting": json.dumps(state.splitting),
                          "counts": json.dumps(state.counts)})
+        if initial is not None:
+            g = f.create_group("initial")
+            for k, a in initial.items():
+                g.create_dataset(k, data=a)
+        if grid_errors is not None:
+            g = f.create_group("grid_errors")
+            for k, a in grid_errors.items():
+                g.create_dataset(k, data=np.asarray(a, dtype=np.float64))
 
 
 def _initial(cfg, solver: PhaseCoolingSolver) -> CoolingRingState:
@@ -180,8 +207,19 @@ def run_phase_cooling(cfg, out: Path, resume: bool, progress: bool) -> dict:
             print(f"kinetic: warning: {key}: {message}", file=sys.stderr)
 
     if prev is None:
+        initial = cooling_initial_fields(state.f, solver.grid)
+        initial["temperature"] = np.array(extra["initial_temperature"])
+    else:
+        initial = prev.initial
+    errors = None
+    want, why_not = _grid_errors_wanted(cfg, solver, initial)
+
+    def save() -> None:
+        save_phase_cooling(out, solver, series, state, cfg.text, extra, initial, errors)
+
+    if prev is None:
         add_record()
-        save_phase_cooling(out, solver, series, state, cfg.text, extra)
+        save()
     started = time.perf_counter()
     wall0 = float(extra["wall_s"])
     stopped = ""
@@ -205,7 +243,7 @@ def run_phase_cooling(cfg, out: Path, resume: bool, progress: bool) -> dict:
                  f"{cfg.tail_tol:g}): widen [grid] vmax")
         extra["warnings"] = json.dumps(warnings)
         extra["wall_s"] = wall0 + time.perf_counter() - started
-        save_phase_cooling(out, solver, series, state, cfg.text, extra)
+        save()
         if progress:
             print(f"\rs = {state.s:.4g} / {cfg.t_end:g}, t = {state.t:.4g}", end="",
                   file=sys.stderr)
@@ -217,11 +255,111 @@ def run_phase_cooling(cfg, out: Path, resume: bool, progress: bool) -> dict:
             break
     if progress:
         print(file=sys.stderr)
+    timing = {}
+    if want and not stopped:
+        started = time.perf_counter()
+        run = {"t": np.asarray(series["s"]), "density": np.asarray(series["density"]),
+               "energy": np.asarray(series["energy"]),
+               "dissipation": np.asarray(series["dissipation"])}
+        fields = {k: initial[k] for k in ("density", "momentum")}
+        # by default within a budget; asked for ([output] grid_errors = true): in full
+        budget = math.inf if cfg.grid_errors else \
+            max(COMPANION_BUDGET * (float(extra["wall_s"]) - wall0), 10.0)
+        try:
+            errors = estimate_cooling_grid_errors(params, cfg.length, cfg.nx, cfg.grid,
+                                                  cfg.rtol, fields,
+                                                  float(initial["temperature"]), run,
+                                                  cfg.t_end, cfg.interval, budget)
+        except (ParameterError, FloatingPointError) as exc:
+            why_not = f"off: a companion failed ({str(exc).splitlines()[0]})"
+            warn("grid error companions", f"no grid errors: {why_not[5:]}; the run is "
+                 "likely unresolved on the coarser grids")
+        timing["grid_errors_wall_s"] = time.perf_counter() - started
+        reached = len(errors["density_error_v"]) if errors is not None else len(run["t"])
+        if reached < len(run["t"]):
+            why_not = (f"on to s = {run['t'][reached - 1]:g} only: the companions ran past "
+                       f"their budget ({COMPANION_BUDGET:g} x the run's time)")
+            warn("grid error budget", f"the grid errors stop at s = {run['t'][reached - 1]:g}: the "
+                 "companions on the coarser grids ran past their budget (on a small grid they "
+                 "cost as much as the run; [output] grid_errors = true runs them to s_end)")
+        for key, message in (_grid_error_warnings(errors, {k: np.asarray(v)[:reached]
+                                                           for k, v in run.items()})
+                             if errors is not None else []):
+            warn(key, message)
+        extra["warnings"] = json.dumps(warnings)
+        save()
+    elif want:
+        why_not = "off: the run stopped before s_end"
     summary = _summary(solver, series, state, out, extra)
     summary["stopped"] = stopped or None
+    summary.update(_error_summary(errors, why_not), **timing)
     plot_phase_cooling(series, solver.x, out.with_name(out.stem + "-density.png"),
                        out.with_name(out.stem + "-temperature.png"))
     return summary
+
+
+def _grid_errors_wanted(cfg, solver: PhaseCoolingSolver, initial: dict | None
+                        ) -> tuple[bool, str]:
+    """(estimate the grid errors?, why not): on by default where the companions exist
+    (:func:`kinetic.spatial.errors.companion_grids`), off with ``[output] grid_errors =
+    false``; asked for on a grid without companions: ParameterError."""
+    if cfg.grid_errors is False:
+        return False, "off ([output] grid_errors = false)"
+    if initial is None:
+        return False, "off: the resumed file does not hold the initial fields"
+    try:
+        companion_grids(phase_space_grid(solver.length, solver.nx, solver.grid))
+    except ParameterError as exc:
+        if cfg.grid_errors:
+            raise
+        return False, f"off: {str(exc).split(';')[0]}"
+    return True, ""
+
+
+#: a grid error above this fraction of its quantity is warned about
+WARN_GRID_ERROR = 0.1
+#: by default the grid-error companions together take at most this many times the run's own
+#: time. On large grids, where the collisions dominate, they take about 0.4 of it (cells of
+#: 2 dc cost a quarter, of 2 dx and 2 dc an eighth); on small ones the per-step work does not
+#: shrink with the grid and each costs about as much as the run (r = 0.5, L = 200 on (64,
+#: 128): 34 s for the run, 33 and 36 s for the companions)
+COMPANION_BUDGET = 1.0
+
+
+def _grid_error_warnings(errors: dict, run: dict) -> list[tuple[str, str]]:
+    """The estimates above WARN_GRID_ERROR of their quantity at the last record, as (key,
+    message): the density field's against its departure from uniform (rms over x), E and W
+    against their values."""
+    out = []
+    n = np.asarray(run["density"])[-1]
+    spread = float(np.sqrt(np.mean((n - n.mean()) ** 2)))
+    dens = float(errors["density_error_x"][-1] + errors["density_error_v"][-1])
+    if spread > 0 and dens > WARN_GRID_ERROR * spread:
+        out.append(("density grid error",
+                    f"at s = {run['t'][-1]:g} the density field's grid error {dens:.3g} is "
+                    f"{dens / spread:.3g} of its departure from uniform ({spread:.3g}): the "
+                    "density waves are not resolved on this grid (refine [grid] nv and nx)"))
+    for key in ("energy", "dissipation"):
+        value = float(np.asarray(run[key])[-1])
+        err = float(errors[f"{key}_error_x"][-1] + errors[f"{key}_error_v"][-1])
+        if value > 0 and err > WARN_GRID_ERROR * value:
+            out.append((f"{key} grid error",
+                        f"at s = {run['t'][-1]:g} the {key}'s grid error is "
+                        f"{err / value:.3g} of it (refine [grid] nv and nx)"))
+    return out
+
+
+def _error_summary(errors: dict | None, why_not: str) -> dict:
+    """The JSON's grid-error keys, as the driven ring's (kinetic.spatial.run)."""
+    if errors is None:
+        return {"grid_errors": why_not or "off"}
+    out: dict = {"grid_errors": why_not or "on"}
+    for key in ("density", "energy", "dissipation"):
+        ex, ev = np.asarray(errors[f"{key}_error_x"]), np.asarray(errors[f"{key}_error_v"])
+        out[f"{key}_error"] = float(np.max(ex + ev))
+        out[f"{key}_error_x"] = float(np.max(ex))
+        out[f"{key}_error_v"] = float(np.max(ev))
+    return out
 
 
 def _summary(solver: PhaseCoolingSolver, series: dict, state: CoolingRingState, out: Path,

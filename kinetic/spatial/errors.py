@@ -141,3 +141,82 @@ def estimate_grid_errors(params: Parameters, grid: pde.CartesianGrid, profile: n
                                                    temperature),
                            t_end, interval, rtol, transport, dt, cfl, boundary)
     return grid_error_series(run, fine_v, coarse)
+
+
+# ------------------------------------------------------------------ free cooling on a ring
+def cooling_initial_fields(f: np.ndarray, grid: VelocityGrid) -> dict[str, np.ndarray]:
+    """The density and momentum fields of a scaled free-cooling state f[x, c] (per cell, the
+    moments sum f dc and sum c f dc): what its companions start from."""
+    return {"density": f.sum(axis=1) * grid.dv, "momentum": f @ grid.v * grid.dv}
+
+
+def cooling_companion_state(solver, fields: dict[str, np.ndarray], temperature: float):
+    """The companion's start on its own grids: the density field times its own cooling state
+    plus the momentum field as the first-order shift -j df*/dc (the construction of
+    :meth:`kinetic.spatial.cooling.PhaseCoolingSolver.initial_state`), at the run's
+    temperature."""
+    from .cooling import CoolingRingState
+
+    hcs = solver.cooling_state()
+    if not hcs.converged:
+        raise ParameterError(f"the companion's cooling state does not converge on nv = "
+                             f"{solver.grid.nv}: {hcs.message}")
+    g = solver.grid
+    fstar = hcs.f / (hcs.f.sum() * g.dv)
+    slope = np.gradient(fstar, g.dv)
+    f = fields["density"][:, None] * fstar[None, :] - fields["momentum"][:, None] * slope[None, :]
+    if np.any(f < 0):
+        raise ParameterError("the companion's start has negative values (the momentum "
+                             "field's shift is too large for its grid)")
+    m2 = float((f @ (g.v * g.v)).sum() / f.sum())
+    return CoolingRingState(f=f, log_scale=math.log(temperature / m2))
+
+
+class CoolingCompanion:
+    """A companion free-cooling ring advanced record by record (:func:`estimate_cooling_grid_
+    errors` steps its two companions alternately, so that a time budget stops both at the
+    same record)."""
+
+    def __init__(self, params: Parameters, length: float, nx: int, grid: VelocityGrid,
+                 rtol: float, fields: dict, temperature: float):
+        from .cooling import PhaseCoolingSolver
+
+        self.solver = PhaseCoolingSolver(params, length, nx, grid, rtol=rtol)
+        self.state = cooling_companion_state(self.solver, fields, temperature)
+        self.records = [self.solver.record(self.state)]
+
+    def advance_to(self, s: float) -> None:
+        self.solver.advance(self.state, s - self.state.s)
+        self.state.s = s
+        self.records.append(self.solver.record(self.state))
+
+    def series(self) -> dict[str, np.ndarray]:
+        return {"t": np.array([r["s"] for r in self.records]),
+                "density": np.array([r["density"] for r in self.records]),
+                "energy": np.array([r["energy"] for r in self.records]),
+                "dissipation": np.array([r["dissipation"] for r in self.records])}
+
+
+def estimate_cooling_grid_errors(params: Parameters, length: float, nx: int, grid: VelocityGrid,
+                                 rtol: float, fields: dict, temperature: float, run: dict,
+                                 s_end: float, interval: float,
+                                 budget: float = math.inf) -> dict[str, np.ndarray]:
+    """The free-cooling ring's grid errors: its records against the companions (nx, nv/2)
+    and (nx/2, nv/2) started from the same density and momentum fields (pair-averaged for
+    nx/2), by :func:`grid_error_series` (``run``: t = s, density, energy, dissipation).
+    ``budget``: the seconds the two may take together; the estimates then stop at the last
+    record both reached (fewer records than the run's)."""
+    import time
+
+    deadline = time.perf_counter() + budget
+    grid_v, _grid_xv = companion_grids(phase_space_grid(length, nx, grid))
+    coarse_v = velocity_grid_of(grid_v)
+    halved = {k: restrict_pairs(a) for k, a in fields.items()}
+    pair = (CoolingCompanion(params, length, nx, coarse_v, rtol, fields, temperature),
+            CoolingCompanion(params, length, nx // 2, coarse_v, rtol, halved, temperature))
+    s = 0.0
+    while s < s_end - 1e-9 * interval and time.perf_counter() < deadline:
+        s = min((round(s / interval) + 1) * interval, s_end)
+        for companion in pair:
+            companion.advance_to(s)
+    return grid_error_series(run, pair[0].series(), pair[1].series())

@@ -226,3 +226,45 @@ def test_row_dilation_bands_are_the_dilation_matrix_and_solve_it(nv):
             assert np.allclose(A @ f[row], apply_bands(bands, f)[row], rtol=0, atol=1e-15)
             ref = scipy.linalg.solve_banded((2, 2), banded_form(A, theta), f[row])
             assert np.allclose(Y[row], ref, rtol=1e-12, atol=1e-14 * np.abs(ref).max())
+
+
+WAVE = """[physics]
+r = 0.5
+tau = "inf"
+[grid]
+nx = 32
+length = 200.0
+nv = %d
+vmax = 8.0
+[initial]
+perturbation = {mode = 3, amplitude = 1e-5}
+[run]
+s_end = 35.0
+[output]
+interval = 5.0
+grid_errors = %s
+"""
+
+
+def test_grid_errors_of_a_free_cooling_ring_cover_or_warn():
+    """A plain density wave of the cooling state (r = 0.5, mode 3 of L = 200 l, s = 35) on a
+    coarse v grid: the grid errors are reported in the JSON and the file; the density
+    field's departure from the run on twice the cells in v is within the estimate, and the
+    run warns that its waves are unresolved (the estimate is many times the wave)."""
+    with inside_empty_directory() as d:
+        (d / "c.toml").write_text(WAVE % (64, "true"))
+        code, out, err = call_cli(main, ["run", "c.toml", "--json", "--no-progress",
+                                         "--out", "c.h5"])
+        assert code == 0, err
+        doc = json.loads(out.strip().splitlines()[-1])
+        (d / "f.toml").write_text(WAVE % (128, "false"))
+        code, out, err2 = call_cli(main, ["run", "f.toml", "--json", "--no-progress",
+                                          "--out", "f.h5"])
+        assert code == 0, err2
+        fine = json.loads(out.strip().splitlines()[-1])
+        a, b = PhaseCoolingRun.from_file(d / "c.h5"), PhaseCoolingRun.from_file(d / "f.h5")
+    assert doc["grid_errors"] == "on" and fine["grid_errors"].startswith("off")
+    assert set(a.grid_errors) >= {"density_error_v", "density_error_x"}
+    departure = np.sqrt(np.mean((a.series["density"][-1] - b.series["density"][-1]) ** 2))
+    assert departure <= doc["density_error"]
+    assert "not resolved" in err and any("density grid error" in w for w in doc["warnings"])
