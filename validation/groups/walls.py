@@ -103,7 +103,8 @@ class Walls(Group):
             if "kinetic" in out:
                 out["kinetic"].append((delta, self._kinetic(case, q["nx"], q["nv"],
                                                             c["steady_tol"], c["bins"],
-                                                            companions=False)))
+                                                            companions=False,
+                                                            max_iter=c["max_iter"])))
             if "dsmc" in out:
                 spec = self._dsmc(case, q["n_dsmc"], q["t_end"], q["t_equil"])
                 spec["bins"] = c["bins"]
@@ -402,6 +403,9 @@ class Walls(Group):
                 if out is None:
                     break
                 if method == "kinetic":
+                    if not out["run"]["steady"]["reached"]:
+                        out = None                    # not a steady state: no verdict on it
+                        break
                     n, err = np.asarray(out["run"]["bins"]["n"]), None
                 else:
                     n, err = np.asarray(out["n"]), np.asarray(out["n_err"])
@@ -413,8 +417,15 @@ class Walls(Group):
                         delta == pairs[0][0] else None)
                 drew = True
             if len(flags) < len(pairs):
-                rows.append(self.failed_row(f"Pasini-Cordero threshold ({method})", "Delta*",
-                                            pairs[len(flags)][1], res))
+                failed = self.failed_row(f"Pasini-Cordero threshold ({method})", "Delta*",
+                                         pairs[len(flags)][1], res)
+                if self.get(res, pairs[len(flags)][1]) is not None:   # ran, did not converge
+                    failed = row(self.name, f"Pasini-Cordero threshold ({method})",
+                                 "Delta*", None, "", None, None, None, "info",
+                                 f"the direct solve did not converge at Delta = "
+                                 f"{pairs[len(flags)][0]:g} (a cold wall's narrow emission "
+                                 "on this v grid): no threshold")
+                rows.append(failed)
                 continue
             below = [d for d, f in zip(deltas, flags, strict=True) if f]
             above = [d for d, f in zip(deltas, flags, strict=True) if not f]
