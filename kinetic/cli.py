@@ -592,11 +592,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
     from .io.hdf5 import check_writable
     from .spatial.run import run_phase_space
+    from .spatial.steady_run import run_steady
 
     for p in (out.with_name(out.stem + "-density.png"), out.with_name(out.stem + "-P.png")):
         check_writable(p)
-    summary = _clean(run_phase_space(cfg, out, args.resume,
-                                     not args.no_progress and sys.stderr.isatty()))
+    run = run_phase_space if cfg.steady_tol is None else run_steady
+    summary = _clean(run(cfg, out, args.resume, not args.no_progress and sys.stderr.isatty()))
     if args.json:
         print(json.dumps(summary))
     elif summary["boundary"]["left"] != "periodic":

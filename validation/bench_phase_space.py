@@ -12,6 +12,9 @@
 * ``paper``: the paper-scale ring, explicit against shift transport at three rtol, with the
   errors of each against a converged run (:func:`paper_scale`; the converged runs are cached
   in ``--cache``);
+* ``auto``: explicit, shift and auto transport at paper scale and on the density wave at
+  L = 20 (nx = 512), errors against converged runs, auto against the better transport at
+  equal accuracy (:func:`transport_auto`; the converged runs are cached in ``--cache``);
 * ``griderrors``: the cost of the grid error companions at paper scale
   (:func:`grid_error_cost`);
 * ``rings``: L = 2000 and 20000 to t = 100, the cost per unit time and its linearity in nx
@@ -129,26 +132,36 @@ PERTURBATIONS = (("mode 3, 5 %", {"mode": 3, "amplitude": 0.05}),
 
 
 def paper_run(nx: int, nv: int, transport: str, pert: dict, t_end: float,
-              rtol: float = 1e-4) -> dict:
-    """One paper-scale run: wall time, counts and the records (density, temperature per x
-    cell; energy and dissipation per particle)."""
-    p = Parameters(r=PAPER["r"], tau=PAPER["tau"])
-    grid = phase_space_grid(PAPER["length"], nx, VelocityGrid(nv, p.expected_vmax()))
+              rtol: float = 1e-4, case: dict = PAPER) -> dict:
+    """One paper-scale run (or of another ``case``: r, tau, length, interval): wall time,
+    counts and the records (density, temperature per x cell; energy and dissipation per
+    particle). ``transport="auto"`` chooses as ``kinetic run`` does, and its probe is in the
+    wall time."""
+    from kinetic.spatial.transport_choice import choose_transport
+
+    p = Parameters(r=case["r"], tau=case["tau"])
+    grid = phase_space_grid(case["length"], nx, VelocityGrid(nv, p.expected_vmax()))
     state = homogeneous_initial_state(p, grid, **pert)
-    tracker = MomentsTracker(p, interrupts=PAPER["interval"])
-    solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), transport=transport, rtol=rtol)
-    iv = PAPER["interval"]
+    tracker = MomentsTracker(p, interrupts=case["interval"])
+    iv = case["interval"]
     dt = iv / math.ceil(iv / default_dt(p, grid, state.data))
     t0 = time.perf_counter()
+    choice = None
+    if transport == "auto":
+        choice = choose_transport(p, grid, state.data, rtol=rtol, interval=iv, dt_explicit=dt)
+        transport = choice.transport
+    solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p), transport=transport, rtol=rtol)
     pde.Controller(solver, t_range=t_end, tracker=[tracker]).run(state, dt=dt)
     s = tracker.series()
     return {"wall_s": time.perf_counter() - t0, "steps": int(solver.info["steps"]),
-            "local_substeps": int(solver.info["local_substeps"]),
+            "local_substeps": int(solver.info["local_substeps"]), "transport": transport,
+            "choice": None if choice is None else choice.as_dict(),
             **{k: np.asarray(s[k]) for k in ("t", "density", "temperature", "energy",
                                                "dissipation")}}
 
 
-def reference_run(pert_label: str, pert: dict, t_end: float, cache: str | None) -> dict:
+def reference_run(pert_label: str, pert: dict, t_end: float, cache: str | None,
+                  case: dict = PAPER, name: str = "paper") -> dict:
     """The converged run (nx = 1024, nv = 256, explicit transport at its CFL step, whose
     time error is below the shift run's at rtol = 1e-6), cached in ``cache`` (a directory)
     because it takes about half an hour per perturbation on 2 cores."""
@@ -157,11 +170,11 @@ def reference_run(pert_label: str, pert: dict, t_end: float, cache: str | None) 
     path = None
     if cache:
         key = "mode" if "mode" in pert else "random"
-        path = pathlib.Path(cache) / f"paper_reference_{key}_t{t_end:g}.npz"
+        path = pathlib.Path(cache) / f"{name}_reference_{key}_t{t_end:g}.npz"
         if path.exists():
             with np.load(path) as d:
                 return {k: d[k] for k in d.files}
-    ref = paper_run(1024, 256, "explicit", pert, t_end)
+    ref = paper_run(1024, 256, "explicit", pert, t_end, case=case)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         np.savez(path, **{k: v for k, v in ref.items() if isinstance(v, np.ndarray)})
@@ -210,6 +223,56 @@ def paper_scale(t_end: float = 500.0, cache: str | None = None,
                          "shift_steps": sh["steps"], "shift_local_substeps": sh["local_substeps"],
                          "speedup": explicit["wall_s"] / sh["wall_s"],
                          "shift_errors": field_errors(sh, ref)})
+    return rows
+
+
+#: the cases of the auto transport's benchmark (issue: defaults that pay): the paper's scale and
+#: the density wave at L = 20, both on nx = 512, nv = 128, at the default rtol
+AUTO_CASES = {
+    "paper scale": {**PAPER, "pert": {"mode": 3, "amplitude": 0.05}, "t_end": 100.0},
+    "density wave": {"r": 0.7, "tau": 10.0, "length": 20.0, "interval": 5.0,
+                     "pert": {"mode": 1, "amplitude": 0.1}, "t_end": 15.0},
+}
+#: equal accuracy: a transport is admissible where every field's error against the converged
+#: run is at most this factor times the smaller of the two transports' errors
+EQUAL_ACCURACY = 1.25
+FIELDS = ("density", "temperature", "energy", "dissipation")
+
+
+def transport_auto(repeats: int = 3, cache: str | None = None, rtol: float = 1e-4,
+                   cases: dict = AUTO_CASES) -> list[dict]:
+    """Explicit, shift and auto transport on each case, interleaved ``repeats`` times (median
+    wall times; auto's includes its probe), each run's field errors against the converged run
+    (:func:`reference_run`, :func:`field_errors`), and auto's wall time against the faster of
+    the transports that are admissible at equal accuracy (``EQUAL_ACCURACY``): the median of
+    the ratios within each repeat, which the machine's drift over the repeats cancels from."""
+    rows = []
+    for name, case in cases.items():
+        key = name.replace(" ", "_")
+        ref = reference_run(name, case["pert"], case["t_end"], cache, case, key)
+        walls: dict[str, list[float]] = {"explicit": [], "shift": [], "auto": []}
+        runs = {}
+        for _ in range(repeats):
+            for transport in walls:
+                run = paper_run(512, 128, transport, case["pert"], case["t_end"], rtol, case)
+                walls[transport].append(run["wall_s"])
+                runs[transport] = run
+        errors = {t: field_errors(runs[t], ref) for t in ("explicit", "shift")}
+        best = {f: min(errors[t][f] for t in errors) for f in FIELDS}
+        admissible = [t for t in errors if all(
+            errors[t][f] <= EQUAL_ACCURACY * best[f] + 1e-12 for f in FIELDS)]
+        med = {t: statistics.median(w) for t, w in walls.items()}
+        better = min(admissible, key=lambda t: med[t])
+        chosen = runs["auto"]["transport"]
+        same = all(np.array_equal(runs["auto"][k], runs[chosen][k]) for k in FIELDS)
+        rows.append({"case": name, "rtol": rtol, "t_end": case["t_end"],
+                     "wall_s": med, "wall_s_all": walls,
+                     "local_substeps": {t: runs[t]["local_substeps"] for t in walls},
+                     "errors": {t: {f: errors[t][f] for f in FIELDS} for t in errors},
+                     "admissible": admissible, "better": better, "chosen": chosen,
+                     "choice": runs["auto"]["choice"], "auto_equals_chosen": same,
+                     "auto_over_better": statistics.median(
+                         a / b for a, b in zip(walls["auto"], walls[better], strict=True))})
     return rows
 
 
@@ -314,14 +377,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--only", default=None,
                     help="comma-separated parts: kernels, stiff, memory, paper, threads, "
-                    "griderrors, rings")
+                    "auto, griderrors, rings")
     ap.add_argument("--cache", default=None,
                     help="directory for the paper-scale reference runs (half an hour each)")
     ap.add_argument("--paper-cases", default="mode,random",
                     help="the paper-scale perturbations: mode, random (default both)")
     a = ap.parse_args(argv)
     parts = set(a.only.split(",")) if a.only else \
-        {"kernels", "stiff", "memory", "paper", "threads", "griderrors", "rings"}
+        {"kernels", "stiff", "memory", "paper", "threads", "auto", "griderrors", "rings"}
     reps = 3 if a.quick else 5
     res: dict = {}
     if "kernels" in parts:
@@ -370,6 +433,15 @@ def main(argv: list[str] | None = None) -> int:
                   f"shift rtol {r['shift_rtol']:g} {r['shift_wall_s']:.1f} s "
                   f"({r['shift_local_substeps']}, density error {es['density']:.2e}, T "
                   f"{es['temperature']:.1e}): {r['speedup']:.2f}x")
+    if "auto" in parts:
+        res["transport_auto"] = transport_auto(1 if a.quick else 3, a.cache)
+        for r in res["transport_auto"]:
+            w, e = r["wall_s"], r["errors"]
+            print(f"{r['case']}: explicit {w['explicit']:.1f} s (density error "
+                  f"{e['explicit']['density']:.2e}), shift {w['shift']:.1f} s "
+                  f"({e['shift']['density']:.2e}), auto {w['auto']:.1f} s ({r['chosen']}: "
+                  f"{r['choice']['reason']}); admissible {', '.join(r['admissible'])}; auto / "
+                  f"{r['better']} = {r['auto_over_better']:.3f}")
     if "griderrors" in parts:
         res["grid_error_cost"] = grid_error_cost(50.0 if a.quick else 100.0)
         for r in res["grid_error_cost"]:

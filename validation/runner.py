@@ -36,7 +36,9 @@ def code_fingerprint() -> str:
 
     here = Path(__file__).parent
     files = [here / name for name in ("tasks.py", "hcs_tasks.py", "walls_tasks.py",
-                                      "hcs_growth.py", "hcs_fluctuations.py")]
+                                      "hcs_growth.py", "hcs_fluctuations.py",
+                                      "bench_baseline.py", "bench_kinetic.py",
+                                      "bench_particles.py", "bench_phase_space.py")]
     for package in (kinetic, particles):
         root = Path(package.__file__).parent
         files += sorted(root.rglob("*.py"))

@@ -355,6 +355,10 @@ def benchmarks(spec: dict) -> dict:
            "ring": bench_particles.bench_ring(quick),
            "dsmc": bench_particles.bench_dsmc(quick),
            "ring_bath_default": bench_particles.bench_bath_default(quick)}
+    if not quick:                   # about 20 minutes, the converged runs included
+        from validation import bench_phase_space
+
+        out["transport_auto"] = bench_phase_space.transport_auto(3)
     after = bench_baseline.bench_baseline(quick)
     # the baseline before and after the code's benchmarks (geometric mean): a change of the
     # machine's speed during the run shows in both

@@ -21,10 +21,13 @@
                                                before it is extended, up to nv_max cells;
                                                cfl: phase space only, the splitting step's
                                                collisional bound dt nu_max <= 4 cfl;
-                                               transport: phase space only, "explicit" (the
-                                               default: a fixed step within the CFL bound
+                                               transport: phase space only, "auto" (the
+                                               default: the cheaper of the two for the run,
+                                               kinetic.spatial.transport_choice), "explicit"
+                                               (a fixed step within the CFL bound
                                                vmax dt/dx <= 1) or "shift" (any CFL, the
-                                               steps set by rtol, kinetic.spatial.splitting))
+                                               steps set by rtol, kinetic.spatial.splitting);
+                                               with [run] dt or cfl, auto is explicit)
     [boundary] left, right, left_temperature, (phase space only: walls at x = 0 and L,
                right_temperature               "specular" or "thermal" (at its temperature);
                                                no [boundary] table: a ring. Runs in real time
@@ -111,12 +114,13 @@ class RunConfig:
     rtol: float = 1e-4
     tail_tol: float = 1e-6
     nv_max: int = 4096
-    transport: str = "explicit"
+    transport: str = "auto"
     snapshots: int | None = None
     grid_errors: bool | None = None
     boundary: Boundary = RING
     steady_tol: float | None = None
     steady_method: str = "stepping"
+    cfl_given: bool = False         # [run] cfl set: transport = "auto" is then explicit
 
     @property
     def phase_space(self) -> bool:
@@ -251,10 +255,12 @@ def parse_config(path: str | Path) -> RunConfig:
     if "cfl" in run and "nx" not in data.get("grid", {}):
         raise ConfigError(f"{p}: [run] cfl bounds the phase-space splitting step only; "
                           "homogeneous runs set their steps by rtol")
-    transport = run.get("transport", "shift" if end_key == "s_end" else "explicit")
-    if transport not in ("explicit", "shift"):
+    transport = run.get("transport", "shift" if end_key == "s_end" else "auto")
+    if transport not in ("auto", "explicit", "shift"):
         raise ConfigError(f"{p}: [run] transport = {transport!r} is invalid; valid: "
-                          "explicit, shift")
+                          "auto, explicit, shift")
+    if end_key == "s_end" and transport == "auto":
+        transport = "shift"                 # phase-space free cooling streams by shifts only
     if "transport" in run and "nx" not in data.get("grid", {}):
         raise ConfigError(f"{p}: [run] transport is for phase-space runs ([grid] nx, length)")
     steady_tol = run.get("steady_tol")
@@ -350,4 +356,5 @@ def parse_config(path: str | Path) -> RunConfig:
                      str(out.get("file", p.with_suffix(".h5").name)), interval, text,
                      gc.get("nx"), None if "length" not in gc else float(gc["length"]), init,
                      rtol, tail_tol, nv_max, transport, snapshots, grid_errors, boundary,
-                     None if steady_tol is None else float(steady_tol), steady_method)
+                     None if steady_tol is None else float(steady_tol), steady_method,
+                     "cfl" in run)

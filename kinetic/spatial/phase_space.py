@@ -322,11 +322,12 @@ class StrangSplittingSolver(SolverBase):
 
         return stepper
 
-    def _make_shift_stepper(self, state: pde.ScalarField):
-        """Transport at any CFL (:mod:`kinetic.spatial.splitting`): the steps are set by the
-        splitting error and the local step's error (stabilised collisions, so no stability
-        bound), not by dx / vmax; ``dt`` is not used."""
-        grid = state.grid
+    def _shift_controller(self, grid: pde.CartesianGrid) -> tuple[AdaptiveSplitting, dict]:
+        """The split-step controller of ``transport="shift"`` on ``grid``
+        (:class:`kinetic.spatial.splitting.AdaptiveSplitting` around the stabilised local step;
+        it counts into :attr:`info`) and the local step's state. :meth:`_make_shift_stepper`
+        advances with it; :func:`kinetic.spatial.transport_choice.choose_transport` probes
+        its splitting error."""
         vg = velocity_grid_of(grid)
         dx = float(grid.discretization[0])
         local = HomogeneousSolver(self.pde.params, vg, rtol=self.rtol,
@@ -363,6 +364,14 @@ class StrangSplittingSolver(SolverBase):
             exact=params.r == 1.0 and params.free_cooling,
             stream=self.pde._parts(grid)["streaming"], fixed_step=self.shift_step)
         info["splitting"] = controller.state
+        return controller, local_state
+
+    def _make_shift_stepper(self, state: pde.ScalarField):
+        """Transport at any CFL (:mod:`kinetic.spatial.splitting`): the steps are set by the
+        splitting error and the local step's error (stabilised collisions, so no stability
+        bound), not by dx / vmax; ``dt`` is not used."""
+        controller, local_state = self._shift_controller(state.grid)
+        info = self.info
 
         def stepper(state_data: np.ndarray, t_start: float, t_end: float) -> float:
             if not t_end > t_start:
@@ -379,9 +388,10 @@ class StrangSplittingSolver(SolverBase):
         return stepper
 
 
-#: the transports of :class:`StrangSplittingSolver`: ``explicit`` (the default: a fixed step
-#: within vmax dt / dx <= 1) and ``shift`` (any CFL, adaptive splitting steps,
-#: :mod:`kinetic.spatial.splitting`)
+#: the transports of :class:`StrangSplittingSolver`: ``explicit`` (a fixed step within
+#: vmax dt / dx <= 1) and ``shift`` (any CFL, adaptive splitting steps,
+#: :mod:`kinetic.spatial.splitting`); runs from a configuration choose between them by
+#: default (``transport = "auto"``, :mod:`kinetic.spatial.transport_choice`)
 TRANSPORTS = ("shift", "explicit")
 
 
@@ -527,7 +537,10 @@ def solve(params: Parameters, state: pde.ScalarField, t_end: float, *, dt: float
     """Run :class:`StrangSplittingSolver` with py-pde's Controller and the given trackers
     (``rtol`` bounds the splitting error and the local step's error; with
     ``transport="explicit"`` the fixed step is ``dt``, by default the CFL step bounded by
-    ``cfl``). ``boundary``: the walls (the grid must have them, :func:`phase_space_grid`)."""
+    ``cfl``). To let the cost decide between ``"explicit"`` and ``"shift"``, as the command
+    line's ``transport = "auto"`` does, pass
+    ``kinetic.spatial.transport_choice.choose_transport(...).transport``. ``boundary``: the
+    walls (the grid must have them, :func:`phase_space_grid`)."""
     eq = FokkerPlanckBoltzmannPDE(params, boundary=boundary)
     if dt is None:
         dt = default_dt(params, state.grid, state.data, cfl)

@@ -44,6 +44,7 @@ from .phase_space import (
 from .resolution import WARN_CELLS, unresolved_range
 from .snapshots import KIND, SERIES, load_phase_run, write_snapshots  # noqa: F401
 from .splitting import LONG_STEP_COLLISIONS
+from .transport_choice import choose_transport
 
 #: the most steps a phase-space run accepts (1e8 steps of the smallest grid take days)
 MAX_STEPS = 1e8
@@ -55,7 +56,7 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
                    splitting: dict | None = None, snapshots: dict | None = None,
                    initial_density: np.ndarray | None = None,
                    grid_errors: dict | None = None, boundary: Boundary = RING,
-                   steady: dict | None = None) -> None:
+                   steady: dict | None = None, transport_choice: dict | None = None) -> None:
     """Write the whole file (atomically). ``snapshots``: {"every": K, "previous": the file
     whose stored snapshots are kept (or None), "P": P to append (or None)};
     ``initial_density``: n(x) at t = 0 (the grid-error companions start from it);
@@ -83,6 +84,8 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
         c.attrs["dt"] = dt
         c.attrs["local_level"] = -1 if local_level is None else int(local_level)
         c.attrs["transport"] = transport
+        if transport_choice is not None:
+            c.attrs["transport_choice"] = json.dumps(transport_choice)
         c.attrs["splitting"] = json.dumps(splitting or {})
         if snapshots is not None:
             write_snapshots(f, snapshots["previous"], snapshots["every"], snapshots["P"], t)
@@ -138,12 +141,11 @@ def plot_phase_run(series: dict, x: np.ndarray, v: np.ndarray, P: np.ndarray, t:
 
 
 def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
-    """Run the configured phase-space case; returns the JSON summary (steady-state runs:
-    :func:`kinetic.spatial.steady_run.run_steady`)."""
+    """Run the configured phase-space case to its end time; returns the JSON summary
+    (``[run] steady_tol`` runs are :func:`kinetic.spatial.steady_run.run_steady`'s, which
+    uses this module's helpers)."""
     if cfg.steady_tol is not None:
-        from .steady_run import run_steady
-
-        return run_steady(cfg, out, resume, progress)
+        raise ValueError("a steady-state run: call kinetic.spatial.steady_run.run_steady")
     params = cfg.params
     boundary = cfg.boundary
     grid = phase_space_grid(cfg.length, cfg.nx, cfg.grid, boundary)
@@ -169,7 +171,7 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     if prev is None:
         state = _initial(cfg, grid)
     dx, vmax = grid.discretization[0], grid.axes_bounds[1][1]
-    if prev is not None and prev["transport"] != cfg.transport:
+    if prev is not None and cfg.transport != "auto" and prev["transport"] != cfg.transport:
         raise ParameterError(f"cannot resume from {out}: it was run with transport = "
                              f"{prev['transport']!r}, the config asks for {cfg.transport!r}")
     if cfg.transport == "shift" and cfg.dt is not None:
@@ -191,27 +193,24 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     else:
         dt = cfg.dt if cfg.dt is not None else default_dt(params, grid, state.data, cfg.cfl)
         dt = float(dt)
-        if cfg.transport == "explicit" and (cfg.t_end - t0) / dt > MAX_STEPS:
-            raise ParameterError(f"t_end = {cfg.t_end:g} needs more than {MAX_STEPS:.0e} steps "
-                                 f"of dt = {dt:.3g} (the transport CFL step); valid: t_end - t0 "
-                                 f"<= {MAX_STEPS * dt:.3g}")
+    transport, choice = _fixed_transport(cfg, prev)
+    if transport is None and (cfg.t_end - t0) / dt > MAX_STEPS:
+        transport, choice = "shift", {"transport": "shift", "reason": (
+            f"the run needs more than {MAX_STEPS:.0e} CFL steps of {dt:.3g}")}
+    if transport is not None:
+        _check_steps(cfg, params, state.data, t0, dt, transport)
+    if prev is None or cfg.dt is not None:
         if cfg.interval / dt > MAX_STEPS:   # one record interval alone is too many steps
             raise ParameterError(f"[output] interval = {cfg.interval:g} needs more than "
                                  f"{MAX_STEPS:.0e} steps of dt = {dt:.3g} (the transport CFL "
                                  f"step); valid: interval <= {MAX_STEPS * dt:.3g}")
         dt = cfg.interval / math.ceil(cfg.interval / dt * (1 - 1e-12))
-    steps = (cfg.t_end - t0) / dt
-    what = f"steps of dt = {dt:.3g} (the transport CFL step)"
-    if cfg.transport == "shift":            # the split steps follow the collisions' accuracy
-        rows = state.data
-        nu = float((CollisionOperator(params, cfg.grid).frequency(rows) * rows).sum()
-                   / rows.sum()) if params.r < 1 else 0.0
-        steps = max((cfg.t_end - t0) * nu / LONG_STEP_COLLISIONS, (cfg.t_end - t0) / cfg.interval)
-        what = (f"split steps (at most {LONG_STEP_COLLISIONS:g} mean collision times 1/nu = "
-                f"{1 / nu:.3g} each)" if nu > 0 else "records")
-    if steps > MAX_STEPS:
-        raise ParameterError(f"t_end = {cfg.t_end:g} needs about {steps:.3g} {what}; valid: "
-                             f"at most {MAX_STEPS:.0e} steps")
+    if transport is None:                   # "auto": measured on the initial state
+        choice = choose_transport(params, grid, state.data, rtol=cfg.rtol,
+                                  interval=cfg.interval, dt_explicit=dt,
+                                  boundary=boundary).as_dict()
+        transport = choice["transport"]
+        _check_steps(cfg, params, state.data, t0, dt, transport)
     moments = MomentsTracker(params, interrupts=cfg.interval, boundary=boundary)
     series = {k: (list(prev["series"][k]) if prev is not None else []) for k in SERIES}
 
@@ -232,9 +231,9 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
             snaps = {"every": cfg.snapshots, "previous": out if snap_state["written"] else None,
                      "P": P if record % cfg.snapshots == 0 else None}
         save_phase_run(out, params, grid, merged, P, t, cfg.text, dt,
-                       solver.info.get("local_level"), cfg.transport,
+                       solver.info.get("local_level"), transport,
                        solver.info.get("splitting"), snaps, initial_density, errors,
-                       boundary)
+                       boundary, transport_choice=choice)
         snap_state["written"] = True
 
     trackers = [moments, _CheckpointTracker(moments, write, t0 if prev else -1.0,
@@ -244,7 +243,7 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
     eq = FokkerPlanckBoltzmannPDE(params, boundary=boundary)
     level = prev["local_level"] if prev is not None and prev["local_level"] >= 0 else None
     solver = StrangSplittingSolver(eq, rtol=cfg.rtol, local_level=level,
-                                   transport=cfg.transport,
+                                   transport=transport,
                                    splitting_state=prev["splitting"] if prev else None)
     controller = pde.Controller(solver, t_range=(t0, cfg.t_end), tracker=trackers)
     started = time.perf_counter()
@@ -257,7 +256,7 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
         profile = initial_density / initial_density.mean()
         started = time.perf_counter()
         errors = estimate_grid_errors(params, grid, profile, stored["series"], t_final,
-                                      cfg.interval, cfg.rtol, cfg.transport, cfg.dt, cfg.cfl,
+                                      cfg.interval, cfg.rtol, transport, cfg.dt, cfg.cfl,
                                       boundary, _initial_temperature(cfg))
         wall["grid_errors_wall_s"] = time.perf_counter() - started
         write(final.data, t_final)
@@ -274,9 +273,10 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                    rejected_steps=int(solver.info.get("rejected_steps", 0)),
                    local_substeps=int(solver.info.get("local_substeps", 0)),
                    step_error_estimate=float(solver.info.get("step_error_estimate", 0.0)),
-                   rtol=cfg.rtol, warnings=warns, transport=cfg.transport)
+                   rtol=cfg.rtol, warnings=warns, transport=transport,
+                   transport_requested=cfg.transport, transport_choice=choice)
     summary.update(_grid_error_summary(errors, grid_errors_off, cfg), **wall)
-    if cfg.transport == "shift":
+    if transport == "shift":
         sp = solver.info["splitting"]
         summary["dt"] = None                # no fixed step: see splitting_*
         summary.update(splitting_error_estimate=float(sp["split_error_sum"]),
@@ -284,6 +284,42 @@ def run_phase_space(cfg, out: Path, resume: bool, progress: bool) -> dict:
                        splitting_rejected=int(sp["split_rejected"]),
                        splitting_floor_hits=int(sp["split_floor_hits"]))
     return summary
+
+
+def _fixed_transport(cfg, prev: dict | None) -> tuple[str | None, dict | None]:
+    """The run's transport and why where no probe is needed: asked for, resumed (auto takes
+    the stored run's) or an explicit step given; (None, None) for ``"auto"`` to measure
+    (:func:`kinetic.spatial.transport_choice.choose_transport`)."""
+    if cfg.transport != "auto":
+        return cfg.transport, {"transport": cfg.transport, "reason": "asked for"}
+    if prev is not None:
+        stored = prev.get("transport_choice") or {}
+        why = stored.get("reason", "")
+        if not why.startswith("resumed"):
+            why = "resumed with the stored run's transport" + (f" ({why})" if why else "")
+        return prev["transport"], dict(stored, transport=prev["transport"], reason=why)
+    if cfg.dt is not None or cfg.cfl_given:
+        key = "dt" if cfg.dt is not None else "cfl"
+        return "explicit", {"transport": "explicit",
+                            "reason": f"[run] {key} sets the explicit transport's step"}
+    return None, None
+
+
+def _check_steps(cfg, params: Parameters, P: np.ndarray, t0: float, dt: float,
+                 transport: str) -> None:
+    """Refuse a run of more than MAX_STEPS steps (explicit: of dt; shift: an estimate of
+    the fewest split steps, :data:`~kinetic.spatial.splitting.LONG_STEP_COLLISIONS`)."""
+    span = cfg.t_end - t0
+    steps, what = span / dt, f"steps of dt = {dt:.3g} (the transport CFL step)"
+    if transport == "shift":            # the split steps follow the collisions' accuracy
+        nu = float((CollisionOperator(params, cfg.grid).frequency(P) * P).sum()
+                   / P.sum()) if params.r < 1 else 0.0
+        steps = max(span * nu / LONG_STEP_COLLISIONS, span / cfg.interval)
+        what = (f"split steps (at most {LONG_STEP_COLLISIONS:g} mean collision times 1/nu = "
+                f"{1 / nu:.3g} each)" if nu > 0 else "records")
+    if steps > MAX_STEPS:
+        raise ParameterError(f"t_end = {cfg.t_end:g} needs about {steps:.3g} {what}; valid: "
+                             f"at most {MAX_STEPS:.0e} steps")
 
 
 def _grid_errors_wanted(cfg, grid: pde.CartesianGrid,

@@ -240,6 +240,8 @@ def load_phase_run(path) -> dict:
                 "dt": float(f["checkpoint"].attrs["dt"]), "x": f["x"][()], "v": f["v"][()],
                 "local_level": int(f["checkpoint"].attrs.get("local_level", -1)),
                 "transport": str(f["checkpoint"].attrs.get("transport", "explicit")),
+                "transport_choice": json.loads(f["checkpoint"].attrs.get("transport_choice",
+                                                                         "null")),
                 "splitting": json.loads(f["checkpoint"].attrs.get("splitting", "{}")),
                 "initial_density": f["initial/density"][()] if "initial" in f else None,
                 "grid_errors": {k: f["grid_errors"][k][()] for k in f["grid_errors"]}

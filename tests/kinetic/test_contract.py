@@ -130,6 +130,7 @@ def toml_document() -> st.SearchStrategy[str]:
                                                             1e-31]),
         ("run", "steady_tol"): st.sampled_from([1e-2, 1e-3, 1e-6, 0.0, 1.5]),
         ("run", "steady_method"): st.sampled_from(["stepping", "newton", "newton", "euler"]),
+        ("run", "transport"): st.sampled_from(["auto", "auto", "explicit", "shift", "fast"]),
     }
     entries = []
     for (section, key) in [(s, k) for s in SCHEMA for k in SCHEMA[s]]:

@@ -233,10 +233,18 @@ def test_cli_phase_space_shift_transport_resume_equals_uninterrupted(tmp_path):
     assert np.array_equal(a["series"]["t"], b["series"]["t"])
     assert np.array_equal(a["P"], b["P"])
     assert np.array_equal(a["series"]["density"], b["series"]["density"])
-    # an explicit-transport config cannot resume a shift run, nor take dt with shift
-    (tmp_path / "expl.toml").write_text(PHASE.format(pert=WAVE, t_end=30.0, file="p.h5"))
+    # an explicit-transport config cannot resume a shift run, nor take dt with shift;
+    # transport = "auto" (the default) resumes with the stored run's transport
+    (tmp_path / "expl.toml").write_text(PHASE.format(pert=WAVE, t_end=30.0, file="p.h5")
+                                        .replace("[run]\n", "[run]\ntransport = \"explicit\"\n"))
     bad = run_cli("run", "expl.toml", "--resume", cwd=tmp_path)
     assert bad.returncode == 2 and "transport" in bad.stderr
+    (tmp_path / "auto.toml").write_text(PHASE.format(pert=WAVE, t_end=28.0, file="p.h5"))
+    out = run_cli("run", "auto.toml", "--resume", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["transport"] == "shift" and d["transport_requested"] == "auto"
+    assert d["transport_choice"]["reason"].startswith("resumed")
     (tmp_path / "dt.toml").write_text((tmp_path / "full.toml").read_text().replace(
         "[run]\n", "[run]\ndt = 0.1\n"))
     bad = run_cli("run", "dt.toml", "--out", "x.h5", cwd=tmp_path)

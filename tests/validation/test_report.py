@@ -16,7 +16,7 @@ EXPECTED = {
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
     "linear_modes": 13, "performance": 21, "fluctuations": 24, "md_bath_step": 73,
-    "hcs_instability": 58, "walls": 22,
+    "hcs_instability": 58, "walls": 23,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
 #: must pass. The others hold the paper's values (reproduced or not), physics without a

@@ -94,6 +94,24 @@ class Performance(Group):
                             f"{w['walls_wall_s_per_unit_time']:.3g} s against "
                             f"{w['ring_wall_s_per_unit_time']:.3g} s per unit time, split step "
                             f"{w['split_step']:.3g} (medians of 3, alternated)"))
+        for a in out.get("transport_auto", []):
+            w, e = a["wall_s"], a["errors"]
+
+            def errs(transport: str, e: dict = e) -> str:
+                return ", ".join(f"{f} {v:.2e}" for f, v in e[transport].items())
+
+            rows.append(row(
+                g, f"transport auto, {a['case']} (nx=512, nv=128, rtol={a['rtol']:g})",
+                "wall time against the better transport at equal accuracy",
+                t["auto_transport_over_better"], "target (performance.toml)",
+                a["auto_over_better"], None, 0.0, "below",
+                f"auto chose {a['chosen']} ({a['choice']['reason']}); medians of "
+                f"{len(a['wall_s_all']['auto'])}: explicit {w['explicit']:.1f} s, shift "
+                f"{w['shift']:.1f} s, auto {w['auto']:.1f} s; errors against the converged "
+                f"run: explicit {errs('explicit')}; shift {errs('shift')}; at equal accuracy: "
+                f"{', '.join(a['admissible'])}; auto's records "
+                + ("equal" if a["auto_equals_chosen"] else "DIFFER FROM") +
+                f" the {a['chosen']} run's", inputs={"wall_s": w, "errors": e}))
         bath = out.get("ring_bath_default", [])
         for n in sorted({b["N"] for b in bath}):
             old, new = (next(b for b in bath if b["N"] == n and b["default"] is d

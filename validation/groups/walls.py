@@ -104,7 +104,8 @@ class Walls(Group):
                 out["kinetic"].append((delta, self._kinetic(case, q["nx"], q["nv"],
                                                             c["steady_tol"], c["bins"],
                                                             companions=False,
-                                                            max_iter=c["max_iter"])))
+                                                            max_iter=q.get("max_iter",
+                                                                           c["max_iter"]))))
             if "dsmc" in out:
                 spec = self._dsmc(case, q["n_dsmc"], q["t_end"], q["t_equil"])
                 spec["bins"] = c["bins"]
