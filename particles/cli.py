@@ -77,7 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--resume", action="store_true",
                        help="continue the run stored in --out to --t-end")
         s.add_argument("--checkpoint", type=_f, default=None,
-                       help="checkpoint interval (default: 1/20 of the run)")
+                       help="checkpoint interval in simulated time (default: 1/20 of the "
+                       "run, and at least 30 s of wall time apart)")
         s.add_argument("--no-progress", action="store_true")
         s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
         s.add_argument("--n-boxes", type=_i, default=100, help="boxes for N_box, N_coll")
@@ -152,6 +153,8 @@ def make_params(a: argparse.Namespace):
 MAX_PARTICLE_TIME = 1e12
 MAX_STEPS = 1e9
 MAX_RECORDS = 1e7
+#: by default, checkpoints at least this far apart in wall time (s)
+CHECKPOINT_WALL_S = 30.0
 
 
 def check_work(params, t_end: float, sample: float) -> None:
@@ -217,9 +220,14 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"particles: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
             sim = cls(params, a.seed)
         ckpt = a.checkpoint if a.checkpoint is not None else t_end / 20
+        # by default a checkpoint is written at most every CHECKPOINT_WALL_S of wall time:
+        # a short run writes only its final file (a full write each time; 20 of them were a
+        # fifth of a 2-second run's wall time)
+        min_wall = 0.0 if a.checkpoint is not None else CHECKPOINT_WALL_S
         try:
             sim.run(t_end, a.sample, a.snapshot, progress=not a.no_progress and None,
-                    on_checkpoint=lambda s: io.save(s, out), checkpoint_interval=ckpt)
+                    on_checkpoint=lambda s: io.save(s, out), checkpoint_interval=ckpt,
+                    checkpoint_min_wall_s=min_wall)
         except ParticleParameterError as exc:      # found during the run: files may exist
             print(f"particles: error: {str(exc).splitlines()[0]}; {out} holds the last "
                   "checkpoint", file=sys.stderr)
@@ -243,7 +251,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"particles: error: {exc}", file=sys.stderr)
         return 3
     except KeyboardInterrupt:
-        print("particles: interrupted; the output holds the last checkpoint", file=sys.stderr)
+        print("particles: interrupted; the output holds the last checkpoint (by default "
+              f"written every {CHECKPOINT_WALL_S:g} s of wall time at most)", file=sys.stderr)
         return 130
     if a.json:
         print(json.dumps(summary))

@@ -496,9 +496,13 @@ class Simulation:
 
     def run(self, t_end: float, sample_interval: float, snapshot_interval: float | None = None,
             progress: bool | None = None, on_checkpoint=None,
-            checkpoint_interval: float | None = None) -> Simulation:
+            checkpoint_interval: float | None = None,
+            checkpoint_min_wall_s: float = 0.0) -> Simulation:
         """Advance to ``t_end``, recording every ``sample_interval`` (a multiple of the step)
-        and storing snapshots of x, v every ``snapshot_interval``."""
+        and storing snapshots of x, v every ``snapshot_interval``; ``on_checkpoint(self)``
+        every ``checkpoint_interval`` of simulated time, skipped where less than
+        ``checkpoint_min_wall_s`` of wall time has passed since the run's start or the last
+        checkpoint (a checkpoint does not change the events)."""
         t_end = _num("t_end", t_end, low=0.0)
         sample_interval = _num("sample_interval", sample_interval, low=0.0)
         if self.step > 0:
@@ -514,6 +518,7 @@ class Simulation:
             from tqdm import tqdm
             bar = tqdm(total=t_end, initial=self.t, unit="t", file=sys.stderr)
         wall0 = time.perf_counter()
+        last_checkpoint = wall0
         index = len(self.records.t)
         n = self.params.n
         while self.t < t_end - 1e-9 * sample_interval:
@@ -541,10 +546,13 @@ class Simulation:
             if bar is not None:
                 bar.n = self.t
                 bar.refresh()
-            if on_checkpoint is not None and ckpt_every is not None and index % ckpt_every == 0:
+            if on_checkpoint is not None and ckpt_every is not None and \
+                    index % ckpt_every == 0 and \
+                    time.perf_counter() - last_checkpoint >= checkpoint_min_wall_s:
                 self.counters["wall_s"] += time.perf_counter() - wall0
                 wall0 = time.perf_counter()
                 on_checkpoint(self)
+                last_checkpoint = time.perf_counter()
         if snap_every is not None:
             self._snapshot()
         if bar is not None:

@@ -1,6 +1,7 @@
 """Benchmarks of the particle codes (not a test: machines are noisy).
 
-    python -m validation.bench_particles [--quick] [--json FILE]
+    python -m validation.bench_particles [--quick] [--json FILE] [--bath | --default-step |
+        --baseline]
 
 Ring MD: collisions per second for N = 200, 2000, 20000
 - at the paper's parameters (tau = 100, r = 0.7, n = 1, the default bath step), where the
@@ -8,6 +9,8 @@ Ring MD: collisions per second for N = 200, 2000, 20000
 - for the event engine alone: no bath, elastic (r = 1), n = 10 from T = 1, a stationary state
   with the same collision rate per particle at every N, so the per-collision cost of the
   tournament tree (O(log N)) is compared like with like.
+Ring MD against a stored baseline (``--baseline``): the ring MD of commit e0502b1 (from git)
+against the current code, the same events, as ``python -m particles ring`` runs.
 Ring MD default bath step (``--default-step``): the default against the old 0.02 at tau = 100,
 r = 0.6, N = 200, 2000, 20000, in the same run, with the T and kurtosis of both.
 Ring MD bath step (``--bath``): where the time of one bath step goes, per particle, at the
@@ -189,6 +192,77 @@ def bench_bath_default(quick: bool) -> list[dict]:
     return rows
 
 
+#: the commit whose ring MD speed the current code must keep (issue: defaults that pay), and the
+#: case it was measured on: the global bath step, whose events are the same at both commits
+RING_BASELINE_COMMIT = "e0502b1"
+RING_BASELINE_ARGS = ("ring", "--n", "2000", "--length", "2000", "--r", "0.6", "--tau", "100",
+                      "--dt-bath", "0.1", "--t-end", "2000", "--seed", "3")
+
+
+def _baseline_package(commit: str, into: str) -> str | None:
+    """Extract ``particles/`` of ``commit`` from the project's git history into ``into``;
+    returns why not (no git, no history, not a checkout), or None."""
+    import io
+    import subprocess
+    import tarfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        tar = subprocess.run(["git", "-C", str(root), "archive", commit, "particles"],
+                             capture_output=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError) as exc:
+        return f"no git history with {commit} at {root} ({type(exc).__name__})"
+    with tarfile.open(fileobj=io.BytesIO(tar)) as t:
+        t.extractall(into, filter="data")
+    return None
+
+
+def bench_ring_baseline(repeats: int = 8, commit: str = RING_BASELINE_COMMIT) -> dict:
+    """The ring MD of ``commit`` (extracted from git) against the current code on
+    :data:`RING_BASELINE_ARGS` (the current code with ``--bath-substeps 1``, the global step
+    of the old code), as a user runs it: ``python -m particles ring ... --json`` in its own
+    process, alternated ``repeats`` times after a pair that compiles. ``wall_s`` (the run loop,
+    the records and checkpoints included) of each; the ratio current / baseline is the median
+    of the ratios within each pair. The events must be the same: collisions, energy and
+    kurtosis of both are returned."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        old = os.path.join(tmp, "baseline")
+        why = _baseline_package(commit, old)
+        if why is not None:
+            return {"available": False, "reason": why, "commit": commit}
+        # each run imports its own package: the baseline's tree, or the one beside this module
+        trees = {"baseline": (old, []),
+                 "current": (str(Path(__file__).resolve().parents[1]), ["--bath-substeps", "1"])}
+        walls: dict[str, list[float]] = {k: [] for k in trees}
+        events = {}
+        for i in range(repeats + 1):
+            for name, (path, extra) in trees.items():
+                env = dict(os.environ, PYTHONPATH=path)
+                out = subprocess.run(
+                    [sys.executable, "-m", "particles", *RING_BASELINE_ARGS, *extra, "--json",
+                     "--no-progress", "--out", os.path.join(tmp, f"{name}.h5")],
+                    env=env, capture_output=True, text=True, cwd=tmp)
+                if out.returncode != 0:
+                    return {"available": False, "commit": commit,
+                            "reason": f"{name} run failed: {out.stderr.strip()[-300:]}"}
+                d = json.loads(out.stdout)
+                events[name] = {k: d[k] for k in ("collisions", "energy", "kurtosis")}
+                if i > 0:                       # the first pair compiles
+                    walls[name].append(d["wall_s"])
+    ratios = [c / b for c, b in zip(walls["current"], walls["baseline"], strict=True)]
+    return {"available": True, "commit": commit, "args": list(RING_BASELINE_ARGS),
+            "wall_s": {k: statistics.median(v) for k, v in walls.items()}, "wall_s_all": walls,
+            "ratio": statistics.median(ratios), "events": events,
+            "same_events": events["baseline"] == events["current"]}
+
+
 def bench_dsmc(quick: bool) -> list[dict]:
     rows = []
     for mode in ("1d", "homogeneous"):
@@ -207,8 +281,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bath", action="store_true", help="only the ring's bath-step profile")
     ap.add_argument("--default-step", action="store_true",
                     help="only the ring's default bath step against 0.02")
+    ap.add_argument("--baseline", action="store_true",
+                    help=f"only the ring MD against {RING_BASELINE_COMMIT}")
     a = ap.parse_args(argv)
-    if a.default_step:
+    if a.baseline:
+        res = {"machine": machine_info(), "ring_baseline": bench_ring_baseline()}
+        b = res["ring_baseline"]
+        print(f"CPU: {res['machine']['cpu']}")
+        if not b["available"]:
+            print(f"no baseline: {b['reason']}")
+        else:
+            print(f"ring MD, {' '.join(b['args'][1:])}: {b['commit']} "
+                  f"{b['wall_s']['baseline']:.3f} s, current {b['wall_s']['current']:.3f} s "
+                  f"(medians of "
+                  f"{len(b['wall_s_all']['current'])}), ratio {b['ratio']:.3f}; events "
+                  + ("the same" if b["same_events"] else f"DIFFER: {b['events']}"))
+    elif a.default_step:
         res = {"machine": machine_info(), "bath_default": bench_bath_default(a.quick)}
         print(f"CPU: {res['machine']['cpu']}")
         print("| N | dt_bath | sub-steps | simulated time/s | collisions/s | resolved collision "

@@ -359,6 +359,7 @@ def benchmarks(spec: dict) -> dict:
         from validation import bench_phase_space
 
         out["transport_auto"] = bench_phase_space.transport_auto(3)
+        out["ring_baseline"] = bench_particles.bench_ring_baseline()
     after = bench_baseline.bench_baseline(quick)
     # the baseline before and after the code's benchmarks (geometric mean): a change of the
     # machine's speed during the run shows in both

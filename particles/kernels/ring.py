@@ -142,6 +142,13 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
     active = np.zeros(n, dtype=np.bool_)
     active_list = np.empty(n, dtype=np.int64)
     n_active = 0
+    # the global step (one sub-step) once every particle's pending bath is one step: the
+    # kicks then take the scalar (decay, kick) and there is no bookkeeping to do
+    uniform = substeps == 1
+    for k in range(n):
+        if pending[k] != 1:
+            uniform = False
+    decay_1, kick_1 = decay[substeps], kick[substeps]
     inv_length = 1.0 / L
     energy = 0.0
     for k in range(n):
@@ -163,12 +170,17 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
         if bath:
             fill_standard_normal(state, noise)
             energy = 0.0
+            if uniform:
+                for k in range(n):
+                    v[k] = v[k] * decay_1 + kick_1 * noise[k]
+            else:
+                for k in range(n):
+                    q = pending[k]
+                    v[k] = v[k] * decay[q] + kick[q] * noise[k]
             for k in range(n):
-                q = pending[k]
-                v[k] = v[k] * decay[q] + kick[q] * noise[k]
                 energy += 0.5 * v[k] * v[k]
-                if k > 0:
-                    keys[k - 1] = _step_pair_time(x[k] - x[k - 1], v[k - 1] - v[k], t, horizon)
+            for k in range(1, n):
+                keys[k - 1] = _step_pair_time(x[k] - x[k - 1], v[k - 1] - v[k], t, horizon)
         else:
             for k in range(1, n):
                 keys[k - 1] = _step_pair_time(x[k] - x[k - 1], v[k - 1] - v[k], t, horizon)
@@ -245,7 +257,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
         for k in range(n):
             x[k] += v[k] * (t_end - tl[k])
             tl[k] = t_end
-        if bath:
+        if bath and not uniform:
             for k in range(n):
                 pending[k] = n_sub - last_kick[k] + deferred[k]
                 last_kick[k] = 0
@@ -253,6 +265,7 @@ def ring_chunk(x, v, L, r, delta, tau, T_F, dt, n_steps, t0, seed, n_boxes,
             for q in range(n_active):
                 active[active_list[q]] = False
             n_active = 0
+            uniform = n_sub == 1          # every pending bath is now the one step
         t = t_end
         stats[0] += count
         if count > stats[4]:

@@ -93,6 +93,24 @@ def test_reproducible_by_seed_and_resume_bit_for_bit(tmp_path):
     assert np.array_equal(np.asarray(resumed.records.snap_t), np.asarray(a.records.snap_t))
 
 
+@pytest.mark.parametrize("substeps", [1, 4])
+def test_checkpoints_throttled_by_wall_time_leave_the_events(substeps):
+    """Checkpoints every 2 of 40 time units: all 20 without a wall-time floor, none with a
+    floor longer than the run, and the same run either way (a checkpoint draws nothing)."""
+    p = RingParameters(n=100, length=100.0, r=0.7, tau=50.0, bath_substeps=substeps)
+    runs = []
+    for floor in (0.0, 1e9):
+        calls = []
+        sim = RingMD(p, seed=4).run(40.0, 1.0, progress=False, checkpoint_interval=2.0,
+                                    on_checkpoint=lambda s, c=calls: c.append(s.t),
+                                    checkpoint_min_wall_s=floor)
+        runs.append((sim, calls))
+    (a, calls_a), (b, calls_b) = runs
+    assert calls_a == [2.0 * k for k in range(1, 21)] and calls_b == []
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+    assert np.array_equal(a.pending, b.pending)
+
+
 def test_collapse_trips_the_guard():
     """Strong inelasticity, no regularisation, no bath: inelastic collapse. The run must stop
     with a clear error, not hang."""

@@ -112,6 +112,8 @@ class Performance(Group):
                 f"{', '.join(a['admissible'])}; auto's records "
                 + ("equal" if a["auto_equals_chosen"] else "DIFFER FROM") +
                 f" the {a['chosen']} run's", inputs={"wall_s": w, "errors": e}))
+        if "ring_baseline" in out:
+            rows.extend(self._baseline_rows(out["ring_baseline"], t, cpu))
         bath = out.get("ring_bath_default", [])
         for n in sorted({b["N"] for b in bath}):
             old, new = (next(b for b in bath if b["N"] == n and b["default"] is d
@@ -161,3 +163,26 @@ class Performance(Group):
             rows.append(row(g, f"{name} (absolute)", unit, None, "", rate, None, None, "info",
                             f"one core of {cpu}"))
         return rows, []
+
+    def _baseline_rows(self, b: dict, t: dict, cpu: str) -> list[dict]:
+        """The ring MD against its stored baseline commit: the wall time ratio and whether the
+        events are the same (validation.bench_particles.bench_ring_baseline)."""
+        g, name = self.name, f"ring MD against {b['commit']}, the same events"
+        if not b["available"]:
+            return [row(g, name, "wall time ratio", None, "", None, None, None, "info",
+                        f"not measured: {b['reason']}")]
+        w = b["wall_s_all"]
+        case = " ".join(b["args"][1:])
+        ev = b["events"]
+        differ = sum(ev["current"][k] != ev["baseline"][k] for k in ev["current"])
+        return [
+            row(g, f"{name}: wall time", "wall_s, current / baseline (median of the ratios in "
+                "alternated pairs)", t["ring_md_over_baseline"], "target (performance.toml)",
+                b["ratio"], None, 0.0, "below",
+                f"{case} (current: --bath-substeps 1); medians {b['wall_s']['current']:.3f} s "
+                f"against {b['wall_s']['baseline']:.3f} s over {len(w['current'])} pairs "
+                f"on {cpu}", inputs={"wall_s_all": w}),
+            row(g, f"{name}: events", "observables that differ (collisions, energy, "
+                "kurtosis)", 0.0, "bit-identical events", float(differ), None, 0.0, "within",
+                f"current {ev['current']}; baseline {ev['baseline']}", inputs=ev),
+        ]
