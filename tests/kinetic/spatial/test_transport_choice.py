@@ -118,3 +118,34 @@ def test_an_unknown_transport_is_refused_with_the_valid_ones(tmp_path):
     out = _run(tmp_path, 'transport = "fast"')
     assert out.returncode == 2 and "auto, explicit, shift" in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and not (tmp_path / "a.h5").exists()
+
+
+
+def test_auto_between_walls_predicts_the_measured_ratio():
+    """A specular and a thermal wall at T = 1 around a gas in its bath's steady state (T = 0.13,
+    nx = 64 on L = 5): the local step is easy and the thermal wall's layer makes the
+    splitting's step short, so the probe, run with the walls, says explicit, and explicit does
+    take fewer local sub-steps than shift in the real runs (0.39 of them to t = 2)."""
+    from kinetic.spatial.boundary import Boundary
+
+    p = Parameters(r=0.7, tau=10.0)
+    walls = Boundary("specular", "thermal", right_temperature=1.0)
+    grid = phase_space_grid(5.0, 64, VelocityGrid(48, p.expected_vmax()), walls)
+    state = homogeneous_initial_state(p, grid)
+    interval = 0.5
+    dt = interval / math.ceil(interval / default_dt(p, grid, state.data))
+    choice = choose_transport(p, grid, state.data, rtol=1e-4, interval=interval,
+                              dt_explicit=dt, boundary=walls)
+
+    def count(transport):
+        solver = StrangSplittingSolver(FokkerPlanckBoltzmannPDE(p, boundary=walls), rtol=1e-4,
+                                       transport=transport)
+        pde.Controller(solver, t_range=2.0, tracker=[_Records(interrupts=interval)]).run(
+            state.copy(), dt=dt)
+        return solver.info["local_substeps"] + solver.info["rejected_steps"]
+
+    measured = count("explicit") / count("shift")
+    assert choice.transport == "explicit", (choice.reason, measured)
+    # explicit is the cheaper one (the probe's 0.9 is an upper bound here: the wall's layer
+    # grows after the initial state the probe sees, and shrinks the split step further)
+    assert measured < 1.0 and measured <= choice.ratio, (choice.reason, measured)
