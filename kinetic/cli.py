@@ -614,8 +614,13 @@ def _cmd_phase_space(args: argparse.Namespace, cfg, out) -> int:
               f"(x = 0) + {summary['wall_heat_right']:.6g} (x = L) per particle; heat balance "
               f"{summary['heat_balance']}; wrote {out} and PNGs")
     else:
+        errors = (f" (grid error of the density field {summary['density_error']:.2g}, rms)"
+                  if "density_error" in summary else
+                  f" (no grid error estimate: {summary['grid_errors']})")
+        choice = summary.get("transport_choice") or {}
         print(f"phase-space run to t = {summary['t']:g} on {summary['nx']} x {summary['nv']} "
-              f"cells: mode-1 density amplitude {summary['mode1_amplitude']}, energy balance "
+              f"cells, {summary['transport']} transport ({choice.get('reason', 'asked for')}): "
+              f"mode-1 density amplitude {summary['mode1_amplitude']}{errors}, energy balance "
               f"residual {summary['energy_balance_residual']:.3g}; wrote {out} and PNGs")
     steady = summary.get("steady")
     return 1 if steady is not None and not steady["reached"] else 0

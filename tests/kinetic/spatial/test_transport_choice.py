@@ -149,3 +149,15 @@ def test_auto_between_walls_predicts_the_measured_ratio():
     # explicit is the cheaper one (the probe's 0.9 is an upper bound here: the wall's layer
     # grows after the initial state the probe sees, and shrinks the split step further)
     assert measured < 1.0 and measured <= choice.ratio, (choice.reason, measured)
+
+
+def test_the_text_output_names_the_transport_and_the_grid_error(tmp_path):
+    """Without --json the run's line says which transport ran and why, and gives the density
+    field's grid error or says that there is none."""
+    (tmp_path / "c.toml").write_text(CONFIG.format(run=""))
+    out = subprocess.run([sys.executable, "-m", "kinetic", "run", "c.toml"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    line = out.stdout.strip().splitlines()[-1]
+    assert "shift transport (" in line and "fewer local sub-steps" in line, line
+    assert "no grid error estimate: off" in line, line
