@@ -530,10 +530,31 @@ KINDS = {"exit": exit_worker, "ring": ring, "md_bath": md_bath, "ring_wave": rin
          "benchmarks": benchmarks, **HCS_KINDS, **WALLS_KINDS}
 
 
+def _numba_config_from_env() -> None:
+    """Bring numba's configuration up to date with the environment before anything launches
+    its threads. A Dask worker can import numba before its nanny sets the worker's environment
+    (NUMBA_NUM_THREADS=1 on a shared machine, validation.runner.SHARED_WORKER_ENV); a parallel
+    kernel loaded from numba's cache then launches the stale thread count without reading the
+    environment, and the next compilation, which does read it, raises ("Cannot set
+    NUMBA_NUM_THREADS to a different value once the threads have been launched"). The
+    thread count of this thread's parallel regions is then set to the environment's."""
+    import os
+
+    import numba
+    from numba.core import config
+
+    config.reload_config()
+    wanted = os.environ.get("NUMBA_NUM_THREADS")
+    if wanted and wanted.isdigit():
+        # the thread pool may be larger (sized at import): use what the environment asks
+        numba.set_num_threads(max(1, min(int(wanted), numba.config.NUMBA_NUM_THREADS)))
+
+
 def run_task(spec: dict) -> dict:
     """Run one spec; errors are returned, not raised, so one failure does not sink the sweep."""
     t0 = time.perf_counter()
     try:
+        _numba_config_from_env()
         result = KINDS[spec["kind"]](spec)
         result["wall_s"] = time.perf_counter() - t0
         return {"spec": spec, "ok": True, "result": result}
