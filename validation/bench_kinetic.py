@@ -23,7 +23,9 @@ from kinetic import CollisionOperator, HomogeneousSolver, Parameters, VelocityGr
 from validation.machine import machine_info
 
 
-def median_time(fn, repeats: int, inner: int) -> float:
+def repeat_times(fn, repeats: int, inner: int) -> list[float]:
+    """Seconds per call of ``fn`` in each of ``repeats`` timings of ``inner`` calls (after one
+    call that compiles)."""
     fn()
     times = []
     for _ in range(repeats):
@@ -31,7 +33,11 @@ def median_time(fn, repeats: int, inner: int) -> float:
         for _ in range(inner):
             fn()
         times.append((time.perf_counter() - t0) / inner)
-    return statistics.median(times)
+    return times
+
+
+def median_time(fn, repeats: int, inner: int) -> float:
+    return statistics.median(repeat_times(fn, repeats, inner))
 
 
 def bench_collision(quick: bool) -> list[dict]:
@@ -43,9 +49,11 @@ def bench_collision(quick: bool) -> list[dict]:
         P = grid.gaussian(1.0, 0.1)
         out = np.empty_like(P)
         inner = max(5, int(2e6 / nv**2)) // (4 if quick else 1)
-        t = median_time(lambda op=op, P=P, out=out: op(P, out), 5 if quick else 9, inner)
+        times = repeat_times(lambda op=op, P=P, out=out: op(P, out), 5 if quick else 9, inner)
+        t = statistics.median(times)
         rows.append({"nv": nv, "seconds": t, "evals_per_s": 1 / t,
-                     "pair_updates_per_s": nv * (nv - 1) / t})
+                     "pair_updates_per_s": nv * (nv - 1) / t,
+                     "pair_updates_per_s_all": [nv * (nv - 1) / x for x in times]})
     x = np.log([r["nv"] for r in rows])
     y = np.log([r["seconds"] for r in rows])
     slope = float(np.polyfit(x[1:], y[1:], 1)[0])
@@ -84,7 +92,7 @@ def bench_steady(quick: bool) -> dict:
     t0 = time.perf_counter()
     P, t_sim, res_t, _ = solver.run_to_steady_state(start, tol=1e-10)
     wall_t = time.perf_counter() - t0
-    return {"nv": 256, "newton_wall_s": statistics.median(walls),
+    return {"nv": 256, "newton_wall_s": statistics.median(walls), "newton_wall_s_all": walls,
             "newton_iterations": res.iterations, "newton_residual": res.residual,
             "timestep_wall_s": wall_t, "timestep_simulated_t": t_sim,
             "timestep_residual": res_t,
@@ -108,11 +116,11 @@ def bench_modes(quick: bool) -> dict:
             LinearizedFPB(p, float(k), steady=steady, base=base).eigenvalues()
 
     walls = []
-    for _ in range(1 if quick else 3):
+    for _ in range(3):
         t0 = time.perf_counter()
         spectrum()
         walls.append(time.perf_counter() - t0)
-    return {"nv": 256, "n_k": len(ks), "wall_s": statistics.median(walls)}
+    return {"nv": 256, "n_k": len(ks), "wall_s": statistics.median(walls), "wall_s_all": walls}
 
 
 def bench_walls(quick: bool) -> dict:

@@ -50,7 +50,10 @@ from particles.observables import (
 from validation.machine import machine_info
 
 
-def _median_rate(make, duration: float, repeats: int, counter: str) -> tuple[float, float]:
+def _median_rate(make, duration: float, repeats: int, counter: str
+                 ) -> tuple[float, float, list[float]]:
+    """The median rate of ``counter`` per wall second over ``repeats`` runs (seeds 0, 1, ...),
+    the median wall time, and every repeat's rate (their spread is the row's)."""
     rates, walls = [], []
     for k in range(repeats):
         sim = make(k)
@@ -63,7 +66,7 @@ def _median_rate(make, duration: float, repeats: int, counter: str) -> tuple[flo
         wall = time.perf_counter() - t0
         rates.append((sim.counters[counter] - c0) / wall)
         walls.append(wall)
-    return statistics.median(rates), statistics.median(walls)
+    return statistics.median(rates), statistics.median(walls), rates
 
 
 def bench_ring(quick: bool) -> list[dict]:
@@ -77,9 +80,11 @@ def bench_ring(quick: bool) -> list[dict]:
                  5000.0 * 200 / n)):
             p = RingParameters(n=n, **kw)
             dur = dur / (2 if quick else 1)
-            rate, wall = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3, "collisions")
+            rate, wall, rates = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3,
+                                             "collisions")
             rows.append({"N": n, "case": label, "collisions_per_s": rate,
-                         "ns_per_collision": 1e9 / rate, "wall_s": wall})
+                         "collisions_per_s_all": rates, "ns_per_collision": 1e9 / rate,
+                         "wall_s": wall})
     return rows
 
 
@@ -124,12 +129,13 @@ def bench_bath_step(quick: bool) -> list[dict]:
         reps = max(20, int(2e7 / n) // (4 if quick else 1))
         normal_ns = _ns_per_item(_normals, n, reps)
         engine = RingParameters(n=n, r=1.0, tau=math.inf, length=n / 10.0, dt_bath=0.05)
-        engine_rate, _ = _median_rate(lambda s, p=engine: RingMD(p, seed=s),
+        engine_rate, _, _ = _median_rate(lambda s, p=engine: RingMD(p, seed=s),
                                       5000.0 * 200 / n / (2 if quick else 1), 3, "collisions")
         for dt in (0.02, 0.1):
             p = RingParameters(n=n, r=0.7, tau=100.0, length=float(n), dt_bath=dt)
             dur = 4000.0 * 200 / n / (2 if quick else 1)
-            rate, wall = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3, "collisions")
+            rate, wall, _ = _median_rate(lambda s, p=p: RingMD(p, seed=s), dur, 3,
+                                         "collisions")
             steps = dur / dt
             # the rebuild with keys like the run's: finite only for the pairs that collide
             # within the step (a few per step), inf elsewhere
@@ -150,16 +156,19 @@ def bench_bath_default(quick: bool) -> list[dict]:
     """Ring MD at the paper's tau = 100, r = 0.6, n = 1: the default bath (the default step
     with its default sub-steps, the multirate bath) against the old global step 0.02 and the
     global step at the default dt_bath, in the same run. One state equilibrated for 6 tau
-    starts one chain per bath; they run alternately in 3 timed segments each (simulated time
-    per wall second and collisions/s: the medians over the segments), and T and the kurtosis
+    starts one chain per bath; they run alternately in 3 timed segments each (quick: N = 2000
+    only, 5 segments of half the length) (simulated time per wall second and collisions/s:
+    the medians over the segments), and T and the kurtosis
     come from each chain's snapshots (the symmetric point, every 2), the collision rates from
     its records, with blocking errors, d2 from its snapshots."""
     rows = []
-    for n in (200, 2000, 20000):
+    # quick: only the checked N = 2000, in 5 alternated segments of half the full length (the
+    # ratio's spread over 3 segments of a quarter was 13 %)
+    for n in (2000,) if quick else (200, 2000, 20000):
         p = RingParameters(n=n, length=float(n), r=0.6, tau=100.0)
         start = RingMD(p, seed=7)
         start.run(600.0, 1.0, progress=False)
-        segment = {200: 4000.0, 2000: 1000.0, 20000: 200.0}[n] / (4 if quick else 1)
+        segment = {200: 4000.0, 2000: 1000.0, 20000: 200.0}[n] / (2 if quick else 1)
         chains = {}
         for dt, substeps in ((0.02, 1), (p.dt_bath, 1), (p.dt_bath, p.bath_substeps)):
             sim = RingMD(RingParameters(n=n, length=float(n), r=0.6, tau=100.0, dt_bath=dt,
@@ -167,7 +176,7 @@ def bench_bath_default(quick: bool) -> list[dict]:
             sim.x[:], sim.v[:], sim.t = start.x, start.v, start.t
             sim.run(sim.t + 2.0, 1.0, progress=False)           # compile / warm up
             chains[dt, substeps] = (sim, [])
-        for _ in range(3):
+        for _ in range(5 if quick else 3):
             for sim, rates in chains.values():
                 c0, t0 = sim.counters["collisions"], time.perf_counter()
                 sim.run(sim.t + segment, 1.0, snapshot_interval=2.0, progress=False)
@@ -187,8 +196,9 @@ def bench_bath_default(quick: bool) -> list[dict]:
                          "default": substeps == p.bath_substeps,
                          "collisions_per_s": statistics.median(c for c, _ in rates),
                          "simulated_time_per_s": statistics.median(s_ for _, s_ in rates),
+                         "simulated_time_per_s_all": [s_ for _, s_ in rates],
                          "T": T, "T_err": dT, "K": pooled_kurtosis(vs, 0.0), "K_err": dK,
-                         "d2": d2, "d2_err": d2_err, "t": 3 * segment, **counted})
+                         "d2": d2, "d2_err": d2_err, "t": len(rates) * segment, **counted})
     return rows
 
 
@@ -269,8 +279,10 @@ def bench_dsmc(quick: bool) -> list[dict]:
         for n in (2000, 20000):
             p = DSMCParameters(n=n, length=float(n), mode=mode)
             dur = (1200.0 if n == 2000 else 120.0) / (4 if quick else 1)
-            rate, wall = _median_rate(lambda s, p=p: DSMC(p, seed=s), dur, 3, "particle_steps")
-            rows.append({"mode": mode, "N": n, "particle_steps_per_s": rate, "wall_s": wall})
+            rate, wall, rates = _median_rate(lambda s, p=p: DSMC(p, seed=s), dur, 3,
+                                             "particle_steps")
+            rows.append({"mode": mode, "N": n, "particle_steps_per_s": rate,
+                         "particle_steps_per_s_all": rates, "wall_s": wall})
     return rows
 
 

@@ -15,7 +15,7 @@ EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
-    "linear_modes": 13, "performance": 21, "fluctuations": 24, "md_bath_step": 73,
+    "linear_modes": 13, "performance": 17, "fluctuations": 24, "md_bath_step": 77,
     "hcs_instability": 58, "walls": 23,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
@@ -116,6 +116,27 @@ def test_code_checks_pass_and_rows_compare_what_they_claim(report):
     assert editable or installed.resolve() != (checkout / "validation").resolve()
 
 
+def test_fails_explain_themselves_and_statistical_rows_carry_their_uncertainty(report):
+    """A row that fails (or does not reproduce the paper) carries the note its case file
+    stores; a row decided by statistics (k sigma in its tolerance, a bound |e| + k sigma, a
+    timing's spread) states its uncertainty; every note names a row that exists."""
+    _, s = report
+    names = {r["name"] for r in s["rows"]}
+    for r in s["rows"]:
+        if r["verdict"] in ("fail", "not reproduced"):
+            assert r.get("note"), r
+        parts, inputs = r["tolerance_parts"], r["inputs"]
+        statistical = ("sigmas" in parts or "spread_sigmas" in parts
+                       or "bound_sigmas" in inputs)
+        if r["rule"] != "info" and statistical:
+            assert r["uncertainty"] is not None, r
+        if inputs.get("quick_undecided"):
+            assert r["rule"] == "info" and "not decided" in r["comparison"], r
+    for path in (Path(validation.__file__).parent / "cases").glob("*.toml"):
+        for name in tomllib.loads(path.read_text()).get("notes", {}):
+            assert name in names, (path.name, name)
+
+
 def test_stored_runs_are_reused(report):
     out, _ = report
     messages = []
@@ -174,8 +195,8 @@ def test_performance_verdicts_are_ratios_to_the_baseline(tmp_path):
     key = spec_key(group.spec())
     verdicts = {}
     for label, res in (("fast", result(1.0)), ("slow machine", result(0.5)),
-                       ("slow code", result(1.0, ring200_ns=150.0, ring20000_ns=400.0,
-                                            dsmc_1d=4e7))):
+                       ("slow code", result(1.0, ring200_ns=200.0, ring20000_ns=600.0,
+                                            dsmc_1d=2.5e7))):
         rows, _ = group.rows({key: {"ok": True, "result": res}}, tmp_path)
         verdicts[label] = {r["name"]: r["verdict"] for r in rows if r["rule"] != "info"}
         assert all("Test CPU (model 1)" in r["comparison"] for r in rows
@@ -183,8 +204,9 @@ def test_performance_verdicts_are_ratios_to_the_baseline(tmp_path):
     assert set(verdicts["fast"].values()) == {"pass"}
     assert verdicts["slow machine"] == verdicts["fast"]
     slow = verdicts["slow code"]
-    # 150 ns: 6.7e6/s = 0.012 per chain step < 0.018; 400/150 = 2.7 > 1.1 ln(2e4)/ln(200);
-    # 4e7 / 3.6e9 = 0.011 < 0.014
+    # each misses its target by more than the margin of 2 run-to-run spreads (performance.toml):
+    # 200 ns: 5e6/s = 0.0089 per chain step < 0.018 (1 - 2 x 0.15); 600/200 = 3.0 >
+    # 1.1 ln(2e4)/ln(200) (1 + 2 x 0.081); 2.5e7 / 3.6e9 = 0.0069 < 0.014 (1 - 2 x 0.155)
     assert slow["ring MD N=200 (event engine)"] == "fail"
     assert slow["ring MD per-collision cost N=20000 / N=200"] == "fail"
     assert slow["DSMC 1D N=2000"] == "fail"

@@ -81,6 +81,27 @@ class Group:
         return rec is not None and not rec.get("ok") and \
             str(rec.get("error", "")).startswith("CollapseError")
 
+    def bound_row(self, r: dict, sigma: float, sigmas: float, decide_sigmas: float) -> dict:
+        """A ``below`` row whose measured value is the bound |e| + ``sigmas`` sigma of a
+        statistical error e: the row carries sigma as its uncertainty. In quick mode, when
+        the statistics cannot decide the rule (a code with e = 0 would not pass: the bound at
+        |e| = ``decide_sigmas`` sigma, (sigmas + decide_sigmas) sigma, exceeds the target),
+        the row becomes info and says why; the full report decides it."""
+        r["uncertainty"] = sigma
+        r["inputs"].update(bound_sigmas=sigmas, decide_sigmas=decide_sigmas)
+        if r["rule"] != "below" or r["reference"] is None or sigma is None:
+            return r
+        floor = (sigmas + decide_sigmas) * sigma
+        r["inputs"]["decision_floor"] = floor
+        if self.mode == "quick" and floor > r["reference"]:
+            r.update(rule="info", verdict="info", tolerance=None,
+                     comparison=r["comparison"] + f" [quick mode: not decided: at the quick "
+                     f"runs' sigma = {sigma:.3g} the bound of an exact code would be about "
+                     f"({sigmas:g} + {decide_sigmas:g}) sigma = {floor:.3g}, above the target "
+                     f"{r['reference']:g}; the full report decides this row]")
+            r["inputs"]["quick_undecided"] = True
+        return r
+
     def failed_row(self, name: str, quantity: str, spec: dict, res: dict) -> dict:
         rec = res.get(spec_key(spec), {})
         out = row(self.name, name, quantity, None, "", None, None, None, "within",

@@ -92,7 +92,14 @@ class MDBathStep(Group):
             dts = [f * t_ref for f in fractions]
             runs = [[self._spec(c["n"], c["length"], case, dt, q, s, case.get("t_scale", 1.0))
                      for s in range(q["seeds"])] for dt in dts]
-            out.append((case, t_ref, dts, runs))
+            # the default bath itself: the default step with its default sub-steps (version 5)
+            default = default_bath_step(c["n"], c["length"], case["r"], case["tau"], 1.0)
+            substeps = default_bath_substeps(default, c["n"], c["length"], case["r"],
+                                             case["tau"], 1.0)
+            defaults = [self._spec(c["n"], c["length"], case, default, q, s,
+                                   case.get("t_scale", 1.0), substeps=substeps)
+                        for s in range(q["seeds"])]
+            out.append((case, t_ref, dts, runs, defaults))
         return out
 
     def _reference(self):
@@ -113,7 +120,8 @@ class MDBathStep(Group):
         return ref, steps, runs
 
     def specs(self):
-        cases = [r_ for *_x, runs in self._cases() for per_dt in runs for r_ in per_dt]
+        cases = [r_ for *_x, runs, defaults in self._cases()
+                 for per_dt in [*runs, defaults] for r_ in per_dt]
         return cases + [r_ for per_dt in self._reference()[2] for r_ in per_dt]
 
     @staticmethod
@@ -168,7 +176,8 @@ class MDBathStep(Group):
             largest = largest_accurate_step(coef, cov, self.EVEN, dt[0], dt[-1],
                                             c["bound_sigmas"], c["target"])
             name = "T" if key == "T_sym" else "kurtosis"
-            rows.append(row(g, f"bath step {label} {name} at the default step",
+            sigma = (bound - abs(err_def)) / c["bound_sigmas"]
+            rows.append(self.bound_row(row(g, f"bath step {label} {name} at the default step",
                             f"|e| + {c['bound_sigmas']:g} sigma_e of the symmetric-point "
                             f"{name}'s splitting error e / X0 at the default dt_bath = "
                             f"{default:.4g} ({default / t_ref:.3g} t_ref)", c["target"],
@@ -179,7 +188,8 @@ class MDBathStep(Group):
                             f"{chi2:.1f}/{dof}",
                             inputs={"dt_bath": dts, "default_dt": default, "t_ref": t_ref,
                                     "error": err_def, "coefficients": coef.tolist(),
-                                    "covariance": cov.tolist(), "chi2": chi2, "dof": dof}))
+                                    "covariance": cov.tolist(), "chi2": chi2, "dof": dof}),
+                sigma, c["bound_sigmas"], c["decide_sigmas"]))
             rows.append(row(g, f"bath step {label} {name}: largest accurate step",
                             f"largest dt_bath / t_ref with the symmetric-point {name}'s "
                             f"bound within {100 * c['target']:g} % (and every smaller step)",
@@ -202,7 +212,8 @@ class MDBathStep(Group):
         at_default = error_bound(coef, cov, self.FIRST, default, 0.0, relative=False)[0]
         largest = largest_accurate_step(coef, cov, self.FIRST, dt[0], dt[first][-1],
                                         c["bound_sigmas"], c["d2_target"], relative=False)
-        rows.append(row(g, f"bath step {label} d2 at the d2 step",
+        sigma = (bound - abs(shift)) / c["bound_sigmas"]
+        rows.append(self.bound_row(row(g, f"bath step {label} d2 at the d2 step",
                         f"|e| + {c['bound_sigmas']:g} sigma_e of d2's splitting error e (d2 "
                         f"absolute) at the d2 step dt_bath = {d2_step:.4g} "
                         f"({d2_step / t_ref:.3g} t_ref)", c["d2_target"],
@@ -217,7 +228,8 @@ class MDBathStep(Group):
                                                      f"{largest / t_ref:.3g} t_ref"),
                         inputs={"dt_bath": dts, "values": y.tolist(), "errors": e.tolist(),
                                 "coefficients": coef.tolist(), "covariance": cov.tolist(),
-                                "largest_dt": largest, "t_ref": t_ref}))
+                                "largest_dt": largest, "t_ref": t_ref}),
+            sigma, c["bound_sigmas"], c["decide_sigmas"]))
         y, e = (np.array(v) for v in zip(*(self._pooled(os_, "S") for os_ in outs),
                                            strict=True))
         rows.append(row(g, f"bath step {label} S at the default step",
@@ -247,8 +259,8 @@ class MDBathStep(Group):
         ax.set_title(label, fontsize=9)
         return rows
 
-    #: observables whose order in dt_bath and error at the default get one row per case: the
-    #: resolved collision rate is checked (md_bath.toml's rate_target), the rest are info
+    #: observables whose order in dt_bath and whose error at the default dt_bath get one info
+    #: row per case (the global step there; the default bath itself is in _default_rows)
     ORDER_ROWS = (("rate_resolved", "the resolved collision rate (approach speed above "
                    "grazing_speed)"),
                   ("rate", "the rate of all collisions (grazing ones included)"),
@@ -257,10 +269,11 @@ class MDBathStep(Group):
                   ("alpha", "the box exponent alpha"))
 
     def _order_row(self, key, what, outs, dt, first, default, t_ref, label):
-        """One observable's first-order fit X0 + c1 dt + c2 dt^2 over the first-order range:
-        its relative error e / X0 at the default step, as the bound |e| + k sigma_e (checked
-        against rate_target for the resolved collision rate, info otherwise), with c1 / X0
-        (the order: 1 where c1 differs from 0 by more than ``sigmas`` errors)."""
+        """One observable's first-order fit X0 + c1 dt + c2 dt^2 over the first-order range of
+        the global step: its relative error e / X0 at the default dt_bath, as the bound
+        |e| + k sigma_e, with c1 / X0 (the order: 1 where c1 differs from 0 by more than
+        ``sigmas`` errors). Info: the default bath takes sub-steps at that dt_bath (version
+        5; it was checked against rate_target for the resolved rate in versions 3-4)."""
         c, g = self.case, self.name
         y, e = (np.array(v) for v in zip(*(self._pooled(os_, key) for os_ in outs),
                                            strict=True))
@@ -269,21 +282,70 @@ class MDBathStep(Group):
         c1, dc1 = coef[1] / coef[0], math.sqrt(cov[1][1]) / abs(coef[0])
         order = "first order" if abs(c1) > c["sigmas"] * dc1 else \
             f"no first-order term within {c['sigmas']:g} sigma"
-        checked = key == "rate_resolved"
-        return row(g, f"bath step {label} {key} at the default step",
-                   f"|e| + {c['bound_sigmas']:g} sigma_e of {what}: its error e / X0 at the "
-                   f"default dt_bath = {default:.4g} ({default / t_ref:.3g} t_ref)",
-                   c["rate_target"] if checked else None,
-                   "the target (md_bath.toml)" if checked else "", bound, None,
-                   0.0 if checked else None, "below" if checked else "info",
-                   f"e = {100 * err_def:+.2f} %; {order}: c1 / X0 = {c1:.3g} ± {dc1:.2g} per "
-                   f"unit dt_bath; fit over dt_bath <= {c['first_order_max']:g} t_ref: X0 = "
-                   f"{coef[0]:.5g}, chi^2/dof = {chi2:.1f}/{dof}; values "
-                   + ", ".join(f"{v:.4g} ± {u:.2g}" for v, u in zip(y, e, strict=True))
-                   + f" at dt_bath / t_ref = {[round(d / t_ref, 4) for d in dt]}",
-                   inputs={"dt_bath": dt.tolist(), "values": y.tolist(), "errors": e.tolist(),
-                           "coefficients": coef.tolist(), "covariance": cov.tolist(),
-                           "error": err_def, "chi2": chi2, "dof": dof})
+        sigma = (bound - abs(err_def)) / c["bound_sigmas"]
+        return self.bound_row(row(
+            g, f"bath step {label} {key}, global step at the default dt_bath",
+            f"|e| + {c['bound_sigmas']:g} sigma_e of {what}: the global step's error e / X0 "
+            f"at the default dt_bath = {default:.4g} ({default / t_ref:.3g} t_ref)", None, "",
+            bound, None, None, "info",
+            f"e = {100 * err_def:+.2f} %; {order}: c1 / X0 = {c1:.3g} ± {dc1:.2g} per "
+            f"unit dt_bath; fit over dt_bath <= {c['first_order_max']:g} t_ref: X0 = "
+            f"{coef[0]:.5g}, chi^2/dof = {chi2:.1f}/{dof}; values "
+            + ", ".join(f"{v:.4g} ± {u:.2g}" for v, u in zip(y, e, strict=True))
+            + f" at dt_bath / t_ref = {[round(float(d) / t_ref, 4) for d in dt]}",
+            inputs={"dt_bath": dt.tolist(), "values": y.tolist(), "errors": e.tolist(),
+                    "coefficients": coef.tolist(), "covariance": cov.tolist(),
+                    "error": err_def, "chi2": chi2, "dof": dof}),
+            sigma, c["bound_sigmas"], c["decide_sigmas"])
+
+    #: the default bath's observables checked against the dt -> 0 limit of the global step's
+    #: scan (rate_target): the others are info
+    DEFAULT_ROWS = (("rate_resolved", "the resolved collision rate", True),
+                    ("rate", "the rate of all collisions", False),
+                    ("T_sym", "T at the symmetric point", False),
+                    ("K_sym", "the kurtosis at the symmetric point", False))
+
+    def _default_rows(self, case, t_ref, dts, runs, defaults, res):
+        """The default bath (the default dt_bath with its default sub-steps) against X0, the
+        dt -> 0 limit of the global step's first-order fit over the same case: e = X / X0 - 1
+        as the bound |e| + k sigma (sigma from the runs' and the fit's errors), the resolved
+        collision rate checked against rate_target."""
+        c, g = self.case, self.name
+        label = f"tau={case['tau']:g} r={case['r']}"
+        dt = np.array(dts)
+        first = dt <= c["first_order_max"] * t_ref * (1 + 1e-9)
+        outs = [[self.get(res, r_) for r_ in per_dt] for per_dt in runs]
+        mine = [self.get(res, r_) for r_ in defaults]
+        spec = defaults[0]
+        substeps = spec.get("bath_substeps", 1)
+        rows = []
+        for key, what, checked in self.DEFAULT_ROWS:
+            y, e = (np.array(v) for v in zip(*(self._pooled(os_, key) for os_ in outs),
+                                               strict=True))
+            coef, cov, chi2, dof = power_fit(dt[first], y[first], e[first], self.FIRST)
+            X0, dX0 = float(coef[0]), math.sqrt(float(cov[0][0]))
+            X, dX = self._pooled(mine, key)
+            err = X / X0 - 1.0
+            sigma = math.hypot(dX / X0, X * dX0 / X0 ** 2)
+            bound = abs(err) + c["bound_sigmas"] * sigma
+            rows.append(self.bound_row(row(
+                g, f"bath step {label} {key} of the default bath",
+                f"|e| + {c['bound_sigmas']:g} sigma of {what}: the default bath's (dt_bath = "
+                f"{spec['dt_bath']:.4g}, {substeps} sub-steps) relative error e against the "
+                "global step's dt -> 0 limit X0" if checked else
+                f"{what}: the default bath's relative error e against X0",
+                c["rate_target"] if checked else None,
+                "the target (md_bath.toml)" if checked else "",
+                bound if checked else err, sigma, 0.0 if checked else None,
+                "below" if checked else "info",
+                f"{X:.5g} ± {dX:.2g} against X0 = {X0:.5g} ± {dX0:.2g}: e = {100 * err:+.2f} % "
+                f"± {100 * sigma:.2f} %; X0 from the fit X0 + c1 dt + c2 dt^2 over the global "
+                f"step's dt_bath <= {c['first_order_max']:g} t_ref (chi^2/dof = "
+                f"{chi2:.1f}/{dof})",
+                inputs={"value": X, "error": dX, "X0": X0, "X0_error": dX0,
+                        "dt_bath": spec["dt_bath"], "bath_substeps": substeps}),
+                sigma, c["bound_sigmas"], c["decide_sigmas"]))
+        return rows
 
     def _reference_rows(self, res):
         c, g = self.case, self.name
@@ -351,7 +413,8 @@ class MDBathStep(Group):
             checked = (key == "rate_resolved" and which not in ("scan", "global step")) or (
                 key == "rate" and which.startswith("the default"))
             bound = abs(e) + c["bound_sigmas"] * de
-            rows.append(row(g, f"bath step {label} {name} at dt_bath={dt:g} ({which})",
+            rows.append(self.bound_row(row(g, f"bath step {label} {name} at dt_bath={dt:g} "
+                                           f"({which})",
                             f"|e| + {c['bound_sigmas']:g} sigma of the {name}'s relative "
                             f"error e against dt_bath = {dts[0]:g}" if checked else
                             f"{name}, relative to dt_bath = {dts[0]:g}",
@@ -363,7 +426,8 @@ class MDBathStep(Group):
                             f"{100 * e:+.2f} % ± {100 * de:.2f} %; {ref['seeds']} seeds of "
                             f"t = {ref['t_end']:g} each",
                             inputs={"dt_bath": dts, "value": X, "error": dX,
-                                    "reference": R, "reference_error": dR}))
+                                    "reference": R, "reference_error": dR}),
+                de, c["bound_sigmas"], c["decide_sigmas"]))
         speed = [float(np.median([o["simulated_time_per_s"] for o in os_])) for os_ in outs]
         rows.append(row(g, f"bath step {label} simulated time per second at dt_bath={dt:g} "
                         f"({which})", f"simulated time per wall second, ratio to dt_bath = "
@@ -379,7 +443,7 @@ class MDBathStep(Group):
         fig, axes = plt.subplots(2, (len(cases) + 1) // 2, figsize=(2.6 * len(cases), 6.4),
                                  squeeze=False)
         flat = axes.ravel()
-        for ax, (case, t_ref, dts, runs) in zip(flat, cases, strict=False):
+        for ax, (case, t_ref, dts, runs, defaults) in zip(flat, cases, strict=False):
             label = f"bath step tau={case['tau']:g} r={case['r']}"
             # a step at which a run collapsed (the collapse guard stopped it) is a result,
             # not a failure: it leaves the fits and is reported
@@ -393,6 +457,12 @@ class MDBathStep(Group):
                 continue
             rows.extend(self._case_rows(case, t_ref, [d for d, _p in kept],
                                         [p for _d, p in kept], res, ax))
+            bad = self.missing(res, defaults)
+            if bad is not None:
+                rows.append(self.failed_row(f"{label} the default bath", "", bad, res))
+            else:
+                rows.extend(self._default_rows(case, t_ref, [d for d, _p in kept],
+                                               [p for _d, p in kept], defaults, res))
             rows.append(row(self.name, f"{label} collapse", "bath steps at which a run "
                             "collapsed (more than max_collisions collisions in one step)",
                             None, "", len(collapsed), None, None, "info",

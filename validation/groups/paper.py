@@ -354,8 +354,9 @@ class ThermodynamicLimit(Group):
             z[np.array(c["n"][:-1]) < c["n_min"]] = 0.0
             j = int(np.argmax(z))
             rows.append(row(self.name, f"ring r={r:g}: E(N) independent of N",
-                            "max over N of |E(N) - E(N_max)| / sigma", 0.0,
-                            "paper: thermodynamic limit", float(z[j]), None, k, "within",
+                            "max over N of |E(N) - E(N_max)| / sigma (uncertainty 1: its "
+                            "unit)", 0.0,
+                            "paper: thermodynamic limit", float(z[j]), 1.0, k, "within",
                             f"ring MD, tau = {c['tau']:g}, N >= {c['n_min']} of {c['n']}: "
                             f"worst N = "
                             f"{c['n'][j]} (E = {E[j]:.4g} vs {E[-1]:.4g})", kind="claim",
@@ -385,8 +386,10 @@ class ThermodynamicLimit(Group):
             # the form, not only the sign: ln E linear in N within the seed errors
             rows.append(row(self.name, f"walls r={c['walls_r']:g}: exponential in N",
                             "chi^2 / dof of the fit ln E = a - c N", 1.0, "exp(-cN) exactly",
-                            chi2 / dof, None, c["max_reduced_chi2"] - 1.0, "within",
-                            f"{dof} degrees of freedom; errors from the seed spread",
+                            chi2 / dof, math.sqrt(2.0 / dof), c["max_reduced_chi2"] - 1.0,
+                            "within", f"{dof} degrees of freedom; errors from the seed spread "
+                            "(uncertainty: sqrt(2 / dof), the spread of chi^2/dof when the "
+                            "law holds)",
                             kind="claim", inputs={"N": n.tolist(), "E": E.tolist(),
                                                   "E_err": dE.tolist()}))
             n_max = c["walls_n"][-1]
