@@ -1,14 +1,17 @@
 """Build the validation report.
 
     python -m validation [--quick] [--out DIR] [--scheduler ADDRESS] [--only GROUPS]
+    python -m validation merge PIECE_DIR [PIECE_DIR ...] --out DIR
 
 Runs the cases of validation/cases/*.toml (installed with the package) on Dask (a local
 cluster of 2 workers by default, or the scheduler at ADDRESS), reusing stored runs in DIR/runs/
 (DIR: ./validation-report by default), and writes DIR/summary.json (a row per check: name,
 quantity, reference, measured value and uncertainty, rule, tolerance fixed in the case files,
 verdict computed from the data by the rule) and DIR/index.html with the figures. ``--quick``
-uses the short run lengths (about two minutes on 2 cores); the full mode needs about an hour
-on 2 cores (estimated from the per-run costs, see the README).
+uses the short run lengths.
+
+A report can be built in pieces (``--only`` groups, on different machines or days, each into
+its own DIR) and merged: ``merge`` refuses pieces whose mode or code fingerprints differ.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import concurrent.futures
+import datetime
 import html
 import json
 import sys
@@ -25,7 +29,16 @@ from pathlib import Path
 
 from .checks import GROUPS
 from .machine import machine_info
-from .runner import code_fingerprint, run_all, stderr_log
+from .pieces import (
+    PieceError,
+    count_verdicts,
+    group_costs,
+    merge,
+    piece_stamp,
+    report_fingerprint,
+    source_commit,
+)
+from .runner import code_fingerprint, run_all, spec_key, stderr_log
 
 CASES = Path(__file__).parent / "cases"
 CASE_OF = {"paper_d2": "paper", "paper_pv": "paper", "paper_boxes": "paper",
@@ -60,18 +73,46 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
         rows += r
         sections.append((g, r, figs))
     failed_runs = [rec.get("error") for rec in results.values() if not rec.get("ok")]
+    notes = {g.name: g.case.get("notes", {}) for g in groups}
+    for r in rows:
+        note = notes.get(r["group"], {}).get(r["name"])
+        if note:
+            r["note"] = note
     summary = {"mode": mode, "machine": machine_info(), "code": code_fingerprint(),
+               "report_fingerprint": report_fingerprint(), "commit": source_commit(),
+               "built": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
                "installed_at": str(Path(__file__).resolve().parent),
                "groups": [g.name for g in groups],
                "runtime_s": time.perf_counter() - t0, "runs": len(results),
+               "group_costs": group_costs(groups, results, spec_key),
                "failed_runs": failed_runs, "rows": rows,
                "figures": {g.name: list(figs) for g, _r, figs in sections},
-               "counts": {v: sum(r["verdict"] == v for r in rows)
-                          for v in ("pass", "fail", "reproduced", "not reproduced", "error",
-                                    "info")}}
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "index.html").write_text(_html(summary, sections))
+               "titles": {g.name: g.title for g in groups},
+               "counts": count_verdicts(rows)}
+    summary["pieces"] = [piece_stamp(summary)]
+    _write_report(out, summary)
     return summary
+
+
+def _write_report(out: Path, summary: dict) -> None:
+    """summary.json and index.html, each written whole (a temporary file renamed)."""
+    by_group: dict[str, list[dict]] = {g: [] for g in summary["groups"]}
+    for r in summary["rows"]:
+        by_group.setdefault(r["group"], []).append(r)
+    titles = {g.name: g.title for g in GROUPS}
+    sections = [(titles.get(g, g), by_group[g], summary["figures"].get(g, []))
+                for g in summary["groups"]]
+    for name, text in (("summary.json", json.dumps(summary, indent=1)),
+                       ("index.html", _html(summary, sections))):
+        tmp = out / f".{name}.tmp"
+        tmp.write_text(text)
+        tmp.replace(out / name)
+
+
+def _commit_text(commit: dict | None) -> str:
+    if not commit:
+        return "unknown (not built from a git checkout)"
+    return commit["id"] + (" with uncommitted changes" if commit.get("dirty") else "")
 
 
 def _fmt(x) -> str:
@@ -114,6 +155,9 @@ def _html(summary: dict, sections) -> str:
              "<dl>" + "".join(f"<dt>{html.escape(str(k))}</dt><dd>{html.escape(str(v))}</dd>"
                               for k, v in machine.items()) +
              f"<dt>code</dt><dd>{html.escape(summary['code'])}</dd>"
+             f"<dt>report fingerprint</dt><dd>"
+             f"{html.escape(str(summary.get('report_fingerprint')))}</dd>"
+             f"<dt>commit</dt><dd>{html.escape(_commit_text(summary.get('commit')))}</dd>"
              f"<dt>package</dt><dd>{html.escape(summary.get('installed_at', ''))}</dd></dl>",
              "<p>Verdicts: <i>pass / fail</i> for checks of the code (exact results, "
              "independent methods, conservation laws), <i>reproduced / not reproduced</i> for "
@@ -124,8 +168,13 @@ def _html(summary: dict, sections) -> str:
     head = ("<tr><th>check</th><th>quantity</th><th>reference</th><th>source</th>"
             "<th>measured</th><th>uncertainty</th><th>rule</th><th>tolerance</th>"
             "<th>verdict</th><th>comparison</th></tr>")
-    for g, rows, figs in sections:
-        parts.append(f"<h2>{html.escape(g.title)}</h2><table>{head}")
+    costs = summary.get("group_costs", {})
+    for title, rows, figs in sections:
+        group = rows[0]["group"] if rows else ""
+        cost = costs.get(group)
+        parts.append(f"<h2>{html.escape(title)}</h2>" + (
+            f"<p>{cost['runs']} runs, {cost['run_s']:.0f} worker seconds (longest "
+            f"{cost['longest_run_s']:.0f} s)</p>" if cost else "") + f"<table>{head}")
         for r in rows:
             cls = r["verdict"].replace(" ", "-")
             parts.append(f"<tr class='{cls}'><td>{_fmt(r['name'])}</td>"
@@ -133,12 +182,37 @@ def _html(summary: dict, sections) -> str:
                          f"<td>{_fmt(r['reference_source'])}</td><td>{_fmt(r['measured'])}"
                          f"</td><td>{_fmt(r['uncertainty'])}</td><td>{_fmt(r.get('rule'))}</td>"
                          f"<td>{_fmt(r['tolerance'])}</td><td>{r['verdict']}</td>"
-                         f"<td>{_fmt(r['comparison'])}</td></tr>")
+                         f"<td>{_fmt(r['comparison'])}"
+                         + (f"<br><b>Note:</b> {_fmt(r['note'])}" if r.get("note") else "")
+                         + "</td></tr>")
         parts.append("</table>")
         for f in figs:
             parts.append(f"<figure><img src='figures/{html.escape(f)}' "
                          f"alt='{html.escape(f)}'></figure>")
     return "\n".join(parts)
+
+
+RUNTIMES = Path(__file__).parent / "runtimes.json"
+
+
+def runtime_text(path: Path = RUNTIMES) -> str:
+    """The measured runtimes of the stored reports (validation/runtimes.json, written by
+    ``docs/_ext/results.py store``), one line per mode."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        data = {}
+    lines = []
+    for mode in ("quick", "full"):
+        m = data.get(mode)
+        if not m:
+            lines.append(f"  {mode}: not measured yet")
+            continue
+        part = " (in pieces)" if m.get("pieces", 1) > 1 else ""
+        lines.append(f"  {mode}: {m['runs']} runs, {m['runtime_s'] / 60:.0f} min{part} on "
+                     f"{m['cores']} cores ({m['cpu']}), commit {m['commit']}; "
+                     f"{m['run_s'] / 3600:.1f} worker hours")
+    return "Measured runtimes of the stored reports:\n" + "\n".join(lines) + "\n"
 
 
 #: seconds to wait for a Dask scheduler before calling it unreachable
@@ -176,8 +250,35 @@ class _OneLineParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def merge_main(argv: list[str]) -> int:
+    """``python -m validation merge PIECE_DIR ... --out DIR``."""
+    ap = _OneLineParser(prog="python -m validation merge",
+                        description="Merge report pieces (built with --only) into one report; "
+                        "refused when their mode or code fingerprints differ.")
+    ap.add_argument("pieces", nargs="+", help="report directories, each with summary.json")
+    ap.add_argument("--out", required=True, help="the merged report's directory")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    try:
+        s = merge([Path(p) for p in a.pieces], out, [g.name for g in GROUPS])
+    except PieceError as exc:
+        print(f"validation merge: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"validation merge: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+    _write_report(out, s)
+    print(f"validation merge: {len(a.pieces)} pieces, {s['counts']}; wrote "
+          f"{out / 'index.html'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = _OneLineParser(prog="python -m validation", description=__doc__,
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["merge"]:
+        return merge_main(argv[1:])
+    ap = _OneLineParser(prog="python -m validation", description=__doc__ + "\n" +
+                        runtime_text(),
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="short runs (minutes)")
     ap.add_argument("--out", default="validation-report",

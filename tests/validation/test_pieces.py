@@ -1,0 +1,105 @@
+"""A report in pieces: merged in the report's group order with the counts recomputed, refused
+(one line, exit status 2) when the pieces were built by different code or in different modes,
+or hold the same group twice; the provenance names the commit that built it."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from validation.__main__ import main, runtime_text
+from validation.checks import GROUPS
+from validation.pieces import report_fingerprint, source_commit
+
+ORDER = [g.name for g in GROUPS]
+
+
+def piece(path: Path, groups: list[str], verdicts: list[str], code="abc",
+          fingerprint="abc-1", mode="quick", figure=True) -> Path:
+    (path / "figures").mkdir(parents=True)
+    (path / "runs").mkdir()
+    rows = [{"group": g, "name": f"{g} row {i}", "verdict": v, "quantity": "q",
+             "reference": 1.0, "reference_source": "", "measured": 1.0, "uncertainty": 0.1,
+             "rule": "within", "tolerance": 0.2, "comparison": ""}
+            for g in groups for i, v in enumerate(verdicts)]
+    figs = {g: [f"{g}.png"] if figure else [] for g in groups}
+    for g in groups:
+        if figure:
+            (path / "figures" / f"{g}.png").write_bytes(b"png")
+        (path / "runs" / f"{g}-run.json").write_text('{"ok": true}')
+    summary = {"mode": mode, "code": code, "report_fingerprint": fingerprint,
+               "machine": {"cpu": "Test CPU", "cpus": 2}, "groups": groups,
+               "runtime_s": 10.0, "runs": len(groups), "failed_runs": [], "rows": rows,
+               "figures": figs, "built": "2026-12-22T00:00:00+00:00",
+               "commit": {"id": "1234567", "dirty": False},
+               "group_costs": {g: {"runs": 1, "run_s": 5.0, "longest_run_s": 5.0}
+                               for g in groups}}
+    (path / "summary.json").write_text(json.dumps(summary))
+    return path
+
+
+def test_pieces_merge_in_the_report_order(tmp_path):
+    a = piece(tmp_path / "a", ["walls", "paper_d2"], ["pass", "info"])
+    b = piece(tmp_path / "b", ["kinetic_cooling"], ["fail"])
+    assert main(["merge", str(a), str(b), "--out", str(tmp_path / "m")]) == 0
+    s = json.loads((tmp_path / "m" / "summary.json").read_text())
+    assert s["groups"] == sorted(["walls", "paper_d2", "kinetic_cooling"], key=ORDER.index)
+    assert [r["group"] for r in s["rows"]] == [g for g in s["groups"] for _ in range(
+        1 if g == "kinetic_cooling" else 2)]
+    assert s["counts"]["pass"] == 2 and s["counts"]["info"] == 2 and s["counts"]["fail"] == 1
+    assert s["runs"] == 3 and s["runtime_s"] == 20.0 and len(s["pieces"]) == 2
+    assert set(s["group_costs"]) == set(s["groups"])
+    for g in s["groups"]:
+        assert (tmp_path / "m" / "figures" / f"{g}.png").exists()
+        assert (tmp_path / "m" / "runs" / f"{g}-run.json").exists()
+    assert "<h2>" in (tmp_path / "m" / "index.html").read_text()
+
+
+def test_pieces_of_different_code_or_modes_are_refused(tmp_path, capsys):
+    a = piece(tmp_path / "a", ["walls"], ["pass"])
+    for i, (kw, what) in enumerate(((dict(code="other"), "code"),
+                                   (dict(fingerprint="abc-2"), "report_fingerprint"),
+                                   (dict(mode="full"), "mode"))):
+        b = piece(tmp_path / f"b{i}", ["paper_d2"], ["pass"], **kw)
+        out = tmp_path / f"m{i}"
+        assert main(["merge", str(a), str(b), "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and what in err, err
+        assert not (out / "summary.json").exists()
+    twice = piece(tmp_path / "c", ["walls"], ["fail"])
+    assert main(["merge", str(a), str(twice), "--out", str(tmp_path / "m")]) == 2
+    assert "group walls is in both" in capsys.readouterr().err
+    assert main(["merge", str(a), str(tmp_path / "nothing"), "--out",
+                 str(tmp_path / "m")]) == 2
+    assert "no summary.json" in capsys.readouterr().err
+
+
+def test_the_report_names_the_commit_and_fingerprints_that_built_it(tmp_path):
+    fp = report_fingerprint()
+    code, rows = fp.split("-")
+    assert len(code) == 16 and len(rows) == 8
+    # a directory that is not the top of a git checkout has no commit
+    assert source_commit(tmp_path) is None
+    repo = tmp_path / "repo"
+    (repo / "validation").mkdir(parents=True)
+    (repo / "validation" / "x.py").write_text("x = 1\n")
+    git = ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-qm", "x"], check=True)
+    c = source_commit(repo)
+    assert c is not None and len(c["id"]) >= 7 and c["dirty"] is False
+    (repo / "validation" / "x.py").write_text("x = 2\n")
+    assert source_commit(repo)["dirty"] is True
+
+
+def test_help_quotes_the_measured_runtimes(tmp_path):
+    data = {"quick": {"runs": 220, "runtime_s": 350.0, "run_s": 700.0, "cores": 2,
+                      "cpu": "Test CPU", "commit": "1234567", "pieces": 1}}
+    (tmp_path / "runtimes.json").write_text(json.dumps(data))
+    text = runtime_text(tmp_path / "runtimes.json")
+    assert "quick: 220 runs, 6 min on 2 cores (Test CPU), commit 1234567" in text
+    assert "full: not measured yet" in text
+    out = subprocess.run([sys.executable, "-m", "validation", "--help"], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0 and "Measured runtimes" in out.stdout
