@@ -46,7 +46,10 @@ myst_heading_anchors = 3
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"granular-fpb {version}"
-html_theme_options = {"navigation_depth": 2, "show_toc_level": 2}
+html_theme_options = {"navigation_depth": 2, "show_toc_level": 2,
+                      "header_links_before_dropdown": 6}
+html_static_path = ["_static"]
+html_css_files = ["report.css"]
 
 autodoc_member_order = "bysource"
 autodoc_typehints = "none"      # the signatures carry them; the text gives units
@@ -59,6 +62,7 @@ sphinx_gallery_conf = {
     "reset_modules": ("matplotlib",),
     "abort_on_example_error": True,
     "plot_gallery": "True",
+    "reset_argv": "example_args.reset_argv",
 }
 
 apigen.write(HERE / "api")

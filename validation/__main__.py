@@ -58,6 +58,8 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
     groups = [g(cases.get(CASE_OF[g.name], {}) if CASE_OF[g.name] else {}, mode)
               for g in GROUPS if only is None or g.name in only]
     specs = [s for g in groups for s in g.specs()]
+    keys = {spec_key(s) for s in specs}
+    reused = sum(_stored_ok(out / "runs" / f"{k}.json") for k in keys)
     results = run_all(specs, out, scheduler, log=log)
     figdir = out / "figures"
     figdir.mkdir(parents=True, exist_ok=True)
@@ -84,6 +86,7 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
                "installed_at": str(Path(__file__).resolve().parent),
                "groups": [g.name for g in groups],
                "runtime_s": time.perf_counter() - t0, "runs": len(results),
+               "runs_reused": reused,
                "group_costs": group_costs(groups, results, spec_key),
                "failed_runs": failed_runs, "rows": rows,
                "figures": {g.name: list(figs) for g, _r, figs in sections},
@@ -92,6 +95,14 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
     summary["pieces"] = [piece_stamp(summary)]
     _write_report(out, summary)
     return summary
+
+
+def _stored_ok(path: Path) -> bool:
+    """A finished run is stored at ``path`` (it will be read back, not run)."""
+    try:
+        return bool(json.loads(path.read_text()).get("ok"))
+    except (OSError, json.JSONDecodeError):
+        return False
 
 
 def _write_report(out: Path, summary: dict) -> None:

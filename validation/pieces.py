@@ -138,6 +138,7 @@ def merge(pieces: list[Path], out: Path, order: list[str]) -> dict:
         titles={g: titles[g] for g in groups if g in titles},
         group_costs={g: costs[g] for g in groups if g in costs}, failed_runs=failed,
         runs=sum(s["runs"] for s in summaries),
+        runs_reused=sum(s.get("runs_reused", 0) for s in summaries),
         runtime_s=sum(s["runtime_s"] for s in summaries),
         commit=commits[0] if all(c == commits[0] for c in commits) else None,
         pieces=[piece_stamp(s) for s in summaries],

@@ -1,7 +1,9 @@
 """The validation and benchmark pages, rendered from a stored report.
 
 ``python docs/_ext/results.py store REPORT_DIR`` copies a report's ``summary.json`` and its
-figures into ``docs/_data/report/`` and records the commit it was built from;
+figures into ``docs/_data/report/``, records the commit that built it (from the summary, not
+the checkout ``store`` runs in) and writes its runtimes to ``validation/runtimes.json`` (what
+``python -m validation --help`` quotes);
 ``docs/conf.py`` calls :func:`write` before each build, which renders ``validation.md`` (every
 group's rows and figures) and ``benchmarks.md`` (the performance group's rows) from that copy.
 No number on either page is typed by hand: a rerun of the report and ``store`` regenerate
@@ -14,11 +16,11 @@ import html
 import json
 import re
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 DATA = Path(__file__).resolve().parent.parent / "_data" / "report"
+RUNTIMES = Path(__file__).resolve().parents[2] / "validation" / "runtimes.json"
 
 
 def _fmt(x) -> str:
@@ -50,7 +52,7 @@ def figures_of(report: Path) -> dict[str, list[str]]:
     return out
 
 
-def store(report: str | Path, dest: Path = DATA) -> Path:
+def store(report: str | Path, dest: Path = DATA, runtimes: Path = RUNTIMES) -> Path:
     """Copy a built report (its summary, figures and provenance) to ``dest``."""
     report = Path(report)
     summary = json.loads((report / "summary.json").read_text())
@@ -61,36 +63,124 @@ def store(report: str | Path, dest: Path = DATA) -> Path:
     for files in summary["figures"].values():
         for f in files:
             shutil.copy2(report / "figures" / f, dest / "figures" / f)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, cwd=dest).stdout.strip()
-    summary["provenance"] = {"commit": commit or "unknown",
+    summary["provenance"] = {"commit": commit_text(summary.get("commit")),
                              "stored": datetime.date.today().isoformat()}
     (dest / "summary.json").write_text(json.dumps(summary, indent=1))
+    record_runtimes(summary, runtimes)
     return dest
+
+
+def commit_text(commit: dict | None) -> str:
+    """The commit a summary names (``validation.pieces.source_commit``)."""
+    if not commit:
+        return "unknown"
+    return commit["id"] + (" (with uncommitted changes)" if commit.get("dirty") else "")
+
+
+def record_runtimes(summary: dict, path: Path = RUNTIMES) -> None:
+    """Write the report's measured runtime (per mode) into ``path``; not for a report that
+    read runs back from an earlier build (its wall time is not the report's)."""
+    if summary.get("runs_reused"):
+        print(f"results: {summary['runs_reused']} of the report's runs were read back from an "
+              f"earlier build, so its runtime is not recorded in {path}", file=sys.stderr)
+        return
+    data = json.loads(path.read_text()) if path.exists() else {}
+    costs = summary.get("group_costs", {})
+    data[summary["mode"]] = {
+        "runs": summary["runs"], "runtime_s": round(summary["runtime_s"], 1),
+        "run_s": round(sum(c["run_s"] for c in costs.values()), 1),
+        "cores": summary["machine"].get("cpus"), "cpu": summary["machine"].get("cpu"),
+        "commit": commit_text(summary.get("commit")),
+        "pieces": len(summary.get("pieces", [None])),
+        "groups": {g: round(c["run_s"], 1) for g, c in costs.items()}}
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 def _header(summary: dict) -> list[str]:
     m, p = summary["machine"], summary.get("provenance", {})
     counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items())
+    reused = summary.get("runs_reused", 0)
     return [f"- **Mode**: {summary['mode']} (`python -m validation"
             f"{' --quick' if summary['mode'] == 'quick' else ''}`), {summary['runs']} runs, "
-            f"{summary['runtime_s']:.0f} s.",
-            f"- **Code**: commit `{p.get('commit', 'unknown')}`, report fingerprint "
-            f"`{summary['code']}` (the runs' cache key: the code that made them).",
+            f"{summary['runtime_s']:.0f} s" + (f" ({reused} runs read back from an earlier "
+                                                "build)" if reused else "") + ".",
+            f"- **Code**: commit `{p.get('commit', 'unknown')}`, code fingerprint "
+            f"`{summary['code']}` (the runs' cache key: the code that made them), report "
+            f"fingerprint `{summary.get('report_fingerprint', 'unknown')}` (that code and the "
+            "code and cases that turn runs into rows).",
             f"- **Machine**: {m.get('cpu')}, {m.get('cpus')} cores, Python {m.get('python')}, "
             f"numpy {m.get('numpy')}, numba {m.get('numba')}.",
-            f"- **Verdicts**: {counts}.", ""]
+            f"- **Verdicts**: {counts}.", *_pieces(summary), ""]
+
+
+def _pieces(summary: dict) -> list[str]:
+    pieces = summary.get("pieces", [])
+    if len(pieces) < 2:
+        return []
+    out = [f"- **Built in {len(pieces)} pieces** (merged by `python -m validation merge`, "
+           "which refuses pieces of different code):"]
+    for pc in pieces:
+        m = pc.get("machine", {})
+        out.append(f"  - {', '.join(pc['groups'])}: {pc['runs']} runs, "
+                   f"{pc['runtime_s']:.0f} s on {m.get('cpus')} cores of {m.get('cpu')}, "
+                   f"built {pc.get('built') or 'unknown'}, commit "
+                   f"{commit_text(pc.get('commit'))}")
+    return out
+
+
+BAD = ("fail", "not reproduced", "error")
+
+
+def _verdict(v: str) -> str:
+    """A verdict as a coloured badge (docs/_static/report.css); fails also in capitals, with
+    a mark, so that they stand out without colour."""
+    text = f"✗ {v.upper()}" if v in BAD else v
+    return f'<span class="verdict verdict-{v.replace(" ", "-")}">{html.escape(text)}</span>'
+
+
+def known_failures(summary: dict) -> list[str]:
+    """The box at the top of the page: every row that fails or does not reproduce the paper,
+    with its note (the case file's) and a link to its group."""
+    bad = [r for r in summary["rows"] if r["verdict"] in BAD]
+    if not bad:
+        return ["```{admonition} Known failures", ":class: tip", "",
+                "No row fails and every published value is reproduced.", "```", ""]
+    out = ["```{admonition} Known failures", ":class: warning", "",
+           f"{len(bad)} rows fail or do not reproduce the paper. What is known about each:", ""]
+    for r in bad:
+        note = r.get("note") or "no note stored (a failure that is not yet explained)"
+        out.append(f"- **{r['name']}** ({{ref}}`{r['group']} <{_label(r['group'])}>`, "
+                   f"{r['verdict']}): {note}")
+    return out + ["```", ""]
+
+
+def _label(group: str) -> str:
+    return "report-" + group.replace("_", "-")
+
+
+def _figure(group: str, title: str, name: str) -> list[str]:
+    stem = name.rsplit(".", 1)[0].replace("_", " ")
+    return [f"```{{figure}} _data/report/figures/{name}", f":alt: {stem}", "",
+            f"{title}: {stem} (`{name}`).", "```", ""]
 
 
 def _table(rows: list[dict]) -> list[str]:
     out = ["| check | measured | uncertainty | reference | rule | tolerance | verdict |",
            "|---|---:|---:|---:|---|---:|---|"]
+    notes = []
     for r in rows:
-        out.append(f"| {_cell(r['name'])} | {_cell(r['measured'])} | "
+        name = _cell(r["name"])
+        if r.get("note"):
+            notes.append((r["name"], r["verdict"], r["note"]))
+            name += f" [{len(notes)}]"
+        out.append(f"| {name} | {_cell(r['measured'])} | "
                    f"{_cell(r['uncertainty'])} | {_cell(r['reference'])} | "
                    f"{_cell(r.get('rule'))} | {_cell(r['tolerance'])} | "
-                   f"**{_cell(r['verdict'])}** |")
-    return out + [""]
+                   f"{_verdict(r['verdict'])} |")
+    out.append("")
+    for i, (name, verdict, note) in enumerate(notes, start=1):
+        out += [f"[{i}] *{name}* ({verdict}): {note}", ""]
+    return out
 
 
 def validation_page(summary: dict, figures: dict[str, list[str]]) -> str:
@@ -101,15 +191,29 @@ def validation_page(summary: dict, figures: dict[str, list[str]]) -> str:
              "recomputed from the row by the test suite. How to run the report, and what "
              "each group checks: [the validation report](guide/validation.md).", ""]
     lines += _header(summary)
+    lines += known_failures(summary)
+    lines += ["**Reading a row.** `within`: \\|measured - reference\\| <= tolerance; `above`: "
+              "measured - reference >= tolerance; `below`: reference - measured >= tolerance "
+              "(a timing's tolerance is minus its noise margin, so it fails only when it "
+              "misses its target by more than the margin); `info`: no verdict. A bound row's "
+              "measured value is \\|e\\| + k sigma, its uncertainty sigma. A row marked "
+              "[n] has a note below its table.", ""]
     by_group: dict[str, list[dict]] = {}
     for r in summary["rows"]:
         by_group.setdefault(r["group"], []).append(r)
+    titles = summary.get("titles", {})
     for group in summary["groups"]:
         rows = by_group.get(group, [])
-        lines += [f"## `{group}`", ""]
+        lines += [f"({_label(group)})=", f"## `{group}`", ""]
+        if titles.get(group):
+            lines += [f"*{titles[group]}*", ""]
+        cost = summary.get("group_costs", {}).get(group)
+        if cost:
+            lines += [f"{cost['runs']} runs, {cost['run_s']:.0f} worker seconds (the "
+                      f"longest run {cost['longest_run_s']:.0f} s).", ""]
         lines += _table(rows)
         for f in figures.get(group, []):
-            lines += [f"![{html.escape(f)}](_data/report/figures/{f})", ""]
+            lines += _figure(group, titles.get(group, group), f)
     return "\n".join(lines) + "\n"
 
 
@@ -127,7 +231,8 @@ def benchmarks_page(summary: dict) -> str:
     for r in rows:
         lines.append(f"| {_cell(r['name'])} | {_cell(r['measured'])} | "
                      f"{_cell(r['reference'])} | {_cell(r.get('rule'))} | "
-                     f"**{_cell(r['verdict'])}** | {_cell(r['comparison'])} |")
+                     f"{_verdict(r['verdict'])} | {_cell(r['comparison'])}"
+                     + (f" **Note:** {_cell(r['note'])}" if r.get("note") else "") + " |")
     return "\n".join(lines) + "\n"
 
 

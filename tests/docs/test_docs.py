@@ -113,9 +113,12 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
     shutil.copytree(DOCS, src, ignore=products)
     (tmp_path / "CHANGELOG.md").write_text((ROOT / "CHANGELOG.md").read_text())
     out = tmp_path / "html"
+    # every example runs, at small sizes (docs/_ext/example_args.py): the published build runs
+    # them at full size
+    env = dict(os.environ, GRANULAR_FPB_DOCS_EXAMPLES="small")
     proc = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b",
                            "html", str(src), str(out)], capture_output=True, text=True,
-                          timeout=1800)
+                          timeout=1800, env=env)
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
     examples = sorted(p.stem for p in (DOCS / "examples").glob("plot_*.py"))
     assert examples

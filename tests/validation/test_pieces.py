@@ -103,3 +103,33 @@ def test_help_quotes_the_measured_runtimes(tmp_path):
     out = subprocess.run([sys.executable, "-m", "validation", "--help"], capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0 and "Measured runtimes" in out.stdout
+
+
+def test_store_records_the_commit_that_built_the_report(tmp_path):
+    """``docs/_ext/results.py store`` takes the commit from the summary (the checkout it runs
+    in may be another), and writes the runtimes --help quotes, unless runs were read back."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "_ext" / "results.py"
+    if not path.exists():
+        import pytest
+
+        pytest.skip("docs/_ext is not in this tree")
+    spec = importlib.util.spec_from_file_location("results_under_test", path)
+    results = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(results)
+    rep = piece(tmp_path / "rep", ["walls"], ["pass"])
+    runtimes = tmp_path / "runtimes.json"
+    results.store(rep, tmp_path / "data", runtimes)
+    stored = json.loads((tmp_path / "data" / "summary.json").read_text())
+    assert stored["provenance"]["commit"] == "1234567"
+    data = json.loads(runtimes.read_text())
+    assert data["quick"]["commit"] == "1234567" and data["quick"]["runs"] == 1
+    assert "quick: 1 runs" in runtime_text(runtimes)
+    s = json.loads((rep / "summary.json").read_text())
+    s.update(runs_reused=1, commit={"id": "7654321", "dirty": True})
+    (rep / "summary.json").write_text(json.dumps(s))
+    results.store(rep, tmp_path / "data", runtimes)
+    assert json.loads((tmp_path / "data" / "summary.json").read_text())["provenance"][
+        "commit"] == "7654321 (with uncommitted changes)"
+    assert json.loads(runtimes.read_text())["quick"]["commit"] == "1234567"   # not rewritten
