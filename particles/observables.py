@@ -13,6 +13,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .kernels.pairs import ring_pair_counts
+
 
 def integrated_autocorrelation_time(series: np.ndarray, c: float = 5.0) -> float:
     """tau_int = 1/2 + sum_{t=1}^{W} rho(t) with Sokal's automatic window: the smallest W with
@@ -179,17 +181,35 @@ def velocity_histogram(snapshots: Sequence[np.ndarray], bins: int | np.ndarray =
 def correlation_integral(snapshots: Sequence[np.ndarray], length: float,
                          radii: np.ndarray) -> np.ndarray:
     """C(R) = (1/N^2) < sum_{i<j} theta(R - |x_i - x_j|) > over snapshots (paper eq. 4),
-    with minimum-image distances on the ring / periodic box (scipy's periodic cKDTree)."""
+    with minimum-image distances on the ring / periodic box.
+
+    On a ring with every R below L / 2 the pairs come from the sorted positions (each pair
+    once, at its forward gap; O(N log N) per snapshot and radius set); otherwise (a 2D box,
+    or larger R) from scipy's periodic cKDTree. Both count the pairs at distance <= R."""
     radii = np.asarray(radii, dtype=np.float64)
     total = np.zeros(radii.size)
     for x in snapshots:
         x = np.mod(np.asarray(x, dtype=np.float64).reshape(len(x), -1), length)
         x = np.minimum(x, np.nextafter(length, 0))
-        tree = cKDTree(x, boxsize=length)
-        counts = tree.count_neighbors(tree, radii)       # ordered pairs incl. self
         n = x.shape[0]
-        total += (counts - n) / 2.0 / n ** 2
+        if x.shape[1] == 1 and radii.size and radii.max() < 0.5 * length:
+            pairs = _ring_pairs_within(np.sort(x[:, 0]), length, radii)
+        else:
+            tree = cKDTree(x, boxsize=length)
+            pairs = (tree.count_neighbors(tree, radii) - n) / 2.0   # ordered pairs incl. self
+        total += pairs / n ** 2
     return total / len(snapshots)
+
+
+def _ring_pairs_within(x: np.ndarray, length: float, radii: np.ndarray) -> np.ndarray:
+    """The number of pairs of the sorted ring positions ``x`` with minimum-image distance at
+    most each of ``radii`` (all below length / 2), in the order of ``radii``
+    (:func:`particles.kernels.pairs.ring_pair_counts`)."""
+    order = np.argsort(radii, kind="stable")
+    counts = np.empty(radii.size)
+    counts[order] = ring_pair_counts(np.ascontiguousarray(x), float(length),
+                                     np.ascontiguousarray(radii[order]))
+    return counts
 
 
 def close_pair_excess(snapshots_x: Sequence[np.ndarray], length: float,

@@ -234,3 +234,26 @@ def test_close_pair_excess_of_the_ideal_gas_and_of_doublets():
     for R in (0.03, 0.1):
         e = obs.close_pair_excess([doublets], L, R)[0]
         assert e == pytest.approx((n / 2) / (n * (n - 1) * R / L), rel=1e-12)
+
+
+def test_correlation_integral_on_a_ring_counts_what_the_periodic_tree_counts():
+    """The sorted-positions count on a ring equals scipy's periodic cKDTree pair count, for
+    clustered points, points across the seam, ties at exact radii, and tiny N."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(5)
+    L = 50.0
+    cases = [rng.uniform(0, L, 300),
+             np.concatenate([rng.normal(10, 0.05, 100), rng.normal(30, 1.0, 100)]) % L,
+             np.concatenate([rng.uniform(0, 0.5, 20), rng.uniform(L - 0.5, L, 20)]),
+             np.arange(0.0, L, 0.5),               # gaps equal to radii (ties, <= counts them)
+             np.array([1.0, 2.0])]
+    radii = np.array([0.01, 0.1, 0.5, 1.0, 2.5, 10.0, 24.9])
+    for x in cases:
+        C = obs.correlation_integral([x], L, radii)
+        xx = np.minimum(np.mod(x, L), np.nextafter(L, 0)).reshape(-1, 1)
+        tree = cKDTree(xx, boxsize=L)
+        want = (tree.count_neighbors(tree, radii) - x.size) / 2.0 / x.size ** 2
+        np.testing.assert_array_equal(C, want)
+        np.testing.assert_array_equal(obs.correlation_integral([x], L, radii[::-1]),
+                                      want[::-1])
