@@ -16,7 +16,9 @@ half a minute on 2 cores, computes the wave's amplitude three ways:
    same wave: the particle code the solver is checked against (report group
    `kinetic_vs_spatial_dsmc`).
 
-    python docs/examples/plot_density_wave.py [--seeds 8] [--n 40000] [--t-end 40]
+Run it from the checkout (the options shown are the defaults)::
+
+    python docs/examples/plot_density_wave.py --seeds 8 --n 40000 --t-end 40
 """
 
 import argparse

@@ -15,7 +15,9 @@ than 2 pi / k_c. This example, about half a minute on 2 cores:
 Lengths are in mean free paths l = 1 / (Lambda n), times in the scaled time
 s = int Lambda n sqrt(T) dt (collisions per particle).
 
-    python docs/examples/plot_hcs_instability.py [--length 200] [--nx 128] [--s-end 50]
+Run it from the checkout (the options shown are the defaults)::
+
+    python docs/examples/plot_hcs_instability.py --length 200 --nx 128 --s-end 50
 """
 
 import argparse

@@ -11,6 +11,8 @@ P(v) is far from its own Gaussian (kurtosis 3.7): the kinetic equation assumes m
 chaos, and the MD's clusters, where particles meet the same neighbours again and again, break
 it (the paper's point). About 15 s on 2 cores.
 
+Run it from the checkout::
+
     python docs/examples/plot_steady_state.py
 """
 

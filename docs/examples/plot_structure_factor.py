@@ -19,7 +19,9 @@ tau T_F / D, fluctuating hydrodynamics' limit. This example, about half a minute
 
 Lengths in units where Lambda n = 1; r = 0.7, tau = 10, T_F = 1.
 
-    python docs/examples/plot_structure_factor.py [--t-end 4000] [--md-t-end 40000]
+Run it from the checkout (the options shown are the defaults)::
+
+    python docs/examples/plot_structure_factor.py --t-end 4000 --md-t-end 40000
 """
 
 import argparse

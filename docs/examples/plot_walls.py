@@ -13,6 +13,8 @@ kinetic P(v) there is a cold core crossed by the hot particles that the thermal 
 equation; the MD, whose 5 particles meet the same neighbours again and again, does not. About
 40 s on 2 cores.
 
+Run it from the checkout::
+
     python docs/examples/plot_walls.py
 """
 

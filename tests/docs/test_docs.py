@@ -142,3 +142,27 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
         assert broken == "none", (page, broken)
         if page != "index.html" and page != "getting_started.html":
             assert count >= max(1, guide.get(page, 0)), page
+
+
+HISTORY = {
+    "a date": r"\b20\d\d-\d\d-\d\d\b",
+    "a commit hash": r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,12}\b",
+    "a development round": r"\b(session|round) \d+\b|\b(first|second|third|fourth|fifth|sixth"
+                           r"|seventh|eighth|ninth|tenth|eleventh|twelfth) (session|round)\b",
+    "an issue label": r"\bissue #?\d+\b|\(issue:",
+    "a superseded result": r"\bsuperseded\b|\(it was\b|\bwas fail\b",
+}
+
+
+def test_the_guide_carries_no_history():
+    """Dates, commits, development rounds, issue labels and superseded results belong to
+    CHANGELOG.md and the studies, not to the pages a newcomer reads."""
+    pages = [*(DOCS / "guide").glob("*.md"), DOCS / "getting_started.md", DOCS / "method.md",
+             DOCS / "index.md"]
+    found = []
+    for page in pages:
+        for n, line in enumerate(page.read_text().splitlines(), start=1):
+            for what, pattern in HISTORY.items():
+                if re.search(pattern, line, re.IGNORECASE):
+                    found.append(f"{page.relative_to(DOCS)}:{n}: {what}: {line.strip()[:80]}")
+    assert not found, "\n".join(found)
