@@ -37,11 +37,13 @@ extensions = [
     "sphinx.ext.viewcode",
     "myst_parser",
     "sphinx_gallery.gen_gallery",
+    "sphinx-mathjax-offline",       # MathJax 3 copied into the site: the math renders offline
     "docstrings",
 ]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 exclude_patterns = ["_build", "examples/*.py", "examples/README.txt"]
 myst_enable_extensions = ["dollarmath"]
+mathjax_path = "mathjax/tex-chtml.js"      # the bundled copy (sphinx-mathjax-offline)
 myst_heading_anchors = 3
 
 html_theme = "pydata_sphinx_theme"

@@ -50,3 +50,17 @@ def images(page: Path, tmp_path: Path) -> tuple[int, str]:
     broken = re.search(r'data-broken="([^"]*)"', proc.stdout)
     assert count and broken, proc.stdout[-2000:]
     return int(count.group(1)), broken.group(1)
+
+
+#: no network: every http(s) request goes to a proxy that does not answer (file:// pages and
+#: their local assets still load), as on a machine or cluster node offline
+OFFLINE = ["--proxy-server=127.0.0.1:9", "--proxy-bypass-list=<-loopback>"]
+
+
+def rendered_math(page: Path, tmp_path: Path) -> int:
+    """The number of equations MathJax rendered on ``page`` (``mjx-container`` elements in
+    the DOM after the scripts ran), loaded offline."""
+    proc = chromium([*OFFLINE, "--virtual-time-budget=20000", "--dump-dom", page.as_uri()],
+                    tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout.count("<mjx-container")

@@ -54,6 +54,7 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
           only: list[str] | None = None) -> dict:
     mode = "quick" if quick else "full"
     t0 = time.perf_counter()
+    commit = source_commit()        # the code the runs start from (not a later checkout)
     cases = {p.stem: tomllib.loads(p.read_text()) for p in sorted(CASES.glob("*.toml"))}
     groups = [g(cases.get(CASE_OF[g.name], {}) if CASE_OF[g.name] else {}, mode)
               for g in GROUPS if only is None or g.name in only]
@@ -81,7 +82,7 @@ def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,
         if note:
             r["note"] = note
     summary = {"mode": mode, "machine": machine_info(), "code": code_fingerprint(),
-               "report_fingerprint": report_fingerprint(), "commit": source_commit(),
+               "report_fingerprint": report_fingerprint(), "commit": commit,
                "built": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
                "installed_at": str(Path(__file__).resolve().parent),
                "groups": [g.name for g in groups],

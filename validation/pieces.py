@@ -36,9 +36,10 @@ class PieceError(ValueError):
 @functools.lru_cache(maxsize=1)
 def report_fingerprint() -> str:
     """Hash of the run code's fingerprint and of every file that turns runs into rows: the
-    ``validation`` modules, its groups and its case files."""
-    files = sorted(HERE.glob("*.py")) + sorted((HERE / "groups").glob("*.py")) + \
-        sorted((HERE / "cases").glob("*.toml"))
+    ``validation`` modules, its groups and its case files (not the report's assembly and
+    files, ``__main__`` and this module, which change no row)."""
+    files = [f for f in sorted(HERE.glob("*.py")) if f.name not in ("__main__.py", "pieces.py")]
+    files += sorted((HERE / "groups").glob("*.py")) + sorted((HERE / "cases").glob("*.toml"))
     return f"{code_fingerprint()}-{source_fingerprint(files)[:8]}"
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.render import images
+from tests.render import images, rendered_math
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
@@ -127,6 +127,9 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
         assert page.exists(), stem
         assert "sphx-glr-single-img" in page.read_text() or \
             "sphx-glr-multi-img" in page.read_text(), f"{stem} made no figure"
+    # the math renders offline: MathJax is bundled with the site, not loaded from a CDN
+    assert "cdn" not in (out / "index.html").read_text().lower()
+    assert rendered_math(out / "index.html", tmp_path) >= 2
     validation = (out / "validation.html").read_text()
     stored = (DOCS / "_data" / "report" / "summary.json").read_text()
     assert "fingerprint" in validation and len(re.findall("<img", validation)) >= 10
