@@ -169,3 +169,20 @@ def test_the_guide_carries_no_history():
                 if re.search(pattern, line, re.IGNORECASE):
                     found.append(f"{page.relative_to(DOCS)}:{n}: {what}: {line.strip()[:80]}")
     assert not found, "\n".join(found)
+
+
+def test_runtimes_quoted_by_help_are_the_stored_reports():
+    """``python -m validation --help`` quotes validation/runtimes.json; the stored report the
+    docs render is the one it describes (one source for the runtime)."""
+    import json
+
+    stored = json.loads((DOCS / "_data" / "report" / "summary.json").read_text())
+    runtimes = json.loads((ROOT / "validation" / "runtimes.json").read_text())
+    entry = runtimes[stored["mode"]]
+    assert entry["runs"] == stored["runs"]
+    assert abs(entry["runtime_s"] - stored["runtime_s"]) < 0.1
+    assert entry["commit"] == stored["provenance"]["commit"]
+    for page in (ROOT / "README.md", DOCS / "getting_started.md", DOCS / "guide" /
+                 "validation.md"):
+        assert not re.search(r"about \d+ (minutes|hours)|\d+ runs, about", page.read_text()), \
+            page.name
