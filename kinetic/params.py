@@ -69,10 +69,12 @@ class Parameters:
     T_F : bath temperature, in [1e-30, 1e30] (units of velocity squared; mass = 1).
     density : number density n = int P dv, in [1e-30, 1e30].
     Lambda : collision-rate prefactor, in [1e-30, 1e30] (1 for point particles in 1D).
+    kernel : ``"hard-rods"`` (rate Lambda |g|) or ``"maxwell"`` (rate Lambda).
 
+    Notes
+    -----
     The dimensional parameters are bounded by ``SCALE_MIN`` and ``SCALE_MAX``, the range in
     which every moment the solvers form is representable in double precision.
-    kernel : ``"hard-rods"`` (rate Lambda |g|) or ``"maxwell"`` (rate Lambda).
     """
 
     r: float = 0.7

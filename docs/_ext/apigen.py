@@ -1,6 +1,9 @@
-"""Write the API reference: one page per module of ``kinetic``, ``particles`` and
-``validation``, listing every public name the module defines (functions, classes and
-module-level constants; names without a leading underscore, defined in that module).
+"""Write the API reference: one page per public module of ``kinetic``, ``particles`` and
+``validation`` (not the private modules, whose names start with ``_``, nor the numba kernels
+under ``kernels``, which the operators call), listing every public name the module defines
+(functions, classes, and the module-level constants that have a ``#:`` comment of their own;
+names without a leading underscore, defined in that module), and an index with each module's
+one-line summary.
 
 Run by ``docs/conf.py`` before each build; ``python docs/_ext/apigen.py OUTDIR`` writes the
 pages alone."""
@@ -11,22 +14,52 @@ import ast
 import importlib
 import inspect
 import pkgutil
+import re
 import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from docstrings import escape  # noqa: E402
 
 PACKAGES = ("kinetic", "particles", "validation")
 
 
+def listed(name: str) -> bool:
+    """A module of the reference: not private (a part starting with ``_``, ``__main__``
+    included, which runs on import) and not a numba kernel module (``kernels``)."""
+    return not any(part.startswith("_") or part == "kernels" for part in name.split("."))
+
+
 def modules() -> list[str]:
-    """Every module of the packages (``__main__`` modules, which run on import, left out)."""
+    """Every module of the packages that the reference lists (:func:`listed`)."""
     out = []
     for pkg in PACKAGES:
         mod = importlib.import_module(pkg)
         out.append(pkg)
         for info in pkgutil.walk_packages(mod.__path__, prefix=pkg + "."):
-            if not info.name.endswith("__main__"):
+            if listed(info.name):
                 out.append(info.name)
     return sorted(out)
+
+
+def documented_constants(name: str) -> set[str]:
+    """The module-level names of ``name`` that carry a ``#:`` comment (their documentation)."""
+    from sphinx.pycode import ModuleAnalyzer
+
+    try:
+        docs = ModuleAnalyzer.for_module(name).find_attr_docs()
+    except Exception:  # noqa: BLE001 - no source: no documented constants
+        return set()
+    return {attr for (scope, attr), lines in docs.items() if scope == "" and
+            any(line.strip() for line in lines)}
+
+
+def summary(name: str) -> str:
+    """The first sentence of a module's docstring (its first paragraph, on one line)."""
+    doc = inspect.getdoc(importlib.import_module(name)) or ""
+    first = " ".join(doc.split("\n\n")[0].split())
+    # relative targets (":mod:`.steady`") resolve from the module's page, not from the index
+    return re.sub(r":(\w+):`~?\.([\w.]+)`", rf":\1:`{name}.\2`", first)
 
 
 def _assigned_names(module) -> list[str]:
@@ -58,9 +91,10 @@ def public_names(name: str) -> dict[str, str]:
         if inspect.isclass(target) or inspect.isfunction(target):
             if getattr(target, "__module__", None) == name:
                 out[key] = "class" if inspect.isclass(target) else "function"
+    documented = documented_constants(name)
     for key in _assigned_names(module):
         if not key.startswith("_") and key not in out and key in vars(module) \
-                and not inspect.ismodule(vars(module)[key]):
+                and not inspect.ismodule(vars(module)[key]) and key in documented:
             out[key] = "data"
     return dict(sorted(out.items()))
 
@@ -90,11 +124,17 @@ def write(outdir: str | Path) -> list[str]:
     index = ["API reference", "=============", "",
              "Every public name of the three packages, one page per module, from the "
              "docstrings. ``kinetic`` is the kinetic solver, ``particles`` the particle codes "
-             "(they never import each other), ``validation`` the report that compares them.",
-             ""]
+             "(they never import each other), ``validation`` the report that compares them. "
+             "The numba kernels (``kinetic.kernels``, ``particles.kernels``) are the "
+             "operators' internals and are documented in their source.", ""]
     for pkg in PACKAGES:
-        index += [pkg, "-" * len(pkg), "", ".. toctree::", "   :maxdepth: 1", ""]
-        index += [f"   {n}" for n in names if n == pkg or n.startswith(pkg + ".")]
+        mine = [n for n in names if n == pkg or n.startswith(pkg + ".")]
+        index += [pkg, "-" * len(pkg), "", ".. list-table::", "   :widths: 30 70", ""]
+        for n in mine:
+            index += [f"   * - :doc:`{n} <{n}>`",
+                      f"     - {escape(summary(n)) or '(no summary)'}"]
+        index += ["", ".. toctree::", "   :hidden:", "   :maxdepth: 1", ""]
+        index += [f"   {n}" for n in mine]
         index.append("")
     (outdir / "index.rst").write_text("\n".join(index))
     return names

@@ -13,6 +13,7 @@ SMALL = {
     "plot_hcs_instability.py": ["--length", "100", "--nx", "32", "--s-end", "27"],
     "plot_structure_factor.py": ["--t-end", "400", "--md-t-end", "4000"],
     "plot_density_wave.py": ["--seeds", "2", "--n", "10000", "--t-end", "20"],
+    "plot_phase_space.py": ["--nx", "64", "--nv", "64", "--t-end", "10"],
 }
 
 

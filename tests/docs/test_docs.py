@@ -69,25 +69,41 @@ def _defined_names(name: str) -> set[str]:
 
 
 def test_api_reference_lists_every_public_name(tmp_path):
+    """Every public module (not private, not a numba kernel module) has a page with every
+    public function and class it defines and every constant with a ``#:`` comment (a
+    constant without one is left out, not shown with its type's docstring); the index
+    gives each module's one-line summary."""
     apigen = _load("apigen")
     names = apigen.write(tmp_path)
     for pkg in ("kinetic", "particles", "validation"):
         found = {pkg} | {m.name for m in pkgutil.walk_packages(
-            importlib.import_module(pkg).__path__, prefix=pkg + ".")
-            if not m.name.endswith("__main__")}
-        assert found <= set(names), found - set(names)
+            importlib.import_module(pkg).__path__, prefix=pkg + ".")}
+        public = {n for n in found if not any(p.startswith("_") or p == "kernels"
+                                              for p in n.split("."))}
+        assert public == {n for n in names if n == pkg or n.startswith(pkg + ".")}
+    assert not any("._" in n or ".kernels" in n for n in names)
     index = (tmp_path / "index.rst").read_text()
-    missing = []
+    missing, undocumented = [], []
     for name in names:
-        assert f"   {name}\n" in index
+        assert f":doc:`{name} <{name}>`" in index
+        row = index.split(f":doc:`{name} <{name}>`")[1].splitlines()[1]
+        assert row.strip().startswith("- ") and len(row.strip()) > 12, (name, row)
         page = (tmp_path / f"{name}.rst").read_text()
         assert f".. automodule:: {name}" in page
+        documented = apigen.documented_constants(name)
+        module = importlib.import_module(name)
         for key in _defined_names(name):
-            if not re.search(rf"^\.\. auto(function|class|data):: {re.escape(name)}\."
-                             rf"{re.escape(key)}$", page, re.MULTILINE):
-                missing.append(f"{name}.{key}")
+            obj = getattr(getattr(module, key), "py_func", getattr(module, key))
+            shown = re.search(rf"^\.\. auto(function|class|data):: {re.escape(name)}\."
+                              rf"{re.escape(key)}$", page, re.MULTILINE)
+            if inspect.isclass(obj) or inspect.isfunction(obj) or key in documented:
+                if not shown:
+                    missing.append(f"{name}.{key}")
+            elif shown:
+                undocumented.append(f"{name}.{key}")
     assert not missing, missing
-    assert len(names) > 50
+    assert not undocumented, undocumented
+    assert len(names) > 40
 
 
 def _require(found: bool, what: str, env: str) -> None:
@@ -127,6 +143,19 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
         assert page.exists(), stem
         assert "sphx-glr-single-img" in page.read_text() or \
             "sphx-glr-multi-img" in page.read_text(), f"{stem} made no figure"
+    # the API pages render their docstrings (napoleon): text, parameters and notes, with only
+    # the docstrings' own ASCII blocks as code; no raw role, no built-in type's docstring
+    for page in sorted((out / "api").glob("*.html")):
+        html_text = page.read_text()
+        body = html_text.split('<article class="bd-article">')[-1].split("</article>")[0]
+        text = re.sub(r"<[^>]+>", "", body)
+        # a docstring shown as a code block puts every entry's text in a <pre>; the rendered
+        # ones keep code to the docstrings' own ASCII blocks, in a few entries
+        entries = body.split('<dt class="sig')[1:]
+        with_code = sum("<pre>" in e.split("</dd>")[0] for e in entries)
+        assert len(entries) < 4 or with_code <= 0.5 * len(entries), (page.name, with_code)
+        assert not re.search(r":(class|meth|func|mod|attr|data|obj):`", text), page.name
+        assert "int([x]) -&gt; integer" not in body and "float(x=0" not in body, page.name
     # the math renders offline: MathJax is bundled with the site, not loaded from a CDN
     assert "cdn" not in (out / "index.html").read_text().lower()
     assert rendered_math(out / "index.html", tmp_path) >= 2
