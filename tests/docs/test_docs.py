@@ -215,3 +215,43 @@ def test_runtimes_quoted_by_help_are_the_stored_reports():
                  "validation.md"):
         assert not re.search(r"about \d+ (minutes|hours)|\d+ runs, about", page.read_text()), \
             page.name
+
+
+def test_every_synopsis_in_the_guide_uses_options_its_command_has():
+    """The command lines the guide pages show (``kinetic steady ...``, ``particles ring ...``,
+    ``python -m validation ...``) use only options that the command's ``--help`` lists, so two
+    pages cannot disagree with the command (or with each other) without a test failing."""
+    import subprocess
+    import sys
+
+    commands = {"kinetic": [sys.executable, "-m", "kinetic"],
+                "particles": [sys.executable, "-m", "particles"],
+                "python -m validation": [sys.executable, "-m", "validation"]}
+    helps: dict[tuple[str, str], str] = {}
+    bad = []
+    for page in sorted((DOCS / "guide").glob("*.md")) + [DOCS / "getting_started.md"]:
+        for line in page.read_text().splitlines():
+            if not line.startswith("    "):
+                continue                    # only the indented (code) blocks
+            text = line.strip()
+            for prog, argv in commands.items():
+                if not text.startswith(prog + " "):
+                    continue
+                rest = text[len(prog) + 1:].split()
+                sub = rest[0] if rest and not rest[0].startswith("-") and prog != \
+                    "python -m validation" else ""
+                if sub.endswith((".toml", ".h5")) or sub.upper() == sub:
+                    sub = ""
+                code = text.split("#")[0]
+                for alt in sub.split("|"):          # "ring|walls|dsmc": each of them
+                    key = (prog, alt)
+                    if key not in helps:
+                        proc = subprocess.run([*argv, *([alt] if alt else []), "--help"],
+                                              capture_output=True, text=True, timeout=300)
+                        helps[key] = proc.stdout if proc.returncode == 0 else ""
+                        if proc.returncode != 0:
+                            bad.append(f"{page.name}: {prog} {alt} --help failed")
+                    for flag in re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", code):
+                        if flag not in helps[key]:
+                            bad.append(f"{page.name}: {prog} {alt}: {flag}")
+    assert not bad, "\n".join(bad)
