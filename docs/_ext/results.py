@@ -158,9 +158,9 @@ def _label(group: str) -> str:
     return "report-" + group.replace("_", "-")
 
 
-def _figure(group: str, title: str, name: str) -> list[str]:
+def _figure(group: str, title: str, name: str, prefix: str = "") -> list[str]:
     stem = name.rsplit(".", 1)[0].replace("_", " ")
-    return [f"```{{figure}} _data/report/figures/{name}", f":alt: {stem}", "",
+    return [f"```{{figure}} {prefix}_data/report/figures/{name}", f":alt: {stem}", "",
             f"{title}: {stem} (`{name}`).", "```", ""]
 
 
@@ -196,24 +196,53 @@ def validation_page(summary: dict, figures: dict[str, list[str]]) -> str:
               "measured - reference >= tolerance; `below`: reference - measured >= tolerance "
               "(a timing's tolerance is minus its noise margin, so it fails only when it "
               "misses its target by more than the margin); `info`: no verdict. A bound row's "
-              "measured value is \\|e\\| + k sigma, its uncertainty sigma. A row marked "
-              "[n] has a note below its table.", ""]
+              "measured value is \\|e\\| + k sigma, its uncertainty sigma. On a group's "
+              "page, a row marked [n] has a note below its table.", ""]
+    by_group = _by_group(summary)
+    titles = summary.get("titles", {})
+    costs = summary.get("group_costs", {})
+    lines += ["## The groups", "",
+              "Each group's rows and figures are on a page of their own.", "",
+              "| group | what it checks | rows | verdicts | worker seconds |",
+              "|---|---|---:|---|---:|"]
+    for group in summary["groups"]:
+        rows = by_group.get(group, [])
+        counts = {}
+        for r in rows:
+            counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+        verdicts = ", ".join(f"{_verdict(v)} {n}" for v, n in sorted(counts.items()))
+        cost = costs.get(group, {}).get("run_s")
+        lines.append(f"| [`{group}`](report/{group}.md) | {_cell(titles.get(group, ''))} | "
+                     f"{len(rows)} | {verdicts} | {'' if cost is None else f'{cost:.0f}'} |")
+    lines += ["", "```{toctree}", ":hidden:", "",
+              *(f"report/{g}" for g in summary["groups"]), "```", ""]
+    return "\n".join(lines) + "\n"
+
+
+def _by_group(summary: dict) -> dict[str, list[dict]]:
     by_group: dict[str, list[dict]] = {}
     for r in summary["rows"]:
         by_group.setdefault(r["group"], []).append(r)
+    return by_group
+
+
+def group_page(summary: dict, group: str, figures: dict[str, list[str]]) -> str:
+    """One group's page: its rows (with their notes) and its figures."""
     titles = summary.get("titles", {})
-    for group in summary["groups"]:
-        rows = by_group.get(group, [])
-        lines += [f"({_label(group)})=", f"## `{group}`", ""]
-        if titles.get(group):
-            lines += [f"*{titles[group]}*", ""]
-        cost = summary.get("group_costs", {}).get(group)
-        if cost:
-            lines += [f"{cost['runs']} runs, {cost['run_s']:.0f} worker seconds (the "
-                      f"longest run {cost['longest_run_s']:.0f} s).", ""]
-        lines += _table(rows)
-        for f in figures.get(group, []):
-            lines += _figure(group, titles.get(group, group), f)
+    rows = _by_group(summary).get(group, [])
+    lines = [f"({_label(group)})=", f"# `{group}`", ""]
+    if titles.get(group):
+        lines += [f"*{titles[group]}*", ""]
+    p = summary.get("provenance", {})
+    lines += [f"From the stored {summary['mode']} report of commit `{p.get('commit', 'unknown')}` "
+              "([Validation](../validation.md) has its provenance and the rules).", ""]
+    cost = summary.get("group_costs", {}).get(group)
+    if cost:
+        lines += [f"{cost['runs']} runs, {cost['run_s']:.0f} worker seconds (the longest run "
+                  f"{cost['longest_run_s']:.0f} s).", ""]
+    lines += _table(rows)
+    for f in figures.get(group, []):
+        lines += _figure(group, titles.get(group, group), f, prefix="../")
     return "\n".join(lines) + "\n"
 
 
@@ -237,11 +266,19 @@ def benchmarks_page(summary: dict) -> str:
 
 
 def write(docs: Path, data: Path = DATA) -> None:
-    """Render validation.md and benchmarks.md into ``docs`` from the stored report."""
+    """Render validation.md, benchmarks.md and report/<group>.md into ``docs`` from the
+    stored report (group pages of groups the report no longer has are removed)."""
     summary = json.loads((data / "summary.json").read_text())
     figures = summary.get("figures", {})
-    for name, text in (("validation.md", validation_page(summary, figures)),
-                       ("benchmarks.md", benchmarks_page(summary))):
+    pages = {"validation.md": validation_page(summary, figures),
+             "benchmarks.md": benchmarks_page(summary)}
+    pages.update({f"report/{g}.md": group_page(summary, g, figures)
+                  for g in summary["groups"]})
+    (Path(docs) / "report").mkdir(exist_ok=True)
+    for stale in (Path(docs) / "report").glob("*.md"):
+        if f"report/{stale.name}" not in pages:
+            stale.unlink()
+    for name, text in pages.items():
         path = Path(docs) / name
         if not path.exists() or path.read_text() != text:
             path.write_text(text)

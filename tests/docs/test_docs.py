@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import inspect
+import json
 import os
 import pkgutil
 import re
@@ -120,7 +121,7 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
     # build from a copy, so that the checkout keeps no build products
     src = tmp_path / "docs"
     generated = {"_build", "auto_examples", "api", "validation.md", "benchmarks.md",
-                 "sg_execution_times.rst"}
+                 "sg_execution_times.rst", "report"}
 
     def products(folder: str, names: list[str]) -> set[str]:
         """The build's products at the top of docs/ (the guide has a validation.md too)."""
@@ -160,14 +161,21 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
     assert "cdn" not in (out / "index.html").read_text().lower()
     assert rendered_math(out / "index.html", tmp_path) >= 2
     validation = (out / "validation.html").read_text()
-    stored = (DOCS / "_data" / "report" / "summary.json").read_text()
-    assert "fingerprint" in validation and len(re.findall("<img", validation)) >= 10
-    assert stored
+    stored = json.loads((DOCS / "_data" / "report" / "summary.json").read_text())
+    assert "fingerprint" in validation and "Known failures" in validation
+    # a page per group, linked from the validation page, with its figures and their captions
+    group_pages = {g: (out / "report" / f"{g}.html").read_text() for g in stored["groups"]}
+    for g, text in group_pages.items():
+        assert f'href="report/{g}.html"' in validation, g
+        assert len(re.findall("<img", text)) == len(stored["figures"].get(g, [])), g
+        assert text.count("<figcaption") >= len(stored["figures"].get(g, [])), g
+    assert sum(len(f) for f in stored["figures"].values()) >= 10
     # the guide's pages show their examples' figures (as many as their sources embed)
     guide = {f"guide/{p.stem}.html": p.read_text().count("](../auto_examples/images/")
              for p in (DOCS / "guide").glob("*.md")}
     assert sum(1 for n in guide.values() if n) >= 5, guide
-    for page in ("index.html", "validation.html", "getting_started.html",
+    for page in ("index.html", "getting_started.html",
+                 *(f"report/{g}.html" for g, f in stored["figures"].items() if f),
                  *(f"auto_examples/{s}.html" for s in examples),
                  *(g for g, n in guide.items() if n)):
         count, broken = images(out / page, tmp_path)
