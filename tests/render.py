@@ -64,3 +64,62 @@ def rendered_math(page: Path, tmp_path: Path) -> int:
                     tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout.count("<mjx-container")
+
+
+#: the window the layout tests use: a laptop screen
+WINDOW = (1280, 900)
+
+#: injected after <title>: once the page has loaded, the body carries the page's height in CSS
+#: pixels and, for the selectors of ``data-probe``, each element's top edge and colours
+MEASURE = """<script>
+window.addEventListener('load', () => {
+  const b = document.body;
+  b.setAttribute('data-height', String(document.documentElement.scrollHeight));
+  const probes = (b.getAttribute('data-probe') || '').split('|').filter(s => s);
+  const found = probes.map(sel => {
+    const e = document.querySelector(sel);
+    if (!e) return sel + '=absent';
+    const s = getComputedStyle(e);
+    return sel + '=' + Math.round(e.getBoundingClientRect().top + window.scrollY) + ';' +
+           s.backgroundColor + ';' + s.color;
+  });
+  b.setAttribute('data-found', found.join('|') || 'none');
+});
+</script>"""
+
+
+def measure(page: Path, tmp_path: Path, probes: tuple[str, ...] = ()) -> tuple[int, dict]:
+    """(the page's height in CSS pixels in a :data:`WINDOW`-wide window, {selector: (top,
+    background, colour)} of the first element each CSS selector in ``probes`` matches, or
+    None when none does), as Chromium lays out a copy of ``page`` beside it, offline."""
+    check = page.with_name("_measure_" + page.name)
+    script = MEASURE.replace("const b = document.body;", "const b = document.body; "
+                             f"b.setAttribute('data-probe', {'|'.join(probes)!r});")
+    check.write_text(page.read_text().replace("</title>", "</title>" + script, 1))
+    proc = chromium([*OFFLINE, f"--window-size={WINDOW[0]},{WINDOW[1]}",
+                     "--virtual-time-budget=20000", "--dump-dom", check.as_uri()], tmp_path)
+    check.unlink()
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    height = re.search(r'data-height="(\d+)"', proc.stdout)
+    found = re.search(r'data-found="([^"]*)"', proc.stdout)
+    assert height and found, proc.stdout[-2000:]
+    out: dict = {}
+    for item in filter(None, found.group(1).split("|")):
+        if item == "none":
+            continue
+        sel, _, rest = item.rpartition("=")
+        out[sel] = None if rest == "absent" else tuple(rest.split(";"))
+    return int(height.group(1)), out
+
+
+def screenshot(page: Path, tmp_path: Path, height: int = WINDOW[1]):
+    """The top ``height`` CSS pixels of ``page`` in a :data:`WINDOW`-wide window, offline, as
+    an (height, width, 3) array of floats in [0, 1] (PNG read by matplotlib)."""
+    import matplotlib.image
+
+    png = tmp_path / f"{page.stem}.png"
+    proc = chromium([*OFFLINE, f"--window-size={WINDOW[0]},{height}",
+                     "--virtual-time-budget=20000", f"--screenshot={png}", page.as_uri()],
+                    tmp_path)
+    assert proc.returncode == 0 and png.exists(), proc.stderr[-2000:]
+    return matplotlib.image.imread(png)[..., :3]

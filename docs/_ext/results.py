@@ -98,7 +98,7 @@ def record_runtimes(summary: dict, path: Path = RUNTIMES) -> None:
 
 def _header(summary: dict) -> list[str]:
     m, p = summary["machine"], summary.get("provenance", {})
-    counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items())
+    counts = ", ".join(f"{_verdict(k)} {v}" for k, v in summary["counts"].items() if v)
     reused = summary.get("runs_reused", 0)
     return [f"- **Mode**: {summary['mode']} (`python -m validation"
             f"{' --quick' if summary['mode'] == 'quick' else ''}`), {summary['runs']} runs, "
@@ -149,8 +149,8 @@ def known_failures(summary: dict) -> list[str]:
            f"{len(bad)} rows fail or do not reproduce the paper. What is known about each:", ""]
     for r in bad:
         note = r.get("note") or "no note stored (a failure that is not yet explained)"
-        out.append(f"- **{r['name']}** ({{ref}}`{r['group']} <{_label(r['group'])}>`, "
-                   f"{r['verdict']}): {note}")
+        out.append(f"- {_verdict(r['verdict'])} **{r['name']}** "
+                   f"({{ref}}`{r['group']} <{_label(r['group'])}>`): {note}")
     return out + ["```", ""]
 
 

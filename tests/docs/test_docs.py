@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.render import images, rendered_math
+from tests.render import WINDOW, images, measure, rendered_math, screenshot
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
@@ -158,8 +158,14 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
         assert not re.search(r":(class|meth|func|mod|attr|data|obj):`", text), page.name
         assert "int([x]) -&gt; integer" not in body and "float(x=0" not in body, page.name
     # the math renders offline: MathJax is bundled with the site, not loaded from a CDN
-    assert "cdn" not in (out / "index.html").read_text().lower()
+        assert "cdn" not in (out / "index.html").read_text().lower()
     assert rendered_math(out / "index.html", tmp_path) >= 2
+    assert rendered_math(out / "method.html", tmp_path) >= 20
+    # no page a newcomer reads is longer than about 5,000 px in a laptop's window (1280 px)
+    for page in (*sorted((out / "guide").glob("*.html")), out / "method.html",
+                 out / "method_accuracy.html", out / "getting_started.html", out / "index.html"):
+        height, _ = measure(page, tmp_path)
+        assert height <= PAGE_HEIGHT, (page.name, height)
     validation = (out / "validation.html").read_text()
     stored = json.loads((DOCS / "_data" / "report" / "summary.json").read_text())
     assert "fingerprint" in validation and "Known failures" in validation
@@ -169,7 +175,8 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
         assert f'href="report/{g}.html"' in validation, g
         assert len(re.findall("<img", text)) == len(stored["figures"].get(g, [])), g
         assert text.count("<figcaption") >= len(stored["figures"].get(g, [])), g
-    assert sum(len(f) for f in stored["figures"].values()) >= 10
+        assert sum(len(f) for f in stored["figures"].values()) >= 10
+    _validation_page_at_a_glance(out, stored, tmp_path)
     # the guide's pages show their examples' figures (as many as their sources embed)
     guide = {f"guide/{p.stem}.html": p.read_text().count("](../auto_examples/images/")
              for p in (DOCS / "guide").glob("*.md")}
@@ -182,6 +189,39 @@ def test_site_builds_runs_every_example_and_renders(tmp_path):
         assert broken == "none", (page, broken)
         if page != "index.html" and page != "getting_started.html":
             assert count >= max(1, guide.get(page, 0)), page
+
+
+#: the longest page allowed, in CSS pixels at the width of :data:`tests.render.WINDOW`
+PAGE_HEIGHT = 5500
+
+
+def _near(image, rgb: str, tol: float = 3 / 255) -> int:
+    """Pixels of ``image`` within ``tol`` of the CSS colour ``rgb`` ("rgb(r, g, b)")."""
+    import numpy as np
+
+    target = np.array([int(c) for c in re.findall(r"\d+", rgb)[:3]]) / 255
+    return int((np.abs(image - target).max(axis=-1) <= tol).sum())
+
+
+def _validation_page_at_a_glance(out: Path, stored: dict, tmp_path: Path) -> None:
+    """The validation page's first screen, as a screenshot: the verdict counts in their
+    colours (pass green, fail red) and the known-failures box begin in the first window;
+    every figure on a group page has its caption right below it."""
+    bad = [r for r in stored["rows"] if r["verdict"] in ("fail", "not reproduced", "error")]
+    box = ".admonition.warning" if bad else ".admonition.tip"
+    _, found = measure(out / "validation.html", tmp_path, (box, ".verdict-pass",
+                                                           ".verdict-fail"))
+    assert found[box] is not None and int(found[box][0]) < WINDOW[1], found
+    shot = screenshot(out / "validation.html", tmp_path, height=WINDOW[1])
+    for verdict in (".verdict-pass", *((".verdict-fail",) if bad else ())):
+        top, background, _ = found[verdict]
+        assert int(top) < WINDOW[1], (verdict, top)
+        assert _near(shot, background) >= 100, (verdict, background)
+    group = next(g for g, f in stored["figures"].items() if f)
+    _, found = measure(out / "report" / f"{group}.html", tmp_path,
+                       ("figure img", "figure figcaption"))
+    img, caption = found["figure img"], found["figure figcaption"]
+    assert img is not None and caption is not None and int(caption[0]) > int(img[0]), found
 
 
 HISTORY = {
@@ -198,13 +238,43 @@ def test_the_guide_carries_no_history():
     """Dates, commits, development rounds, issue labels and superseded results belong to
     CHANGELOG.md and the studies, not to the pages a newcomer reads."""
     pages = [*(DOCS / "guide").glob("*.md"), DOCS / "getting_started.md", DOCS / "method.md",
-             DOCS / "index.md"]
+             DOCS / "method_accuracy.md", DOCS / "index.md"]
     found = []
     for page in pages:
         for n, line in enumerate(page.read_text().splitlines(), start=1):
             for what, pattern in HISTORY.items():
                 if re.search(pattern, line, re.IGNORECASE):
                     found.append(f"{page.relative_to(DOCS)}:{n}: {what}: {line.strip()[:80]}")
+    assert not found, "\n".join(found)
+
+
+#: ASCII mathematics in an indented block of a page (a displayed equation not written as math)
+ASCII_MATH = re.compile(r"\^\d|\bd/d|\bd\w+/d\w+\b|\bexp\(|\bsqrt\(|\bzeta\b|\bLambda\b|\bL_k\b")
+#: the pages whose equations the docs write as math
+MATH_PAGES = ("method", "guide/kinetic", "guide/phase_space", "guide/walls", "guide/cooling",
+              "guide/clustering", "guide/clustering_md", "guide/linear_modes",
+              "guide/fluctuations", "guide/particles", "guide/particles_ring")
+
+
+def test_the_equations_are_written_as_math():
+    """The guide's and the method's equations are MathJax (``$...$``, ``$$...$$``), and no
+    indented block outside the command synopses holds an ASCII equation."""
+    found = []
+    for name in MATH_PAGES:
+        assert "$" in (DOCS / f"{name}.md").read_text(), name
+    for page in [*(DOCS / "guide").glob("*.md"), DOCS / "method.md", DOCS / "index.md",
+                 DOCS / "getting_started.md"]:
+        fenced = False
+        for n, line in enumerate(page.read_text().splitlines(), start=1):
+            if line.lstrip().startswith("```"):
+                fenced = not fenced
+                continue
+            text = line.strip()
+            if fenced or not line.startswith("    ") or \
+                    re.match(r"(kinetic|particles|python|pip|dask|NUMBA|\[|--|#)", text):
+                continue
+            if ASCII_MATH.search(text):
+                found.append(f"{page.relative_to(DOCS)}:{n}: {text[:80]}")
     assert not found, "\n".join(found)
 
 
