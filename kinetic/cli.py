@@ -96,6 +96,12 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--residual-tol", type=_float, default=1e-10,
                     help="Newton's relative residual target")
     st.add_argument("--nv-max", type=_int, default=4096, help="cost bound for refinement")
+    st.add_argument("--dim", type=_int, default=1,
+                    help="velocity dimensions: 1 (default), or 2 and 3 (an isotropic state "
+                    "f(|v|) on a grid of speeds)")
+    st.add_argument("--rule", default=None,
+                    help="collision rule in --dim 2, 3: hard-spheres (default) or "
+                    "random-direction (the paper's 2D rule)")
     st.add_argument("--out", default="kinetic-steady.h5",
                     help="HDF5 output (a PNG of P(v) is written beside it)")
     st.add_argument("--no-plot", action="store_true", help="skip the PNG")
@@ -213,7 +219,66 @@ def _report_warnings(messages: list) -> None:
         print(f"kinetic: warning: {m}", file=sys.stderr)
 
 
+def _cmd_steady_isotropic(args: argparse.Namespace) -> int:
+    """``kinetic steady --dim 2|3``: the isotropic driven or cooling state."""
+    from .io.hdf5 import check_writable, save_isotropic_state
+    from .isotropic.operators import check_dimension
+    from .isotropic.steady import MAX_NODES, default_grid, isotropic_state
+    from .plotting import plot_isotropic
+
+    rule = args.rule or "hard-spheres"
+    check_dimension(args.dim, rule)
+    if args.kernel != "hard-rods":
+        raise ParameterError(f"--kernel {args.kernel} is for --dim 1; in --dim {args.dim} the "
+                             "pair rate is Lambda |g| and --rule chooses the collision")
+    params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
+                        Lambda=args.Lambda)
+    if not (args.residual_tol > 0):
+        raise ParameterError(f"residual-tol = {args.residual_tol!r} is invalid; valid range "
+                             "(0, inf)")
+    if args.nv is not None and not (8 <= args.nv <= MAX_NODES):
+        raise ParameterError(f"nv = {args.nv} is invalid; valid range 8..{MAX_NODES} in "
+                             f"--dim {args.dim}")
+    grid = default_grid(params, args.dim, rule, args.nv, args.vmax)
+    out = check_writable(args.out)
+    png = out.with_suffix(".png")
+    if not args.no_plot:
+        check_writable(png)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        state = isotropic_state(params, args.dim, rule, grid, tol=args.residual_tol,
+                                target=args.tol, nv_max=min(args.nv_max, MAX_NODES))
+    _report_warnings([w.message for w in caught] + list(state.warnings))
+    save_isotropic_state(state, out)
+    what = "cooling state" if params.free_cooling else f"steady state tau={params.tau:g}"
+    if not args.no_plot:
+        plot_isotropic(state, png, title=f"{what}, d = {args.dim}, {rule}, r = {params.r:g}: "
+                       f"a2 = {state.a2:.4g}")
+    summary = _clean(state.summary())
+    summary["output"] = str(out)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{what} in d = {args.dim} ({rule}; {state.iterations} Newton iterations, "
+              f"residual {state.residual:.2e}, nv {state.grid.nodes}, vmax "
+              f"{state.grid.vmax:.3g}, {state.wall_s:.2f} s)")
+        keys = ["temperature", "a2", "tail_mass_3", "tail_mass_4", "dissipation"] + \
+            (["cooling_rate"] if params.free_cooling else ["energy_balance_residual"])
+        for k in keys:
+            err = summary.get(f"{k}_error")
+            val = summary[k]
+            print(f"  {k:24s} {val:.10g}" + ("" if err is None or k.endswith("residual")
+                                             else f"  +- {err:.2g} (grid)"))
+        print(f"  wrote {out}" + ("" if args.no_plot else f" and {png}"))
+    return 0 if state.converged else 1
+
+
 def _cmd_steady(args: argparse.Namespace) -> int:
+    if args.dim != 1:
+        return _cmd_steady_isotropic(args)
+    if args.rule is not None:
+        raise ParameterError("--rule is for --dim 2 or 3 (in 1D every rule is the same: "
+                             "--kernel chooses the rate)")
     from .homogeneous.steady import check_memory, steady_state
     from .io.hdf5 import check_writable, save_cooling_state, save_steady
     from .plotting import plot_distribution

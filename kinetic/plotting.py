@@ -96,3 +96,28 @@ def plot_dispersion(ks, eigenvalues, labels, path: str | os.PathLike, title: str
         ax.grid(alpha=0.3)
     return _save(fig, path)
 
+
+
+def plot_isotropic(state, path: str | os.PathLike, title: str = "") -> Path:
+    """f(|v|) of an isotropic state (d = 2, 3) on a log scale beside the Gaussian of the same T,
+    with the ratio below."""
+    g, d = state.grid, state.grid.dim
+    v, f = g.v, state.density() / state.m.sum()
+    T = state.temperature
+    gauss = np.exp(-0.5 * v ** 2 / T) / (2 * np.pi * T) ** (d / 2)
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(6, 6), sharex=True,
+                                 gridspec_kw={"height_ratios": [2.2, 1]})
+    ax.semilogy(v, np.where(f > 0, f, np.nan), "-", lw=2, label=f"kinetic f(|v|), d = {d}")
+    ax.semilogy(v, gauss, "--", lw=1.2, label=f"Gaussian, T = {T:.4g}")
+    ax.set_ylim(f.max() * 1e-13, f.max() * 3)
+    ax.set_ylabel("f(|v|) / n")
+    ax.legend(frameon=False)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or f"T = {T:.4g}, a2 = {state.a2:.4g}")
+    bx.plot(v, f / gauss, "-")
+    bx.axhline(1.0, color="0.5", lw=0.8)
+    bx.set_yscale("log")
+    bx.set_xlabel("|v|" if not state.cooling else "c = |v| / sqrt(T)")
+    bx.set_ylabel("f / Gaussian")
+    bx.grid(alpha=0.3)
+    return _save(fig, path)

@@ -247,3 +247,27 @@ def save_modes(summary: dict, steady, path: str | os.PathLike) -> Path:
                                         "times")})
     return Path(path)
 
+
+
+def save_isotropic_state(state, path: str | os.PathLike) -> Path:
+    """Write an isotropic state in d = 2, 3 (:class:`kinetic.isotropic.steady.IsotropicState`):
+    the node masses m_k, f(v_k) and every scalar with its grid error."""
+    g = state.grid
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["kind"] = "isotropic-cooling-state" if state.cooling else "isotropic-steady"
+        f.attrs["version"] = __version__
+        f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat()
+        f.attrs["command"] = " ".join(sys.argv)
+        f.attrs["seed"] = "none (deterministic solver)"
+        f.attrs["parameters"] = json.dumps(state.params.to_dict())
+        f.attrs["grid"] = json.dumps({"nv": g.nodes, "vmax": g.vmax, "dim": g.dim,
+                                      "rule": state.rule})
+        f.create_dataset("v", data=g.v).attrs["description"] = \
+            "speed nodes v_k = k vmax / nv (free cooling: c = v / v0, v0^2 = T)"
+        f.create_dataset("m", data=state.m).attrs["description"] = \
+            "mass at each node: sum m = n (free cooling: 1)"
+        f.create_dataset("f", data=state.density()).attrs["description"] = \
+            "f(v_k) = m_k / c_k, the density in velocity space (c_k the node's shell volume)"
+        _write_results(f, state.summary())
+    return Path(path)

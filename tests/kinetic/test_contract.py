@@ -68,6 +68,25 @@ def test_steady_contract(opts):
             assert key in doc, f"{key} missing from a converged state"
 
 
+@settings(**SETTINGS, max_examples=examples(0.3))
+@given(st.tuples(option("--dim", st.sampled_from(["2", "3", "3", "1", "4", "0", "x", ""])),
+                 option("--rule", st.sampled_from(["hard-spheres", "random-direction",
+                                                   "hard-rods", ""])),
+                 option("--r", r_text), option("--tau", tau_text), option("--tf", scale_text),
+                 option("--density", scale_text), option("--lambda", scale_text),
+                 option("--kernel", st.sampled_from(["hard-rods", "maxwell"])),
+                 option("--nv", number_text(st.integers(4, 40))),
+                 option("--vmax", number_text(st.floats(0.5, 20))),
+                 option("--tol", number_text(st.sampled_from([0.1, 0.02, 1e-3])))))
+def test_steady_contract_in_two_and_three_dimensions(opts):
+    """``kinetic steady --dim 2|3 --rule R`` with everything else drawn: one JSON object or a
+    one-line refusal (exit 2), never a traceback; a converged state has a2 with its error."""
+    argv = ["steady", "--json", "--no-plot", "--out", "s.h5"] + [x for o in opts for x in o]
+    doc = run_kinetic(argv)
+    if doc and doc.get("converged") and doc.get("dim") in (2, 3):
+        assert "a2" in doc and "a2_error" in doc and "temperature_error" in doc
+
+
 #: the driven gas's modes; tau = inf (the cooling state's operator, a Newton solve and dense
 #: eigenproblems on its own grid) has a contract test of its own, with fewer examples
 driven_tau_text = number_text(st.sampled_from([0.01, 1.0, 100.0, 1e-30, 1e30]))

@@ -1,0 +1,137 @@
+"""Homogeneous DSMC in d = 2 and 3 velocity dimensions (:mod:`particles.kernels.dsmc_isotropic`):
+the driven steady state under the paper's bath and the scaled cooling state, with T, the
+Sonine coefficient a2, the tail masses, the dissipation and the cooling rate, each with its
+statistical error (blocking of the per-step series, :func:`particles.observables.blocking_error`).
+
+Conventions: T = <|v - u|^2> / d; a2 = d <c^4> / ((d + 2) <c^2>^2) - 1; the cooling rate
+zeta* = (2 / d) W / (Lambda n sqrt(T) T) with W the kinetic energy dissipated per particle and
+unit time (dT/dt = -zeta* Lambda n sqrt(T) T in free cooling); the density n enters only through
+the collision rate (mean field).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from . import __version__
+from .kernels.dsmc_isotropic import RULE_CODES, dsmc_isotropic_chunk, maxwellian_velocities
+from .models import MAX_PARTICLES, ParticleParameterError, _int, _num, _scale
+from .observables import blocking_error
+
+DIMENSIONS = (2, 3)
+
+
+@dataclass(frozen=True)
+class IsotropicDSMCParameters:
+    """Homogeneous DSMC in ``dim`` = 2, 3 with ``rule`` (``hard-spheres`` or
+    ``random-direction``). dt: the step (default min(tau / 20, 0.02 / (Lambda n sqrt(T_F)))).
+    rescale: free cooling (tau = inf) with the velocities dilated back to T_F every step."""
+
+    dim: int = 3
+    rule: str = "hard-spheres"
+    n: int = 20000
+    r: float = 0.9
+    tau: float = 1.0
+    T_F: float = 1.0
+    density: float = 1.0
+    Lambda: float = 1.0
+    dt: float | None = None
+    rescale: bool = False
+
+    def __post_init__(self) -> None:
+        if self.dim not in DIMENSIONS:
+            raise ParticleParameterError(f"dim = {self.dim!r} is invalid; valid: 2, 3 (the 1D "
+                                         "DSMC is --mode 1d or homogeneous without --dim)")
+        if self.rule not in RULE_CODES:
+            raise ParticleParameterError(f"rule = {self.rule!r} is invalid; valid: "
+                                         f"{', '.join(RULE_CODES)}")
+        object.__setattr__(self, "n", _int("n", self.n, 2, MAX_PARTICLES))
+        object.__setattr__(self, "r", _num("r", self.r, low=0.0, high=1.0, high_open=False))
+        object.__setattr__(self, "tau", _scale("tau", self.tau, allow_inf=True))
+        object.__setattr__(self, "T_F", _scale("T_F", self.T_F))
+        object.__setattr__(self, "density", _scale("density", self.density))
+        object.__setattr__(self, "Lambda", _scale("lambda", self.Lambda))
+        if self.dt is None:
+            object.__setattr__(self, "dt", min(self.tau / 20, 0.02 / (
+                self.Lambda * self.density * math.sqrt(self.T_F))))
+        object.__setattr__(self, "dt", _num("dt", self.dt, low=0.0))
+        if self.dt >= self.tau:
+            raise ParticleParameterError(
+                f"dt = {self.dt:g} is out of range; valid (0, tau = {self.tau:g})")
+        if self.rescale and self.tau != math.inf:
+            raise ParticleParameterError("rescale (free cooling with velocity rescaling) "
+                                         "needs --tau inf")
+        if self.tau == math.inf and not self.rescale:
+            raise ParticleParameterError("--tau inf in --dim 2, 3 needs --rescale (the scaled "
+                                         "cooling state)")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["tau"] = "inf" if self.tau == math.inf else self.tau
+        return d
+
+
+def run_isotropic_dsmc(p: IsotropicDSMCParameters, t_end: float, t_equil: float,
+                       seed: int = 0, chunks: int = 100) -> dict:
+    """Run from the Maxwellian at T_F to ``t_end`` and average after ``t_equil``; the summary
+    (every product with its error) as a dict."""
+    if not (0 <= t_equil < t_end):
+        raise ParticleParameterError(f"t-equil = {t_equil:g} is invalid; valid [0, t-end = "
+                                     f"{t_end:g})")
+    steps = int(round(t_end / p.dt))
+    if steps < 10:
+        raise ParticleParameterError(f"t-end = {t_end:g} is {steps} steps of dt = {p.dt:g}; "
+                                     "valid: at least 10 steps")
+    start = time.perf_counter()
+    v = maxwellian_velocities(p.n, p.dim, p.T_F, np.uint64(seed))
+    records = np.zeros((steps, 4))
+    stats = np.zeros(8)
+    per_chunk = max(1, steps // chunks)
+    dissipated, done = [], 0
+    rng = np.random.default_rng(seed)
+    while done < steps:
+        k = min(per_chunk, steps - done)
+        before = stats[1]
+        dsmc_isotropic_chunk(v, p.density, p.r, p.Lambda, RULE_CODES[p.rule], p.tau, p.T_F,
+                             p.dt, k, np.uint64(rng.integers(1, 2 ** 63)), stats,
+                             records[done:done + k], p.rescale)
+        if stats[3] > 0:
+            raise ParticleParameterError(
+                f"a collision probability above 1 ({stats[4]:.3g}) at dt = {p.dt:g}: reduce "
+                "--dt")
+        dissipated.append((stats[1] - before, done, k))
+        done += k
+    first = int(round(t_equil / p.dt))
+    rec = records[first:]
+    n, d = p.n, p.dim
+    mean2 = rec[:, 0] / n
+    T_series = mean2 / d
+    a2_series = d * (rec[:, 1] / n) / ((d + 2) * mean2 ** 2) - 1.0
+    out = {"dim": d, "rule": p.rule, **p.to_dict(), "seed": seed, "t_end": t_end,
+           "t_equil": t_equil, "steps": steps, "collisions": float(stats[0]),
+           "max_collision_probability": float(stats[4]),
+           "pairs_above_g_max": float(stats[6]), "version": __version__}
+    for key, series in (("temperature", T_series), ("a2", a2_series),
+                        ("tail_mass_3", rec[:, 2] / n), ("tail_mass_4", rec[:, 3] / n)):
+        m, e = blocking_error(series)
+        out[key], out[f"{key}_error"] = m, e
+    W = np.array([w / (n * k * p.dt) for w, s0, k in dissipated if s0 >= first])
+    if W.size >= 2:
+        out["dissipation"], out["dissipation_error"] = blocking_error(W)
+    else:
+        out["dissipation"], out["dissipation_error"] = float("nan"), float("nan")
+    if p.rescale:
+        T = p.T_F
+        scale = (2.0 / d) / (p.Lambda * p.density * math.sqrt(T) * T)
+        out["cooling_rate"] = out["dissipation"] * scale
+        out["cooling_rate_error"] = out["dissipation_error"] * scale
+    else:
+        bath = d * (p.T_F - out["temperature"]) / p.tau
+        out["energy_balance_residual"] = (bath - out["dissipation"]) / out["dissipation"]
+    out["wall_s"] = time.perf_counter() - start
+    out["particle_steps_per_s"] = n * steps / out["wall_s"]
+    return out
