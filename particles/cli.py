@@ -126,6 +126,12 @@ def build_parser() -> argparse.ArgumentParser:
                            help="temperature of a thermal wall at x = 0")
             s.add_argument("--right-temperature", type=_f, default=None,
                            help="temperature of a thermal wall at x = L")
+            s.add_argument("--dim", type=_i, default=None,
+                           help="--mode homogeneous in 2 or 3 velocity dimensions (the "
+                           "isotropic reference of kinetic steady --dim)")
+            s.add_argument("--rule", default=None,
+                           help="with --dim: hard-spheres (default) or random-direction (the "
+                           "paper's 2D rule)")
             s.add_argument("--rescale", action="store_true",
                            help="free cooling (--tau inf, homogeneous or 1d): dilate the "
                            "velocities back to the variance T_F after every step (samples the "
@@ -188,12 +194,55 @@ def _clean(d: dict) -> dict:
     return out
 
 
+def _isotropic_dsmc(a: argparse.Namespace) -> int:
+    """``particles dsmc --mode homogeneous --dim 2|3 [--rule R]``."""
+    from .io import check_writable
+    from .isotropic import IsotropicDSMCParameters, run_isotropic_dsmc, save_isotropic
+
+    mode = "homogeneous" if a.homogeneous else a.mode
+    if a.dim is None:
+        raise ParticleParameterError("--rule is for --mode homogeneous --dim 2 or 3")
+    if mode != "homogeneous":
+        raise ParticleParameterError(f"--dim is for --mode homogeneous (mode = {mode}; the "
+                                     "spatial 2D DSMC is --mode 2d without --dim)")
+    if a.kernel != "hard-rods" or a.resume or a.l is not None or a.left != "periodic":
+        raise ParticleParameterError("--dim 2, 3 takes no --kernel (the rate is Lambda |g|), "
+                                     "--l, walls or --resume")
+    if not (a.length > 0 and math.isfinite(a.length)):
+        raise ParticleParameterError(f"length = {a.length:g} is out of range; valid (0, inf)")
+    p = IsotropicDSMCParameters(dim=a.dim, rule=a.rule or "hard-spheres", n=a.n, r=a.r,
+                                tau=a.tau, T_F=a.tf, density=a.n / a.length, Lambda=a.Lambda,
+                                dt=a.dt, rescale=a.rescale)
+    t_end = a.t_end if a.t_end is not None else 2000.0
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise ParticleParameterError(f"t-end = {t_end:g} is out of range; valid (0, inf)")
+    t_equil = a.t_equil if a.t_equil is not None else min(0.2 * t_end, 5 * p.tau)
+    check_work(p, t_end, p.dt)
+    out = check_writable(a.out)
+    summary = _clean(run_isotropic_dsmc(p, t_end, t_equil, a.seed))
+    save_isotropic(summary, out)
+    summary["output"] = str(out)
+    if a.json:
+        print(json.dumps(summary))
+        return 0
+    for k in ("temperature", "a2", "tail_mass_3", "tail_mass_4", "dissipation", "cooling_rate",
+              "energy_balance_residual", "collisions", "particle_steps_per_s", "wall_s"):
+        if k in summary and summary[k] is not None:
+            err = summary.get(k + "_error")
+            value = f"{summary[k]:.6g}" + (f" ± {err:.2g}" if isinstance(err, float) else "")
+            print(f"  {k:28s} {value}")
+    print(f"  wrote {out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     from . import io
     from .analysis import summarize
 
     try:
         a = build_parser().parse_args(argv)
+        if a.model == "dsmc" and (a.dim is not None or a.rule is not None):
+            return _isotropic_dsmc(a)
         params = make_params(a)
         tau = getattr(params, "tau", math.inf)
         default_end = 2000.0 if a.model != "walls" else 500.0

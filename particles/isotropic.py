@@ -135,3 +135,22 @@ def run_isotropic_dsmc(p: IsotropicDSMCParameters, t_end: float, t_equil: float,
     out["wall_s"] = time.perf_counter() - start
     out["particle_steps_per_s"] = n * steps / out["wall_s"]
     return out
+
+
+def save_isotropic(summary: dict, path) -> None:
+    """The run's summary (parameters, seed, version and every product) in HDF5, whole."""
+    import json
+
+    import h5py
+
+    from .io import FORMAT, _atomic
+
+    with _atomic(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs.update({"format": FORMAT, "model": "dsmc-isotropic",
+                        "version": summary["version"], "seed": summary["seed"],
+                        "parameters": json.dumps({k: summary[k] for k in (
+                            "dim", "rule", "n", "r", "tau", "T_F", "density", "Lambda", "dt",
+                            "rescale", "t_end", "t_equil")})})
+        g = f.create_group("summary")
+        for k, v in summary.items():
+            g.attrs[k] = json.dumps(v) if isinstance(v, (list, dict)) else v

@@ -3,6 +3,7 @@ parameters (see tests/contract.py). Valid draws are short runs (t_end <= 20, N <
 
 from __future__ import annotations
 
+import math
 import os
 
 from hypothesis import HealthCheck, given, settings
@@ -87,6 +88,20 @@ def test_walls_contract(opts):
                  option("--left-temperature", wall_temperature),
                  option("--right-temperature", wall_temperature)))
 def test_dsmc_contract(opts):
+    run_particles(_argv("dsmc", opts))
+
+
+@settings(**SETTINGS, max_examples=examples(0.4))
+@given(st.tuples(*common, option("--t-end", t_end),
+                 option("--tau", number_text(st.sampled_from([1.0, 10.0, math.inf]))),
+                 option("--mode", st.sampled_from(["homogeneous", "homogeneous", "1d", "2d"])),
+                 option("--dim", st.sampled_from(["2", "3", "3", "1", "4", "x"])),
+                 option("--rule", st.sampled_from(["hard-spheres", "random-direction", "x"])),
+                 option("--dt", number_text(st.sampled_from([0.01, 0.1, 2.0]))),
+                 st.sampled_from([[], ["--rescale"]])))
+def test_dsmc_contract_in_two_and_three_dimensions(opts):
+    """``particles dsmc --mode homogeneous --dim 2|3 --rule R``, everything else drawn: one
+    JSON object or a one-line refusal, never a traceback, nothing half-written."""
     run_particles(_argv("dsmc", opts))
 
 
