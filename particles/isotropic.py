@@ -76,9 +76,12 @@ class IsotropicDSMCParameters:
 
 
 def run_isotropic_dsmc(p: IsotropicDSMCParameters, t_end: float, t_equil: float,
-                       seed: int = 0, chunks: int = 100) -> dict:
+                       seed: int = 0, chunks: int = 100, histogram_bins: int = 0) -> dict:
     """Run from the Maxwellian at T_F to ``t_end`` and average after ``t_equil``; the summary
-    (every product with its error) as a dict."""
+    (every product with its error) as a dict. ``histogram_bins`` > 0 adds ``speed_histogram``:
+    the speeds c = |v - u| / sqrt(T) of the snapshots after each chunk past ``t_equil``, as
+    the density f(c) (normalised so that int f(c) S_d c^(d-1) dc = 1) on [0, 8] with its
+    counting error."""
     if not (0 <= t_equil < t_end):
         raise ParticleParameterError(f"t-equil = {t_equil:g} is invalid; valid [0, t-end = "
                                      f"{t_end:g})")
@@ -93,6 +96,9 @@ def run_isotropic_dsmc(p: IsotropicDSMCParameters, t_end: float, t_equil: float,
     per_chunk = max(1, steps // chunks)
     dissipated, done = [], 0
     rng = np.random.default_rng(seed)
+    edges = np.linspace(0.0, 8.0, histogram_bins + 1) if histogram_bins else None
+    counts = np.zeros(max(histogram_bins, 1))
+    snapshots = 0
     while done < steps:
         k = min(per_chunk, steps - done)
         before = stats[1]
@@ -105,6 +111,11 @@ def run_isotropic_dsmc(p: IsotropicDSMCParameters, t_end: float, t_equil: float,
                 "--dt")
         dissipated.append((stats[1] - before, done, k))
         done += k
+        if edges is not None and done * p.dt >= t_equil:
+            c = v - (v.mean(axis=0) if p.rescale else 0.0)
+            speed = np.sqrt((c * c).sum(axis=1))
+            counts += np.histogram(speed / math.sqrt((speed ** 2).mean() / p.dim), edges)[0]
+            snapshots += 1
     first = int(round(t_equil / p.dt))
     rec = records[first:]
     n, d = p.n, p.dim
@@ -132,6 +143,17 @@ def run_isotropic_dsmc(p: IsotropicDSMCParameters, t_end: float, t_equil: float,
     else:
         bath = d * (p.T_F - out["temperature"]) / p.tau
         out["energy_balance_residual"] = (bath - out["dissipation"]) / out["dissipation"]
+    if edges is not None and snapshots:
+        from math import gamma
+
+        centres = 0.5 * (edges[1:] + edges[:-1])
+        # the exact volume of each shell (the centre's c^(d-1) dc overstates the first bin's)
+        shell = 2 * math.pi ** (d / 2) / gamma(d / 2) * (edges[1:] ** d - edges[:-1] ** d) / d
+        total = snapshots * n
+        out["speed_histogram"] = {"c": centres.tolist(),
+                                  "f": (counts / (total * shell)).tolist(),
+                                  "error": (np.sqrt(counts) / (total * shell)).tolist(),
+                                  "snapshots": snapshots}
     out["wall_s"] = time.perf_counter() - start
     out["particle_steps_per_s"] = n * steps / out["wall_s"]
     return out

@@ -47,7 +47,8 @@ CASE_OF = {"paper_d2": "paper", "paper_pv": "paper", "paper_boxes": "paper",
            "kinetic_vs_spatial_dsmc": "spatial", "md_vs_kinetic": "spatial",
            "kinetic_cooling": "cooling", "linear_modes": "linear",
            "fluctuations": "fluctuations", "md_bath_step": "md_bath",
-           "hcs_instability": "hcs", "walls": "walls", "performance": "performance"}
+           "hcs_instability": "hcs", "walls": "walls",
+           "velocity_dimensions": "velocity", "performance": "performance"}
 
 
 def build(out: Path, quick: bool, scheduler: str | None = None, log=stderr_log,

@@ -23,8 +23,9 @@ from .groups.paper import (
 )
 from .groups.performance import Performance
 from .groups.spatial import DensityWave, MDvsKinetic
+from .groups.velocity import VelocityDimensions
 from .groups.walls import Walls
 
 GROUPS = [PaperD2, VelocityDistribution, Boxes, EnergyBalance, ThermodynamicLimit, DSMC2D,
           KineticDSMC, DensityWave, MDvsKinetic, Cooling, LinearModes, Fluctuations,
-          MDBathStep, HCSInstability, Walls, Performance]
+          MDBathStep, HCSInstability, Walls, VelocityDimensions, Performance]

@@ -36,6 +36,7 @@ def code_fingerprint() -> str:
 
     here = Path(__file__).parent
     files = [here / name for name in ("tasks.py", "hcs_tasks.py", "walls_tasks.py",
+                                      "dims_tasks.py",
                                       "hcs_growth.py", "hcs_fluctuations.py",
                                       "bench_baseline.py", "bench_kinetic.py",
                                       "bench_particles.py", "bench_phase_space.py")]

@@ -21,6 +21,7 @@ from particles.models import (
     d2_bath_step,
 )
 
+from .dims_tasks import KINDS as DIMS_KINDS
 from .hcs_tasks import KINDS as HCS_KINDS
 from .walls_tasks import KINDS as WALLS_KINDS
 
@@ -527,7 +528,7 @@ KINDS = {"exit": exit_worker, "ring": ring, "md_bath": md_bath, "ring_wave": rin
          "linear_kramers": linear_kramers, "linear_response": linear_response,
          "linear_map": linear_map, "fluct_run": fluct_run, "fluct_theory": fluct_theory,
          "fluct_shift": fluct_shift,
-         "benchmarks": benchmarks, **HCS_KINDS, **WALLS_KINDS}
+         "benchmarks": benchmarks, **HCS_KINDS, **WALLS_KINDS, **DIMS_KINDS}
 
 
 def _numba_config_from_env() -> None:

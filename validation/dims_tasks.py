@@ -1,0 +1,78 @@
+"""Runs of the report group ``velocity_dimensions``: the isotropic kinetic states in d = 2, 3
+(:mod:`kinetic.isotropic`), the homogeneous DSMC of :mod:`particles.isotropic`, and the
+timings. One function per kind, a JSON-able spec in, a JSON-able result out."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+
+def _tail_exponent(c: np.ndarray, f: np.ndarray, lo: float, hi: float) -> float | None:
+    """b of f ~ exp(-A c^b) on [lo, hi]: the slope of ln(-ln(f / f(0))) against ln c."""
+    sel = (c >= lo) & (c <= hi) & (f > 0) & (f < f[0])
+    if sel.sum() < 4:
+        return None
+    y = np.log(-np.log(f[sel] / f[0]))
+    return float(np.polyfit(np.log(c[sel]), y, 1)[0])
+
+
+def iso_kinetic(spec: dict) -> dict:
+    """The isotropic state (driven, or cooling at tau = inf) on the default grid with its grid
+    errors, f(c) with c = v / sqrt(T), and the tail exponent on ``tail_range`` (in c)."""
+    from kinetic import Parameters
+    from kinetic.isotropic.steady import isotropic_state
+
+    tau = math.inf if spec["tau"] == "inf" else spec["tau"]
+    p = Parameters(r=spec["r"], tau=tau, T_F=spec.get("T_F", 1.0),
+                   density=spec.get("density", 1.0))
+    grid = None
+    if "nv" in spec:
+        from kinetic.isotropic.steady import default_grid
+
+        grid = default_grid(p, spec["dim"], spec["rule"], nv=spec["nv"])
+    s = isotropic_state(p, spec["dim"], spec["rule"], grid)
+    out = s.summary()
+    T = s.temperature
+    c = s.grid.v / math.sqrt(T)
+    f = s.density() / s.m.sum() * T ** (spec["dim"] / 2)
+    out["c"], out["f"] = c.tolist(), f.tolist()
+    if "tail_range" in spec:
+        out["tail_exponent"] = _tail_exponent(c, f, *spec["tail_range"])
+    out["errors"] = s.errors
+    return out
+
+
+def iso_dsmc(spec: dict) -> dict:
+    """Homogeneous DSMC in d = 2, 3 (particles.isotropic) with the spec's step and size."""
+    from particles.isotropic import IsotropicDSMCParameters, run_isotropic_dsmc
+
+    tau = math.inf if spec["tau"] == "inf" else spec["tau"]
+    p = IsotropicDSMCParameters(dim=spec["dim"], rule=spec["rule"], n=spec["n"], r=spec["r"],
+                                tau=tau, T_F=spec.get("T_F", 1.0), dt=spec["dt"],
+                                rescale=tau == math.inf)
+    return run_isotropic_dsmc(p, spec["t_end"], spec["t_equil"], spec.get("seed", 0),
+                              histogram_bins=spec.get("histogram_bins", 0))
+
+
+def iso_benchmark(spec: dict) -> dict:
+    """Wall times of ``repeats`` solves of the isotropic state on the default grid (with its
+    error estimate), after one warm-up solve (the compile and the tables' first build)."""
+    from kinetic import Parameters
+    from kinetic.isotropic.steady import isotropic_state
+
+    tau = math.inf if spec["tau"] == "inf" else spec["tau"]
+    p = Parameters(r=spec["r"], tau=tau)
+    isotropic_state(p, spec["dim"], spec["rule"])
+    walls = []
+    for _ in range(spec["repeats"]):
+        t0 = time.perf_counter()
+        s = isotropic_state(p, spec["dim"], spec["rule"])
+        walls.append(time.perf_counter() - t0)
+    return {"walls": walls, "median": float(np.median(walls)), "a2": s.a2,
+            "a2_error": s.errors.get("a2")}
+
+
+KINDS = {"iso_kinetic": iso_kinetic, "iso_dsmc": iso_dsmc, "iso_benchmark": iso_benchmark}
