@@ -29,10 +29,13 @@ def iso_kinetic(spec: dict) -> dict:
     p = Parameters(r=spec["r"], tau=tau, T_F=spec.get("T_F", 1.0),
                    density=spec.get("density", 1.0))
     grid = None
-    if "nv" in spec:
-        from kinetic.isotropic.steady import default_grid
+    if "nv" in spec:                 # nv intervals per 8 thermal speeds, on the default range
+        from kinetic.isotropic.steady import DEFAULT_NODES, default_grid
 
-        grid = default_grid(p, spec["dim"], spec["rule"], nv=spec["nv"])
+        default = default_grid(p, spec["dim"], spec["rule"])
+        scale = spec["nv"] / DEFAULT_NODES[spec["dim"]]
+        grid = default_grid(p, spec["dim"], spec["rule"], nv=int(round(default.nodes * scale)),
+                            vmax=default.vmax)
     s = isotropic_state(p, spec["dim"], spec["rule"], grid)
     out = s.summary()
     T = s.temperature

@@ -14,6 +14,7 @@ SMALL = {
     "plot_structure_factor.py": ["--t-end", "400", "--md-t-end", "4000"],
     "plot_density_wave.py": ["--seeds", "2", "--n", "10000", "--t-end", "20"],
     "plot_phase_space.py": ["--nx", "64", "--nv", "64", "--t-end", "10"],
+    "plot_cooling_3d.py": ["--n", "4000", "--t-end", "40"],
 }
 
 

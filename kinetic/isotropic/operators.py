@@ -45,11 +45,15 @@ from ..params import ParameterError, Parameters
 DIMENSIONS = (2, 3)
 #: collision rules in d = 2, 3
 RULES = tuple(RULE_CODES)
-#: Gauss-Legendre nodes of the angle between the colliding velocities (the tables' other angles
-#: are integrated exactly but for hard disks' scattering angle)
-ANGLE_NODES = {"random-direction": 16, "hard-spheres": 16}
-#: Gauss-Legendre nodes on each window of that angle where a particle can be left at rest
-WINDOW_NODES = 16
+#: Gauss-Legendre nodes of the angle between the colliding velocities, on each piece outside
+#: the windows below (the tables' other angles are integrated exactly but for hard disks'
+#: scattering angle; measured: a2 and zeta move by < 1e-7 from 10 to 16 nodes)
+ANGLE_NODES = {"random-direction": 10, "hard-spheres": 10}
+#: Gauss-Legendre nodes on each window of that angle where a particle can be left at rest, per
+#: rule (measured at r = 0.9, nv = 128: a2, zeta and the tail masses do not move from 8 to 16
+#: nodes, f at the lowest node does: 12 keep it within 0.3 % of its neighbour for hard
+#: spheres, the random direction's one window needs 16)
+WINDOW_NODES = {"random-direction": 16, "hard-spheres": 12}
 #: Gauss-Legendre nodes of the hard disks' scattering angle
 SCATTERING_NODES = 32
 
@@ -233,9 +237,10 @@ class IsotropicCollision:
     """
 
     def __init__(self, grid: SpeedGrid, r: float, rule: str, Lambda: float = 1.0,
-                 angle_nodes: int | None = None) -> None:
+                 angle_nodes: int | None = None, window_nodes: int | None = None) -> None:
         check_dimension(grid.dim, rule)
         angle_nodes = ANGLE_NODES[rule] if angle_nodes is None else int(angle_nodes)
+        window_nodes = WINDOW_NODES[rule] if window_nodes is None else int(window_nodes)
         self.grid, self.r, self.rule, self.Lambda = grid, float(r), rule, float(Lambda)
         d = grid.dim
         if rule == "hard-spheres" and d == 2:
@@ -244,7 +249,7 @@ class IsotropicCollision:
         else:
             chi, wc = np.zeros(0), np.zeros(0)
         gain, rate, lost = collision_tables(grid.v, d, RULE_CODES[rule], self.r, angle_nodes,
-                                            WINDOW_NODES, chi, wc)
+                                            window_nodes, chi, wc)
         n = grid.nodes + 1
         self.gain = gain * self.Lambda
         self.rate = rate * self.Lambda

@@ -111,10 +111,18 @@ class IsotropicState:
 def default_grid(params: Parameters, dim: int, rule: str, nv: int | None = None,
                  vmax: float | None = None) -> SpeedGrid:
     """The default speed grid: ``DEFAULT_NODES`` intervals on a range of 8 thermal speeds of
-    the Gaussian estimate of T (the cooling state: T = 1), widened by the solve if needed; a
+    the Gaussian estimate of T (the cooling state, T = 1: 8 + 7.5 (0.9 - r) for r < 0.9, at
+    the same spacing), widened by the solve if needed; a
     driven state's range also holds 1.5 sqrt((d + 2) T_F), which the bath's discrete Gaussian
     needs (:func:`kinetic.isotropic.operators.discrete_gaussian`)."""
     nodes = DEFAULT_NODES[dim] if nv is None else nv
+    if vmax is None and params.free_cooling:
+        # the cooling state's exponential tail reaches further as r falls (measured: the
+        # range that holds it to 1e-12 is 8.0, 9.3, 10.7, 12.3 at r = 0.9, 0.7, 0.5, 0.3),
+        # at the spacing of 8 / DEFAULT_NODES
+        vmax = 8.0 + 7.5 * max(0.0, 0.9 - params.r)
+        if nv is None:
+            nodes = int(round(nodes * vmax / 8.0))
     if vmax is None:
         T = expected_temperature(params, dim, rule)
         vmax = 8.0 * math.sqrt(T)
@@ -127,7 +135,7 @@ def default_grid(params: Parameters, dim: int, rule: str, nv: int | None = None,
                     " that holds the bath's Gaussian (the state would get fewer than 16): "
                     "give a smaller tau or a larger --nv")
             vmax = max(vmax, bath)
-        return SpeedGrid(nodes, vmax, dim)
+    return SpeedGrid(nodes, vmax, dim)
 
 
 def expected_temperature(params: Parameters, dim: int, rule: str) -> float:

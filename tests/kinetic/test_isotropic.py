@@ -59,8 +59,8 @@ def test_elastic_hard_spheres_scatter_isotropically():
     """In d = 3 elastic hard spheres with the impact direction weighted by g . s scatter
     isotropically, so at r = 1 their tables are those of the random-direction rule."""
     grid = SpeedGrid(24, 6.0, 3)
-    hs = IsotropicCollision(grid, 1.0, "hard-spheres")
-    rd = IsotropicCollision(grid, 1.0, "random-direction")
+    hs = IsotropicCollision(grid, 1.0, "hard-spheres", window_nodes=16)
+    rd = IsotropicCollision(grid, 1.0, "random-direction", window_nodes=16)
     assert np.allclose(hs.gain, rd.gain, rtol=0, atol=1e-14 * hs.gain.max())
 
 

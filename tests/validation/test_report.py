@@ -16,7 +16,7 @@ EXPECTED = {
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
     "linear_modes": 13, "performance": 17, "fluctuations": 24, "md_bath_step": 77,
-    "hcs_instability": 58, "walls": 23,
+    "hcs_instability": 58, "walls": 23, "velocity_dimensions": 35,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
 #: must pass. The others hold the paper's values (reproduced or not), physics without a
@@ -25,7 +25,8 @@ EXPECTED = {
 #: resolve that, one short quick run per step does not, so its quick verdicts are not required
 #: to pass, only to follow their rules)
 CODE_CHECKS = ("kinetic_vs_dsmc", "kinetic_cooling", "kinetic_vs_spatial_dsmc",
-               "paper_energy_balance", "linear_modes", "hcs_instability", "walls")
+               "paper_energy_balance", "linear_modes", "hcs_instability", "walls",
+               "velocity_dimensions")
 
 
 def recompute(r: dict) -> str:
@@ -74,7 +75,8 @@ def test_every_verdict_is_recomputable_from_its_row(report):
                 "linear_dsmc.png", "stability_map.png", "structure_factor.png",
                 "boltzmann_grad.png", "md_bath_step.png", "hcs_dispersion.png",
                 "hcs_clusters.png", "hcs_structure.png", "walls_limit.png",
-                "walls_pasini_cordero.png", "walls_profiles.png", "walls_pv.png"):
+                "walls_pasini_cordero.png", "walls_profiles.png", "walls_pv.png",
+                "velocity_dimensions_f.png"):
         assert (out / "figures" / fig).exists()
 
 

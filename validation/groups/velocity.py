@@ -43,7 +43,7 @@ class VelocityDimensions(Group):
                 for r in q["r"]:
                     for tau in (taus or q["tau"]):
                         kin = {"kind": "iso_kinetic", "dim": dim, "rule": rule, "r": r,
-                               "tau": tau}
+                               "tau": tau, **({"nv": q["nv"]} if "nv" in q else {})}
                         base = {"kind": "iso_dsmc", "dim": dim, "rule": rule, "r": r,
                                 "tau": tau, "n": q["n"], "t_end": q["t_end"],
                                 "t_equil": q["t_equil"], "histogram_bins": 40}
