@@ -16,6 +16,8 @@ import warnings
 
 import numpy as np
 
+from .cli_common import clean as _clean
+from .cli_common import report_warnings as _report_warnings
 from .grid import VelocityGrid
 from .io.config import ConfigError, parse_config
 from .params import KERNELS, ParameterError, Parameters
@@ -201,81 +203,11 @@ def _cmd_snapshots(args: argparse.Namespace) -> int:
     return 0
 
 
-def _clean(d: dict) -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, (np.floating, np.integer, np.bool_)):
-            v = v.item()
-        if isinstance(v, float) and not math.isfinite(v):
-            v = None if math.isnan(v) else ("inf" if v > 0 else "-inf")
-        if isinstance(v, dict):
-            v = _clean(v)
-        out[k] = v
-    return out
-
-
-def _report_warnings(messages: list) -> None:
-    for m in messages:
-        print(f"kinetic: warning: {m}", file=sys.stderr)
-
-
-def _cmd_steady_isotropic(args: argparse.Namespace) -> int:
-    """``kinetic steady --dim 2|3``: the isotropic driven or cooling state."""
-    from .io.hdf5 import check_writable, save_isotropic_state
-    from .isotropic.operators import check_dimension
-    from .isotropic.steady import MAX_NODES, default_grid, isotropic_state
-    from .plotting import plot_isotropic
-
-    rule = args.rule or "hard-spheres"
-    check_dimension(args.dim, rule)
-    if args.kernel != "hard-rods":
-        raise ParameterError(f"--kernel {args.kernel} is for --dim 1; in --dim {args.dim} the "
-                             "pair rate is Lambda |g| and --rule chooses the collision")
-    params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
-                        Lambda=args.Lambda)
-    if not (args.residual_tol > 0):
-        raise ParameterError(f"residual-tol = {args.residual_tol!r} is invalid; valid range "
-                             "(0, inf)")
-    if args.nv is not None and not (8 <= args.nv <= MAX_NODES):
-        raise ParameterError(f"nv = {args.nv} is invalid; valid range 8..{MAX_NODES} in "
-                             f"--dim {args.dim}")
-    grid = default_grid(params, args.dim, rule, args.nv, args.vmax)
-    out = check_writable(args.out)
-    png = out.with_suffix(".png")
-    if not args.no_plot:
-        check_writable(png)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        state = isotropic_state(params, args.dim, rule, grid, tol=args.residual_tol,
-                                target=args.tol, nv_max=min(args.nv_max, MAX_NODES))
-    _report_warnings([w.message for w in caught] + list(state.warnings))
-    save_isotropic_state(state, out)
-    what = "cooling state" if params.free_cooling else f"steady state tau={params.tau:g}"
-    if not args.no_plot:
-        plot_isotropic(state, png, title=f"{what}, d = {args.dim}, {rule}, r = {params.r:g}: "
-                       f"a2 = {state.a2:.4g}")
-    summary = _clean(state.summary())
-    summary["output"] = str(out)
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        print(f"{what} in d = {args.dim} ({rule}; {state.iterations} Newton iterations, "
-              f"residual {state.residual:.2e}, nv {state.grid.nodes}, vmax "
-              f"{state.grid.vmax:.3g}, {state.wall_s:.2f} s)")
-        keys = ["temperature", "a2", "tail_mass_3", "tail_mass_4", "dissipation"] + \
-            (["cooling_rate"] if params.free_cooling else ["energy_balance_residual"])
-        for k in keys:
-            err = summary.get(f"{k}_error")
-            val = summary[k]
-            print(f"  {k:24s} {val:.10g}" + ("" if err is None or k.endswith("residual")
-                                             else f"  +- {err:.2g} (grid)"))
-        print(f"  wrote {out}" + ("" if args.no_plot else f" and {png}"))
-    return 0 if state.converged else 1
-
-
 def _cmd_steady(args: argparse.Namespace) -> int:
     if args.dim != 1:
-        return _cmd_steady_isotropic(args)
+        from .cli_isotropic import steady
+
+        return steady(args)
     if args.rule is not None:
         raise ParameterError("--rule is for --dim 2 or 3 (in 1D every rule is the same: "
                              "--kernel chooses the rate)")
@@ -594,6 +526,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ParameterError(f"rtol = {args.rtol!r} is invalid; valid range (0, 1)")
         cfg.rtol = args.rtol
     out = check_writable(args.out or cfg.output)
+    if getattr(cfg, "dim", 1) != 1:
+        from .cli_isotropic import run
+
+        return run(args, cfg, out)
     check_memory(cfg.grid.nv)
     if cfg.phase_space and cfg.params.free_cooling and not cfg.walls:
         return _cmd_phase_cooling(args, cfg, out)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -120,4 +121,36 @@ def plot_isotropic(state, path: str | os.PathLike, title: str = "") -> Path:
     bx.set_xlabel("|v|" if not state.cooling else "c = |v| / sqrt(T)")
     bx.set_ylabel("f / Gaussian")
     bx.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_isotropic_series(run, path: str | os.PathLike) -> Path:
+    """T (free cooling: log10 T with Haff's law of the last cooling rate), a2 and the cooling
+    rate or the energy rate of an isotropic run (:class:`kinetic.isotropic.run.IsotropicRun`)
+    against t."""
+    s = {k: np.asarray(v) for k, v in run.series.items()}
+    t = s["t"]
+    fig, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True)
+    if run.cooling:
+        axes[0].plot(t, s["log_temperature"] / np.log(10.0), label="kinetic")
+        p, z = run.params, s["cooling_rate"][-1]
+        T0 = math.exp(s["log_temperature"][0])
+        haff = T0 / (1 + 0.5 * z * p.Lambda * p.density * math.sqrt(T0) * t) ** 2
+        axes[0].plot(t, np.log10(haff), "--", lw=1, label=f"Haff, zeta* = {z:.4g}")
+        axes[0].set_ylabel("log10 T")
+        axes[0].legend(frameon=False)
+        axes[2].plot(t, s["cooling_rate"])
+        axes[2].set_ylabel("zeta*")
+    else:
+        axes[0].plot(t, s["temperature"])
+        axes[0].set_ylabel("T")
+        axes[2].plot(t, s["energy_rate"])
+        axes[2].axhline(0.0, color="0.5", lw=0.8)
+        axes[2].set_ylabel("dE/dt per particle")
+    axes[1].plot(t, s["a2"])
+    axes[1].axhline(0.0, color="0.5", lw=0.8)
+    axes[1].set_ylabel("a2")
+    axes[2].set_xlabel("t")
+    axes[0].set_title(f"d = {run.dim}, {run.rule}, r = {run.params.r:g}, tau = "
+                      f"{run.params.tau:g}")
     return _save(fig, path)

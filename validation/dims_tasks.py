@@ -78,4 +78,35 @@ def iso_benchmark(spec: dict) -> dict:
             "a2_error": s.errors.get("a2")}
 
 
-KINDS = {"iso_kinetic": iso_kinetic, "iso_dsmc": iso_dsmc, "iso_benchmark": iso_benchmark}
+def iso_run(spec: dict) -> dict:
+    """``kinetic run`` with [physics] dim (kinetic.isotropic.run) on the default grid, and the
+    direct solve on the same grid: the final T, a2 and zeta of both, and the slope of
+    1 / sqrt(T) over the last five records (free cooling)."""
+    from kinetic import Parameters
+    from kinetic.isotropic.run import IsotropicSolver
+    from kinetic.isotropic.steady import isotropic_state
+
+    tau = math.inf if spec["tau"] == "inf" else spec["tau"]
+    p = Parameters(r=spec["r"], tau=tau)
+    solver = IsotropicSolver(p, spec["dim"], spec["rule"], temperature=spec.get("temperature"))
+    t0 = time.perf_counter()
+    run = solver.run(spec["t_end"], temperature=spec.get("temperature"),
+                     shape=spec.get("shape", "gaussian"), interval=spec.get("interval"))
+    wall = time.perf_counter() - t0
+    direct = isotropic_state(p, spec["dim"], spec["rule"], solver.grid, error_estimate=False)
+    s = run.series
+    out = {"temperature": s["temperature"][-1], "a2": s["a2"][-1],
+           "cooling_rate": s["cooling_rate"][-1], "direct_temperature": direct.temperature,
+           "direct_a2": direct.a2, "direct_cooling_rate": direct.cooling_rate,
+           "steps": run.steps, "rejected_steps": run.rejected_steps, "wall_s": wall,
+           "nv": solver.grid.nodes, "vmax": solver.grid.vmax, "warnings": run.warnings,
+           "negative_mass": max(s["negative_mass"])}
+    if p.free_cooling:
+        t = np.array(s["t"][-5:])
+        slope = np.diff(np.exp(-0.5 * np.array(s["log_temperature"][-5:]))) / np.diff(t)
+        out["haff_slope"] = float(np.mean(slope))
+    return out
+
+
+KINDS = {"iso_kinetic": iso_kinetic, "iso_dsmc": iso_dsmc, "iso_benchmark": iso_benchmark,
+         "iso_run": iso_run}

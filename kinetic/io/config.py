@@ -1,6 +1,12 @@
 """Run configuration (TOML) for ``kinetic run``: parsed, checked against a fixed schema.
 
-    [physics]  r, tau ("inf" or inf for free cooling), T_F, density, lambda, kernel
+    [physics]  r, tau ("inf" or inf for free cooling), T_F, density, lambda, kernel,
+               dim, rule                      (dim = 2 or 3: the isotropic equation,
+                                               kinetic.isotropic.run, with rule =
+                                               "hard-spheres" or "random-direction"; its
+                                               keys are ISOTROPIC_KEYS: homogeneous only,
+                                               [initial] shape = "gaussian" or "uniform",
+                                               [output] grid_errors)
     [grid]     nv, vmax                       (optional; defaults follow the physics; for free
                                                cooling, tau = inf, vmax is the range of the
                                                scaled velocity c = (v - u)/sqrt(T))
@@ -73,9 +79,11 @@ from ..spatial.boundary import RING, Boundary
 
 SCHEMA: dict[str, dict[str, type | tuple]] = {
     "physics": {"r": (int, float), "tau": (int, float, str), "T_F": (int, float),
-                "density": (int, float), "lambda": (int, float), "kernel": str},
+                "density": (int, float), "lambda": (int, float), "kernel": str, "dim": int,
+                "rule": str},
     "grid": {"nv": int, "vmax": (int, float), "nx": int, "length": (int, float)},
-    "initial": {"temperature": (int, float), "perturbation": dict, "restart": str},
+    "initial": {"temperature": (int, float), "perturbation": dict, "restart": str,
+                "shape": str},
     "run": {"t_end": (int, float), "s_end": (int, float), "dt": (int, float), "rtol": (int, float),
             "tail_tol": (int, float), "nv_max": int, "cfl": (int, float), "transport": str,
             "steady_tol": (int, float), "steady_method": str},
@@ -160,6 +168,13 @@ def parse_config(path: str | Path) -> RunConfig:
             want = SCHEMA[section][key]
             if (want is bool) != isinstance(value, bool) or not isinstance(value, want):
                 raise ConfigError(f"{p}: [{section}] {key} = {value!r} has the wrong type")
+    phys = data.get("physics", {})
+    if phys.get("dim", 1) != 1:
+        return _isotropic_config(p, data, text)
+    for section, key in (("physics", "rule"), ("initial", "shape")):
+        if key in data.get(section, {}):
+            raise ConfigError(f"{p}: [{section}] {key} is for [physics] dim = 2 or 3 (the "
+                              "isotropic solver)")
     boundary = RING
     if "boundary" in data:
         if "nx" not in data.get("grid", {}):
@@ -358,3 +373,89 @@ def parse_config(path: str | Path) -> RunConfig:
                      rtol, tail_tol, nv_max, transport, snapshots, grid_errors, boundary,
                      None if steady_tol is None else float(steady_tol), steady_method,
                      "cfl" in run)
+
+
+#: the keys of an isotropic run ([physics] dim = 2, 3): homogeneous, in real time
+ISOTROPIC_KEYS = {"physics": ("r", "tau", "T_F", "density", "lambda", "dim", "rule"),
+                  "grid": ("nv", "vmax"), "initial": ("temperature", "shape"),
+                  "run": ("t_end", "rtol"), "output": ("file", "interval", "grid_errors")}
+
+
+@dataclass
+class IsotropicRunConfig:
+    """A run of the isotropic equation in d = 2, 3 (:mod:`kinetic.isotropic.run`)."""
+
+    params: Parameters
+    dim: int
+    rule: str
+    grid: object                    # kinetic.isotropic.operators.SpeedGrid
+    t_end: float
+    initial_temperature: float | None
+    shape: str
+    rtol: float
+    output: str
+    interval: float
+    grid_errors: bool
+    text: str
+    phase_space = False
+    walls = False
+
+
+def _isotropic_config(p: Path, data: dict, text: str) -> IsotropicRunConfig:
+    """``[physics] dim = 2`` or ``3``: the keys of :data:`ISOTROPIC_KEYS` only."""
+    from ..isotropic.operators import check_dimension
+    from ..isotropic.run import SHAPES
+    from ..isotropic.steady import MAX_NODES, default_grid
+
+    for section, body in data.items():
+        valid = ISOTROPIC_KEYS.get(section, ())
+        for key in body:
+            if key not in valid:
+                raise ConfigError(
+                    f"{p}: [{section}] {key} is not for [physics] dim = 2, 3 (a homogeneous "
+                    "isotropic run; phase space, walls, kernels and fixed steps are 1D)"
+                    + (f"; valid keys in [{section}]: {', '.join(valid)}" if valid else ""))
+    phys, gc, init = data.get("physics", {}), data.get("grid", {}), data.get("initial", {})
+    run, out = data.get("run", {}), data.get("output", {})
+    dim, rule = phys["dim"], phys.get("rule", "hard-spheres")
+    tau = phys.get("tau", 100.0)
+    if isinstance(tau, str):
+        if tau.strip().lower() not in ("inf", "infinity"):
+            raise ConfigError(f"{p}: [physics] tau = {tau!r}: a number or \"inf\"")
+        tau = math.inf
+    try:
+        check_dimension(dim, rule)
+        params = Parameters(r=phys.get("r", 0.7), tau=tau, T_F=phys.get("T_F", 1.0),
+                            density=phys.get("density", 1.0), Lambda=phys.get("lambda", 1.0))
+        nv = gc.get("nv")
+        if nv is not None and not 8 <= nv <= MAX_NODES:
+            raise ParameterError(f"[grid] nv = {nv} is invalid; valid range 8..{MAX_NODES} in "
+                                 f"dim = {dim}")
+        grid = default_grid(params, dim, rule, nv, gc.get("vmax"))
+    except ParameterError as exc:
+        raise ConfigError(f"{p}: {exc}") from None
+    T0 = init.get("temperature")
+    if T0 is not None and not (T0 > 0 and math.isfinite(T0)):
+        raise ConfigError(f"{p}: [initial] temperature = {T0!r} is invalid; valid range (0, inf)")
+    shape = init.get("shape", "gaussian")
+    if shape not in SHAPES:
+        raise ConfigError(f"{p}: [initial] shape = {shape!r} is invalid; valid: "
+                          f"{', '.join(SHAPES)}")
+    if "t_end" not in run:
+        raise ConfigError(f"{p}: [run] t_end is required")
+    t_end = float(run["t_end"])
+    if not (t_end > 0 and math.isfinite(t_end)):
+        raise ConfigError(f"{p}: [run] t_end = {t_end!r} is invalid; valid range (0, inf)")
+    rtol = float(run.get("rtol", 1e-4))
+    if not (0 < rtol < 1):
+        raise ConfigError(f"{p}: [run] rtol = {rtol!r} is invalid; valid range (0, 1)")
+    interval = float(out.get("interval", t_end / 100))
+    if not 0 < interval <= t_end:
+        raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
+                          f"(0, t_end = {t_end:g}]")
+    if t_end / interval > MAX_RECORDS:
+        raise ConfigError(f"{p}: [output] interval = {interval!r} asks for "
+                          f"{t_end / interval:.3g} records; valid: at most {MAX_RECORDS:.0e}")
+    return IsotropicRunConfig(params, dim, rule, grid, t_end, T0, shape, rtol,
+                              str(out.get("file", p.with_suffix(".h5").name)), interval,
+                              bool(out.get("grid_errors", True)), text)

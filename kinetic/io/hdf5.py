@@ -157,6 +157,8 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
     with h5py.File(path, "r") as f:
         if f.attrs.get("format") != FORMAT:
             raise ValueError(f"{path}: not a {FORMAT} file")
+        if f.attrs["kind"] == "isotropic-run":
+            return load_isotropic_run(path)
         params, grid = _params_grid(f)
         kind = f.attrs["kind"]
         if kind == "steady":
@@ -271,3 +273,61 @@ def save_isotropic_state(state, path: str | os.PathLike) -> Path:
             "f(v_k) = m_k / c_k, the density in velocity space (c_k the node's shell volume)"
         _write_results(f, state.summary())
     return Path(path)
+
+
+def save_isotropic_run(run, path: str | os.PathLike, config_text: str = "") -> Path:
+    """Write a run of the isotropic equation (:class:`kinetic.isotropic.run.IsotropicRun`):
+    the series, the node masses at every record, the grid errors and the checkpoint."""
+    g = run.grid
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["kind"] = "isotropic-run"
+        f.attrs["version"] = __version__
+        f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat()
+        f.attrs["command"] = " ".join(sys.argv)
+        f.attrs["seed"] = "none (deterministic solver)"
+        f.attrs["parameters"] = json.dumps(run.params.to_dict())
+        f.attrs["grid"] = json.dumps({"nv": g.nodes, "vmax": g.vmax, "dim": g.dim,
+                                      "rule": run.rule})
+        f.attrs["config"] = config_text
+        f.attrs["warnings"] = json.dumps(list(run.warnings))
+        f.attrs["grid_errors"] = json.dumps(run.grid_errors)
+        f.create_dataset("v", data=g.v).attrs["description"] = \
+            "speed nodes v_k (free cooling: c = v / v0, v0^2 = T)"
+        s = f.create_group("series")
+        for k, vals in run.series.items():
+            s.create_dataset(k, data=np.asarray(vals, dtype=float))
+        f.create_dataset("snapshots", data=np.asarray(run.snapshots)).attrs["description"] = \
+            ("node masses m_k at every record (sum m = n; free cooling: the scaled shape, "
+             "sum m = 1, sum c^2 m = d)")
+        c = f.create_group("checkpoint")
+        c.create_dataset("m", data=run.m)
+        c.attrs.update({"t": run.t, "s": run.s, "log_temperature": run.log_temperature,
+                        "interval": run.interval, "rtol": run.rtol, "steps": run.steps,
+                        "rejected_steps": run.rejected_steps, "level": run.level, "h": run.h,
+                        "step_error_estimate": run.step_error_estimate,
+                        "wall_s": run.wall_s})
+    return Path(path)
+
+
+def load_isotropic_run(path: str | os.PathLike):
+    """Read :func:`save_isotropic_run`'s file back into an ``IsotropicRun``."""
+    from ..isotropic.operators import SpeedGrid
+    from ..isotropic.run import IsotropicRun
+
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("format") != FORMAT or f.attrs.get("kind") != "isotropic-run":
+            raise ValueError(f"{path}: not an isotropic run of {FORMAT}")
+        params = Parameters.from_dict(json.loads(f.attrs["parameters"]))
+        g = json.loads(f.attrs["grid"])
+        c = f["checkpoint"].attrs
+        run = IsotropicRun(params, str(g["rule"]), SpeedGrid(int(g["nv"]), float(g["vmax"]),
+                                                             int(g["dim"])),
+                           float(c["t"]), float(c["s"]), float(c["log_temperature"]),
+                           f["checkpoint/m"][()],
+                           {k: [float(x) for x in f["series"][k][()]] for k in f["series"]},
+                           list(f["snapshots"][()]), float(c["interval"]), float(c["rtol"]),
+                           int(c["steps"]), int(c["rejected_steps"]), int(c["level"]),
+                           float(c["h"]), float(c["step_error_estimate"]), float(c["wall_s"]),
+                           json.loads(f.attrs["warnings"]), json.loads(f.attrs["grid_errors"]))
+    return run

@@ -23,9 +23,12 @@ m_k = n. Three operators act on it, each exact on the grid in what the continuum
   of the hat representation (hats linear in v^2, :func:`energy_hat`),
   F_{k+1/2} = int_{v_k}^{v_k+1} S_d v^(d+1) f dv / (v_k+1^2 - v_k^2), of the density
   f = sum_j f_j hat_j whose node masses are m (f = M^-1 m, M the hats' mass matrix,
-  :func:`hat_mass_matrix`; zero flux beyond v_N). Mass exact, second order, smooth at the
-  origin, and its energy rate sum_k c_k^2 (A m)_k = sum_k c_k^2 m_k is exact: both sides are
-  int v^2 rho of the same f, as sum_k v_k^2 hat_k = v^2.
+  :func:`hat_mass_matrix`; zero flux beyond v_N, and the last face's flux upwind, from f_N-1
+  alone: the central one would make the closed edge node grow on its own density, a spurious
+  mode of rate ~ zeta v_N / h that time stepping meets). Mass exact, second order, smooth at the
+  origin, and its energy rate sum_k c_k^2 (A m)_k = sum_k c_k^2 m_k is exact but for that last
+  face (both sides are int v^2 rho of the same f, as sum_k v_k^2 hat_k = v^2): 2e-12 of the
+  rate at the default grid, where the density is 1e-12 of its peak.
 """
 
 from __future__ import annotations
@@ -201,8 +204,13 @@ def hat_mass_matrix(grid: SpeedGrid) -> np.ndarray:
     return M
 
 
-def dilation_matrix(grid: SpeedGrid) -> np.ndarray:
-    """A of the module docstring (per unit cooling rate zeta): dm/ds = zeta A m."""
+def dilation_fluxes(grid: SpeedGrid) -> tuple[np.ndarray, np.ndarray]:
+    """The face fluxes of the dilation per unit zeta, F_{k+1/2} (k = 0..N-1), as matrices on m:
+    (central, upwind). ``central`` @ m are the exact fluxes of f = M^-1 m (the last face
+    upwind, the module docstring says why); ``upwind`` @ m takes each face's flux from the
+    lumped density m_k / c_k of the node inside it alone (first order, positive:
+    :class:`kinetic.isotropic.run.IsotropicSolver` uses it where the state is below its
+    floor)."""
     n, h, d = grid.nodes, grid.h, grid.dim
     x, w = np.polynomial.legendre.leggauss(8)
     t = 0.5 * (x + 1.0)
@@ -213,13 +221,29 @@ def dilation_matrix(grid: SpeedGrid) -> np.ndarray:
     vd = vv ** (d + 1) * 0.5 * w * h * sphere_area(d) / de       # S v^(d+1) dv / de_k
     alpha = (vd * (e1 - vv ** 2) / de).sum(1)                     # weight of f_k on face k+1/2
     beta = (vd * (vv ** 2 - e0) / de).sum(1)                      # and of f_k+1
-    D = np.zeros((n + 1, n + 1))                                  # dm/ds per unit zeta, of f
     f = np.arange(n)
-    D[f, f] -= alpha
-    D[f, f + 1] -= beta
-    D[f + 1, f] += alpha
-    D[f + 1, f + 1] += beta
-    return D @ np.linalg.inv(hat_mass_matrix(grid))
+    Minv = np.linalg.inv(hat_mass_matrix(grid))
+    central = alpha[:, None] * Minv[:-1] + beta[:, None] * Minv[1:]
+    # the last face upwind (all of its flux from f_N-1): a central flux into the closed edge
+    # node would feed it with its own density, a spurious mode growing at ~ zeta vmax / h
+    central[-1] = (alpha[-1] + beta[-1]) * Minv[-2]
+    upwind = np.zeros((n, n + 1))
+    upwind[f, f] = (alpha + beta) / grid.shell[:-1]
+    return central, upwind
+
+
+def flux_divergence(F: np.ndarray) -> np.ndarray:
+    """dm_k = F_{k-1/2} - F_{k+1/2} (zero flux at the origin and beyond v_N), for face values
+    F (N rows; a vector or the rows of a matrix)."""
+    out = np.zeros((F.shape[0] + 1,) + F.shape[1:])
+    out[:-1] -= F
+    out[1:] += F
+    return out
+
+
+def dilation_matrix(grid: SpeedGrid) -> np.ndarray:
+    """A of the module docstring (per unit cooling rate zeta): dm/ds = zeta A m."""
+    return flux_divergence(dilation_fluxes(grid)[0])
 
 
 def _angle_rule(nodes: int, lo: float, hi: float, density) -> tuple[np.ndarray, np.ndarray]:
@@ -254,11 +278,12 @@ class IsotropicCollision:
         self.gain = gain * self.Lambda
         self.rate = rate * self.Lambda
         self.lost = lost * self.Lambda
-        self._gain_flat = self.gain.reshape(n * n, n)
+        self._gain_pairs = self.gain.reshape(n, n * n)
 
     def __call__(self, m: np.ndarray) -> np.ndarray:
         """Q(m): dm_k/dt of the collisions."""
-        return np.outer(m, m).ravel() @ self._gain_flat - m * (self.rate @ m)
+        n = m.size
+        return m @ (m @ self._gain_pairs).reshape(n, n) - m * (self.rate @ m)
 
     def jacobian(self, m: np.ndarray) -> np.ndarray:
         """dQ_k/dm_j, exact."""

@@ -3,7 +3,8 @@
 Driven (tau finite): 0 = B m + Q(m) with sum_k m_k = n (B the bath, Q the collisions of
 :mod:`kinetic.isotropic.operators`). Free cooling (tau = inf): the scaled state f(c),
 c = v / v0 with v0^2 = T, solves 0 = Q(f) + zeta A f with sum_k f_k = 1 and sum_k c_k^2 f_k = d
-(T = 1); zeta is the cooling rate per collision time, dT/dt = -zeta Lambda n sqrt(T) T, and
+(T = 1) with Q at unit density and Lambda = 1; zeta is the cooling rate per collision time,
+dT/dt = -zeta Lambda n sqrt(T) T, and
 Haff's law T(t) = T0 / (1 + zeta Lambda n sqrt(T0) t / 2)^2 follows.
 
 Both are Newton solves with the exact Jacobian and the constraints bordered on (least squares
@@ -225,7 +226,9 @@ def _newton(residual_and_jacobian, x0: np.ndarray, tol: float, max_iter: int = 6
 
 def _solve_on(params: Parameters, dim: int, rule: str, grid: SpeedGrid, tol: float,
               guess: np.ndarray | None = None) -> tuple[IsotropicState, IsotropicCollision]:
-    coll = IsotropicCollision(grid, params.r, rule, params.Lambda)
+    # the cooling state's Q1 is at unit density and Lambda = 1 (zeta per unit Lambda n v0)
+    coll = IsotropicCollision(grid, params.r, rule,
+                              1.0 if params.free_cooling else params.Lambda)
     v2 = grid.v ** 2
     ones = np.ones(grid.nodes + 1)
     if params.free_cooling:

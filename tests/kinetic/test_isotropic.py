@@ -97,15 +97,19 @@ def test_bath_is_an_exact_energy_conserving_generator(dim):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_dilation_conserves_mass_and_grows_the_energy_at_its_rate(dim):
-    """sum A m = 0 and sum v^2 A m = sum v^2 m (d<c^2>/ds = <c^2> per unit zeta), both to
-    round-off for any state; A of a Gaussian is its exact dilation to O(h^2)."""
+    """sum A m = 0 to round-off for any state, and sum v^2 A m = sum v^2 m (d<c^2>/ds = <c^2>
+    per unit zeta) but for the upwind last face: to round-off for a Gaussian, and within
+    1e-11 for rough states whose density at the edge is 1e-17 of the peak (M^-1 of a rough
+    m rings up to the edge); A of a Gaussian is its exact dilation to O(h^2)."""
     grid = SpeedGrid(40, 9.0, dim)
     A = dilation_matrix(grid)
     v2 = grid.v ** 2
+    g = discrete_gaussian(grid, 1.0)
+    assert v2 @ (A @ g) == pytest.approx(v2 @ g, rel=2e-14)
     for seed in range(3):
         m = _random_state(grid, seed)
         assert abs((A @ m).sum()) <= 1e-14 * m.sum()
-        assert v2 @ (A @ m) == pytest.approx(v2 @ m, rel=1e-13)
+        assert v2 @ (A @ m) == pytest.approx(v2 @ m, rel=1e-11)
     # d/ds of the Gaussian of variance T under the dilation is d/dT of it at the rate T:
     # A g_T = T dg_T/dT, here by a difference of discrete Gaussians
     errors = []

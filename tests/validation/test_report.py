@@ -16,7 +16,7 @@ EXPECTED = {
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
     "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 43,
     "linear_modes": 13, "performance": 17, "fluctuations": 24, "md_bath_step": 77,
-    "hcs_instability": 58, "walls": 23, "velocity_dimensions": 35,
+    "hcs_instability": 58, "walls": 23, "velocity_dimensions": 40,
 }
 #: groups that check the code (exact results, independent methods, conservation): every row
 #: must pass. The others hold the paper's values (reproduced or not), physics without a
@@ -83,7 +83,9 @@ def test_every_verdict_is_recomputable_from_its_row(report):
 def test_code_checks_pass_and_rows_compare_what_they_claim(report):
     _, s = report
     for r in s["rows"]:
-        if r["group"] in CODE_CHECKS and r["rule"] != "info":
+        # a wall-time row is a benchmark: its verdict follows the machine it runs on, as the
+        # performance group's do (not a code check a test can require)
+        if r["group"] in CODE_CHECKS and r["rule"] != "info" and "wall time" not in r["name"]:
             assert r["verdict"] == "pass", r
         if r["group"] == "kinetic_vs_dsmc":
             assert r["reference_source"] == "kinetic steady state"

@@ -78,8 +78,14 @@ class VelocityDimensions(Group):
         return {"kind": "iso_benchmark", "dim": 3, "rule": "hard-spheres", "r": 0.9,
                 "tau": "inf", "repeats": c["repeats"], "exclusive": True}
 
+    def run_specs(self):
+        c = self.case["time_stepping"]
+        drv = {"kind": "iso_run", **c["driven"]}
+        cool = {"kind": "iso_run", "tau": "inf", "shape": "uniform", **c["cooling"]}
+        return drv, cool
+
     def specs(self):
-        out = [s for *_, s in self.exact_specs()]
+        out = [s for *_, s in self.exact_specs()] + list(self.run_specs())
         for _label, _section, kin, d1, d2, _keys in self.pairs():
             out += [kin, d1, d2]
         out += [s for _, s, _ in self.tail_specs()]
@@ -95,7 +101,45 @@ class VelocityDimensions(Group):
         rows += self._tail_rows(res)
         rows += self._spatial_rows(res)
         rows += self._benchmark_rows(res, by_case)
+        rows += self._run_rows(res)
         return rows, self._figures(res, figdir)
+
+    def _run_rows(self, res):
+        c = self.case["time_stepping"]
+        drv_s, cool_s = self.run_specs()
+        drv, cool = self.get(res, drv_s), self.get(res, cool_s)
+        rows = []
+        name = "kinetic run d=2 hard-spheres driven"
+        if drv is None:
+            rows.append(self.failed_row(name, "a2", drv_s, res))
+        else:
+            tol = c["driven_tolerance"]
+            rows.append(row(self.name, f"{name}: T", "T / T of the direct solve at t_end", 1.0,
+                            "the direct steady state (the step's fixed point)",
+                            drv["temperature"] / drv["direct_temperature"], None, tol, "within",
+                            f"{drv['steps']} steps to t = {drv_s['t_end']:g} from T = "
+                            f"{drv_s['temperature']:g}"))
+            rows.append(row(self.name, f"{name}: a2", "a2 at t_end", drv["direct_a2"],
+                            "the direct steady state (the step's fixed point)", drv["a2"], None,
+                            tol, "within", "kinetic run against kinetic steady, the same grid"))
+        name = "kinetic run d=3 hard-spheres cooling"
+        if cool is None:
+            return rows + [self.failed_row(name, "a2", cool_s, res)]
+        tol = c["cooling_tolerance"]
+        rows.append(row(self.name, f"{name}: a2", "a2 of the scaled state at t_end",
+                        cool["direct_a2"], "the direct cooling state", cool["a2"], None, tol,
+                        "within", f"from the uniform ball, {cool['steps']} steps; the far "
+                        f"tail's negative mass at most {cool['negative_mass']:.1e}"))
+        rows.append(row(self.name, f"{name}: zeta", "zeta* at t_end / zeta* direct", 1.0,
+                        "the direct cooling state", cool["cooling_rate"] /
+                        cool["direct_cooling_rate"], None, tol, "within",
+                        "kinetic run against kinetic steady, the same grid"))
+        haff = 0.5 * cool["direct_cooling_rate"]
+        rows.append(row(self.name, f"{name}: Haff's law", "d(1/sqrt(T))/dt over the last "
+                        "records / (zeta* Lambda n / 2)", 1.0, "Haff's law with the direct "
+                        "zeta*", cool["haff_slope"] / haff, None, c["haff_tolerance"], "within",
+                        "the run's T(t) in real time (Lambda = n = 1)"))
+        return rows
 
     def _exact_rows(self, res):
         c = self.case["exact"]
@@ -199,11 +243,22 @@ class VelocityDimensions(Group):
         b = self.get(res, spec)
         if b is None:
             return [self.failed_row("kinetic steady --dim 3 wall time", "s", spec, res)]
-        target = self.case["benchmark"]["target_s"]
+        c = self.case["benchmark"]
+        target = c["target_s"]
+        walls = b["walls"]
+        within = (max(walls) - min(walls)) / (2.0 * b["median"]) if len(walls) > 1 else 0.0
+        sigma = max(within, c["run_to_run"])
+        margin = c["sigmas"] * sigma * target
         rows = [row(self.name, "kinetic steady --dim 3 wall time", "median wall time of the "
                     "cooling state with its error estimate (s)", target, "the issue's target",
-                    b["median"], None, None, "info", f"{len(b['walls'])} repeats: "
-                    + ", ".join(f"{w:.2f}" for w in b["walls"]))]
+                    b["median"], sigma * b["median"], -margin, "below",
+                    f"{len(walls)} repeats: " + ", ".join(f"{w:.2f}" for w in walls) +
+                    f"; spread within the run {100 * within:.1f} %, run to run "
+                    f"{100 * c['run_to_run']:.0f} %; margin {c['sigmas']:g} sigma = "
+                    f"{margin:.3g} s",
+                    tolerance_parts={"spread_sigmas": c["sigmas"], "relative_spread": sigma,
+                                     "within_run_spread": within,
+                                     "run_to_run_spread": c["run_to_run"]})]
         case = next((v for k, v in by_case.items() if k.startswith("d=3 hard-spheres r=0.9 "
                                                                     "cooling")), None)
         if case and b.get("a2_error"):
