@@ -209,11 +209,15 @@ def _validation_page_at_a_glance(out: Path, stored: dict, tmp_path: Path) -> Non
     every figure on a group page has its caption right below it."""
     bad = [r for r in stored["rows"] if r["verdict"] in ("fail", "not reproduced", "error")]
     box = ".admonition.warning" if bad else ".admonition.tip"
-    _, found = measure(out / "validation.html", tmp_path, (box, ".verdict-pass",
-                                                           ".verdict-fail"))
+    # the red badge of the worst verdict the report has (a report may have no fail but a
+    # claim not reproduced)
+    red = next((f".verdict-{v.replace(' ', '-')}" for v in ("fail", "not reproduced")
+                if any(r["verdict"] == v for r in bad)), None)
+    _, found = measure(out / "validation.html", tmp_path,
+                       (box, ".verdict-pass", *((red,) if red else ())))
     assert found[box] is not None and int(found[box][0]) < WINDOW[1], found
     shot = screenshot(out / "validation.html", tmp_path, height=WINDOW[1])
-    for verdict in (".verdict-pass", *((".verdict-fail",) if bad else ())):
+    for verdict in (".verdict-pass", *((red,) if red else ())):
         top, background, _ = found[verdict]
         assert int(top) < WINDOW[1], (verdict, top)
         assert _near(shot, background) >= 100, (verdict, background)
