@@ -118,14 +118,16 @@ def test_no_module_is_over_800_lines():
 
 #: the parts of ``kinetic`` in the order they build on each other (docs/layout.md): the shared
 #: discretisation (the top-level modules and the kernels), the homogeneous equation, phase
-#: space and linear modes (independent of each other), fluctuations, files, the interface
-KINETIC_RANKS = {"base": 0, "homogeneous": 1, "spatial": 2, "linear": 2, "fluctuations": 3,
-                 "io": 4, "interface": 5}
+#: space, linear modes and the isotropic equation in d = 2, 3 (independent of each other; the
+#: isotropic time stepping reuses the homogeneous step), fluctuations, files, the interface
+KINETIC_RANKS = {"base": 0, "homogeneous": 1, "spatial": 2, "linear": 2, "isotropic": 2,
+                 "fluctuations": 3, "io": 4, "interface": 5}
 
 
 def kinetic_part(module: str) -> str:
     parts = module.split(".")
-    if module in ("kinetic", "kinetic.cli", "kinetic.__main__"):
+    if module in ("kinetic", "kinetic.cli", "kinetic.cli_isotropic", "kinetic.cli_common",
+                  "kinetic.__main__"):
         return "interface"
     if len(parts) > 2 and parts[1] in KINETIC_RANKS:
         return parts[1]
