@@ -12,11 +12,11 @@ import argparse
 import json
 import math
 import sys
-import warnings
 
 import numpy as np
 
 from .cli_common import clean as _clean
+from .cli_common import recording_warnings, state_outputs
 from .cli_common import report_warnings as _report_warnings
 from .grid import VelocityGrid
 from .io.config import ConfigError, parse_config
@@ -212,7 +212,7 @@ def _cmd_steady(args: argparse.Namespace) -> int:
         raise ParameterError("--rule is for --dim 2 or 3 (in 1D every rule is the same: "
                              "--kernel chooses the rate)")
     from .homogeneous.steady import check_memory, steady_state
-    from .io.hdf5 import check_writable, save_cooling_state, save_steady
+    from .io.hdf5 import save_cooling_state, save_steady
     from .plotting import plot_distribution
 
     params = Parameters(r=args.r, tau=args.tau, T_F=args.tf, density=args.density,
@@ -231,28 +231,23 @@ def _cmd_steady(args: argparse.Namespace) -> int:
     check_memory(grid.nv)
     if not params.free_cooling:
         params_grid_check(params, grid)
-    out = check_writable(args.out)
-    png = out.with_suffix(".png")
-    if not args.no_plot:
-        check_writable(png)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        if params.free_cooling:
-            from .homogeneous.cooling import cooling_state
+    out, png = state_outputs(args.out, not args.no_plot)
+    if params.free_cooling:
+        from .homogeneous.cooling import cooling_state
 
-            def progress(message: str) -> None:     # on a terminal only: a solve near
-                print(f"kinetic: {message}", file=sys.stderr, flush=True)   # r = 1 is minutes
+        def progress(message: str) -> None:         # on a terminal only: a solve near
+            print(f"kinetic: {message}", file=sys.stderr, flush=True)   # r = 1 is minutes
 
-            result = cooling_state(params, grid, tol=args.residual_tol, target=args.tol,
-                                   nv_max=args.nv_max,
-                                   progress=progress if sys.stderr.isatty() else None)
-            x, values = result.grid.v, result.f
-        else:
-            result = steady_state(params, None if args.nv is None and args.vmax is None
-                                  else grid, tol=args.residual_tol, target=args.tol,
-                                  nv_max=args.nv_max)
-            x, values = result.grid.v, result.P
-    _report_warnings([w.message for w in caught] + list(result.warnings))
+        result, caught = recording_warnings(
+            cooling_state, params, grid, tol=args.residual_tol, target=args.tol,
+            nv_max=args.nv_max, progress=progress if sys.stderr.isatty() else None)
+        x, values = result.grid.v, result.f
+    else:
+        result, caught = recording_warnings(
+            steady_state, params, None if args.nv is None and args.vmax is None else grid,
+            tol=args.residual_tol, target=args.tol, nv_max=args.nv_max)
+        x, values = result.grid.v, result.P
+    _report_warnings(caught + list(result.warnings))
     if params.free_cooling:
         save_cooling_state(result, out)
         title = (f"cooling state r={params.r:g} ({params.kernel}): kurtosis "
@@ -299,7 +294,7 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
     with --critical, k_c and its grid error."""
     from .homogeneous.cooling import scaled_grid
     from .homogeneous.steady import check_memory
-    from .io.hdf5 import check_writable, save_modes
+    from .io.hdf5 import save_modes
     from .linear.hcs import (
         critical_wavenumber,
         exact_k0_eigenvalues,
@@ -318,10 +313,7 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
         raise ParameterError("--structure-factor needs k != 0 (at k = 0 the mass is fixed)")
     grid = scaled_grid(params, args.nv, args.vmax)
     check_memory(grid.nv)
-    out = check_writable(args.out)
-    png = out.with_suffix(".png")
-    if not args.no_plot:
-        check_writable(png)
+    out, png = state_outputs(args.out, not args.no_plot)
     op = hcs_operator(params, grid)
     count = min(args.count, grid.nv)
     # the grid errors of the responses: the same on the grid of twice the spacing
@@ -421,7 +413,7 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
 
 def _cmd_modes(args: argparse.Namespace) -> int:
     from .homogeneous.steady import check_memory, steady_state
-    from .io.hdf5 import check_writable, save_modes
+    from .io.hdf5 import save_modes
     from .linear.modes import LinearizedFPB, closure_diffusion, linear_base
     from .plotting import plot_dispersion
 
@@ -444,10 +436,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
     check_memory(grid.nv)
     params_grid_check(params, grid)
-    out = check_writable(args.out)
-    png = out.with_suffix(".png")
-    if not args.no_plot:
-        check_writable(png)
+    out, png = state_outputs(args.out, not args.no_plot)
     steady = steady_state(params, grid, error_estimate=False)
     count = min(args.count, grid.nv)
     eigenvalues, labels, responses = [], [], []

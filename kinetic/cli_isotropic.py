@@ -6,15 +6,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import warnings
 
-from .cli_common import clean, report_warnings
+from .cli_common import clean, recording_warnings, report_warnings, state_outputs
 from .params import ParameterError, Parameters
 
 
 def steady(args: argparse.Namespace) -> int:
     """``kinetic steady --dim 2|3``: the isotropic driven or cooling state."""
-    from .io.hdf5 import check_writable, save_isotropic_state
+    from .io.hdf5 import save_isotropic_state
     from .isotropic.operators import check_dimension
     from .isotropic.steady import MAX_NODES, default_grid, isotropic_state
     from .plotting import plot_isotropic
@@ -33,15 +32,11 @@ def steady(args: argparse.Namespace) -> int:
         raise ParameterError(f"nv = {args.nv} is invalid; valid range 8..{MAX_NODES} in "
                              f"--dim {args.dim}")
     grid = default_grid(params, args.dim, rule, args.nv, args.vmax)
-    out = check_writable(args.out)
-    png = out.with_suffix(".png")
-    if not args.no_plot:
-        check_writable(png)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        state = isotropic_state(params, args.dim, rule, grid, tol=args.residual_tol,
-                                target=args.tol, nv_max=min(args.nv_max, MAX_NODES))
-    report_warnings([w.message for w in caught] + list(state.warnings))
+    out, png = state_outputs(args.out, not args.no_plot)
+    state, caught = recording_warnings(isotropic_state, params, args.dim, rule, grid,
+                                       tol=args.residual_tol, target=args.tol,
+                                       nv_max=min(args.nv_max, MAX_NODES))
+    report_warnings(caught + list(state.warnings))
     save_isotropic_state(state, out)
     what = "cooling state" if params.free_cooling else f"steady state tau={params.tau:g}"
     if not args.no_plot:

@@ -195,9 +195,15 @@ def _clean(d: dict) -> dict:
 
 
 def _isotropic_dsmc(a: argparse.Namespace) -> int:
-    """``particles dsmc --mode homogeneous --dim 2|3 [--rule R]``."""
+    """``particles dsmc --mode homogeneous --dim 2|3 [--rule R] [--resume]``."""
     from .io import check_writable
-    from .isotropic import IsotropicDSMCParameters, run_isotropic_dsmc, save_isotropic
+    from .isotropic import (
+        IsotropicDSMCParameters,
+        initial_state,
+        load_isotropic,
+        run_isotropic_dsmc,
+        save_isotropic,
+    )
 
     mode = "homogeneous" if a.homogeneous else a.mode
     if a.dim is None:
@@ -205,9 +211,9 @@ def _isotropic_dsmc(a: argparse.Namespace) -> int:
     if mode != "homogeneous":
         raise ParticleParameterError(f"--dim is for --mode homogeneous (mode = {mode}; the "
                                      "spatial 2D DSMC is --mode 2d without --dim)")
-    if a.kernel != "hard-rods" or a.resume or a.l is not None or a.left != "periodic":
+    if a.kernel != "hard-rods" or a.l is not None or a.left != "periodic":
         raise ParticleParameterError("--dim 2, 3 takes no --kernel (the rate is Lambda |g|), "
-                                     "--l, walls or --resume")
+                                     "--l or walls")
     if not (a.length > 0 and math.isfinite(a.length)):
         raise ParticleParameterError(f"length = {a.length:g} is out of range; valid (0, inf)")
     p = IsotropicDSMCParameters(dim=a.dim, rule=a.rule or "hard-spheres", n=a.n, r=a.r,
@@ -217,10 +223,39 @@ def _isotropic_dsmc(a: argparse.Namespace) -> int:
     if not (t_end > 0 and math.isfinite(t_end)):
         raise ParticleParameterError(f"t-end = {t_end:g} is out of range; valid (0, inf)")
     t_equil = a.t_equil if a.t_equil is not None else min(0.2 * t_end, 5 * p.tau)
+    if a.checkpoint is not None and not (a.checkpoint > 0 and math.isfinite(a.checkpoint)):
+        raise ParticleParameterError(f"checkpoint = {a.checkpoint:g} is out of range; valid "
+                                     "(0, inf)")
     check_work(p, t_end, p.dt)
     out = check_writable(a.out)
-    summary = _clean(run_isotropic_dsmc(p, t_end, t_equil, a.seed))
-    save_isotropic(summary, out)
+    state, summary = None, None
+    if a.resume and out.exists():
+        try:
+            stored, state, summary = load_isotropic(out)
+        except (OSError, KeyError, TypeError, ValueError) as exc:
+            raise ParticleParameterError(f"cannot resume {out}: {exc}") from None
+        if stored != p:
+            raise ParticleParameterError(f"cannot resume {out}: it was made with other "
+                                         "parameters")
+        if (state.seed, state.t_end, state.t_equil) != (a.seed, t_end, t_equil):
+            raise ParticleParameterError(
+                f"cannot resume {out}: it was made with seed {state.seed}, t-end "
+                f"{state.t_end:g}, t-equil {state.t_equil:g} (a run resumes to the t-end it "
+                "was started with)")
+        if state.complete and summary is not None:
+            print(f"particles: {out} is complete; its summary", file=sys.stderr)
+    elif a.resume:
+        print(f"particles: no checkpoint at {out}; starting from t = 0", file=sys.stderr)
+    if summary is None or not state.complete:
+        if state is None:
+            state = initial_state(p, t_end, t_equil, a.seed)
+        every = a.checkpoint if a.checkpoint is not None else t_end / 20
+        min_wall = 0.0 if a.checkpoint is not None else CHECKPOINT_WALL_S
+        summary = _clean(run_isotropic_dsmc(
+            p, t_end, t_equil, a.seed, resume=state, checkpoint_interval=every,
+            checkpoint_min_wall_s=min_wall,
+            on_checkpoint=lambda s: save_isotropic(None, out, p, s)))
+        save_isotropic(summary, out, p, state)
     summary["output"] = str(out)
     if a.json:
         print(json.dumps(summary))

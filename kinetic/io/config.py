@@ -299,13 +299,7 @@ def parse_config(path: str | Path) -> RunConfig:
     if nv_max < grid.nv:
         raise ConfigError(f"{p}: [run] nv_max = {nv_max} is below the grid's nv = {grid.nv}")
     out = data.get("output", {})
-    interval = float(out.get("interval", t_end / 100))
-    if not 0 < interval <= t_end:
-        raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
-                          f"(0, {end_key} = {t_end:g}]")
-    if t_end / interval > MAX_RECORDS:
-        raise ConfigError(f"{p}: [output] interval = {interval!r} asks for "
-                          f"{t_end / interval:.3g} records; valid: at most {MAX_RECORDS:.0e}")
+    interval = _record_interval(p, out, t_end, end_key)
     snapshots = out.get("snapshots")
     if snapshots is not None:
         if not 1 <= snapshots <= 10 ** 9:
@@ -376,6 +370,19 @@ def parse_config(path: str | Path) -> RunConfig:
 
 
 #: the keys of an isotropic run ([physics] dim = 2, 3): homogeneous, in real time
+def _record_interval(p: Path, out: dict, end: float, end_key: str) -> float:
+    """``[output] interval`` (default a hundredth of the run): in (0, end], and at most
+    ``MAX_RECORDS`` records."""
+    interval = float(out.get("interval", end / 100))
+    if not 0 < interval <= end:
+        raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
+                          f"(0, {end_key} = {end:g}]")
+    if end / interval > MAX_RECORDS:
+        raise ConfigError(f"{p}: [output] interval = {interval!r} asks for "
+                          f"{end / interval:.3g} records; valid: at most {MAX_RECORDS:.0e}")
+    return interval
+
+
 ISOTROPIC_KEYS = {"physics": ("r", "tau", "T_F", "density", "lambda", "dim", "rule"),
                   "grid": ("nv", "vmax"), "initial": ("temperature", "shape"),
                   "run": ("t_end", "rtol"), "output": ("file", "interval", "grid_errors")}
@@ -449,13 +456,7 @@ def _isotropic_config(p: Path, data: dict, text: str) -> IsotropicRunConfig:
     rtol = float(run.get("rtol", 1e-4))
     if not (0 < rtol < 1):
         raise ConfigError(f"{p}: [run] rtol = {rtol!r} is invalid; valid range (0, 1)")
-    interval = float(out.get("interval", t_end / 100))
-    if not 0 < interval <= t_end:
-        raise ConfigError(f"{p}: [output] interval = {interval!r} is invalid; valid range "
-                          f"(0, t_end = {t_end:g}]")
-    if t_end / interval > MAX_RECORDS:
-        raise ConfigError(f"{p}: [output] interval = {interval!r} asks for "
-                          f"{t_end / interval:.3g} records; valid: at most {MAX_RECORDS:.0e}")
+    interval = _record_interval(p, out, t_end, "t_end")
     return IsotropicRunConfig(params, dim, rule, grid, t_end, T0, shape, rtol,
                               str(out.get("file", p.with_suffix(".h5").name)), interval,
                               bool(out.get("grid_errors", True)), text)

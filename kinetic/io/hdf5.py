@@ -251,20 +251,25 @@ def save_modes(summary: dict, steady, path: str | os.PathLike) -> Path:
 
 
 
+def _isotropic_header(f, kind: str, obj) -> None:
+    """The attributes of every isotropic file: format, kind, version, time, command, seed,
+    parameters and the speed grid with its dimension and rule."""
+    g = obj.grid
+    f.attrs.update({"format": FORMAT, "kind": kind, "version": __version__,
+                    "created": _dt.datetime.now(_dt.UTC).isoformat(),
+                    "command": " ".join(sys.argv), "seed": "none (deterministic solver)",
+                    "parameters": json.dumps(obj.params.to_dict()),
+                    "grid": json.dumps({"nv": g.nodes, "vmax": g.vmax, "dim": g.dim,
+                                        "rule": obj.rule})})
+
+
 def save_isotropic_state(state, path: str | os.PathLike) -> Path:
     """Write an isotropic state in d = 2, 3 (:class:`kinetic.isotropic.steady.IsotropicState`):
     the node masses m_k, f(v_k) and every scalar with its grid error."""
     g = state.grid
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        f.attrs["format"] = FORMAT
-        f.attrs["kind"] = "isotropic-cooling-state" if state.cooling else "isotropic-steady"
-        f.attrs["version"] = __version__
-        f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat()
-        f.attrs["command"] = " ".join(sys.argv)
-        f.attrs["seed"] = "none (deterministic solver)"
-        f.attrs["parameters"] = json.dumps(state.params.to_dict())
-        f.attrs["grid"] = json.dumps({"nv": g.nodes, "vmax": g.vmax, "dim": g.dim,
-                                      "rule": state.rule})
+        _isotropic_header(f, "isotropic-cooling-state" if state.cooling else
+                          "isotropic-steady", state)
         f.create_dataset("v", data=g.v).attrs["description"] = \
             "speed nodes v_k = k vmax / nv (free cooling: c = v / v0, v0^2 = T)"
         f.create_dataset("m", data=state.m).attrs["description"] = \
@@ -280,15 +285,7 @@ def save_isotropic_run(run, path: str | os.PathLike, config_text: str = "") -> P
     the series, the node masses at every record, the grid errors and the checkpoint."""
     g = run.grid
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        f.attrs["format"] = FORMAT
-        f.attrs["kind"] = "isotropic-run"
-        f.attrs["version"] = __version__
-        f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat()
-        f.attrs["command"] = " ".join(sys.argv)
-        f.attrs["seed"] = "none (deterministic solver)"
-        f.attrs["parameters"] = json.dumps(run.params.to_dict())
-        f.attrs["grid"] = json.dumps({"nv": g.nodes, "vmax": g.vmax, "dim": g.dim,
-                                      "rule": run.rule})
+        _isotropic_header(f, "isotropic-run", run)
         f.attrs["config"] = config_text
         f.attrs["warnings"] = json.dumps(list(run.warnings))
         f.attrs["grid_errors"] = json.dumps(run.grid_errors)

@@ -71,6 +71,7 @@ from .operators import (
 from .steady import (
     NEGATIVE_ROUNDOFF,
     IsotropicState,
+    OnSpeedGrid,
     _products,
     default_grid,
     expected_temperature,
@@ -140,7 +141,7 @@ def uniform_ball(grid: SpeedGrid, temperature: float, density: float = 1.0) -> n
 
 
 @dataclass
-class IsotropicRun:
+class IsotropicRun(OnSpeedGrid):
     """A run of the isotropic equation: the last state, the series, the node masses at every
     record and the checkpoint from which a resumed run continues bit for bit. Free cooling:
     ``m`` is the scaled shape (sum 1, sum c^2 m = d) and T = exp(``log_temperature``)."""
@@ -164,14 +165,6 @@ class IsotropicRun:
     wall_s: float = 0.0
     warnings: list = field(default_factory=list)
     grid_errors: dict = field(default_factory=dict)
-
-    @property
-    def dim(self) -> int:
-        return self.grid.dim
-
-    @property
-    def cooling(self) -> bool:
-        return self.params.free_cooling
 
     def state(self) -> IsotropicState:
         """The last record as an :class:`IsotropicState` (its products; cooling: scaled)."""

@@ -53,8 +53,23 @@ TAIL_FLOOR = 1e-12
 MAX_WIDENINGS = 4
 
 
+class OnSpeedGrid:
+    """What a state or a run on a speed grid (``grid``, ``params``) says of itself."""
+
+    grid: SpeedGrid
+    params: Parameters
+
+    @property
+    def dim(self) -> int:
+        return self.grid.dim
+
+    @property
+    def cooling(self) -> bool:
+        return self.params.free_cooling
+
+
 @dataclass
-class IsotropicState:
+class IsotropicState(OnSpeedGrid):
     """A driven (``cooling_rate`` nan) or cooling state of the isotropic equation, with its
     products and their grid errors (absolute: the difference from the half grid)."""
 
@@ -79,14 +94,6 @@ class IsotropicState:
     errors: dict = field(default_factory=dict)
     message: str = ""
     warnings: list = field(default_factory=list)
-
-    @property
-    def dim(self) -> int:
-        return self.grid.dim
-
-    @property
-    def cooling(self) -> bool:
-        return self.params.free_cooling
 
     def density(self) -> np.ndarray:
         """f(v_k) at the nodes (P normalised to the number density; the cooling state to 1)."""

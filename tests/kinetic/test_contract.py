@@ -198,6 +198,66 @@ def test_run_contract(text):
                            json_out=code in (0, 1))
 
 
+def isotropic_toml_document() -> st.SearchStrategy[str]:
+    """A ``kinetic run`` configuration with ``[physics] dim`` drawn (2 and 3 mostly, and 1, 4, 0
+    and wrong types), the isotropic keys with valid, edge or wrong values, and now and then a
+    key that is phase-space or 1D only (which must be refused in one line); small speed grids."""
+    valid_bad = {                                   # (valid values, bad or edge values)
+        ("physics", "dim"): ([2, 3, 3], [1, 4, 0, "3", 2.0]),
+        ("physics", "rule"): (["hard-spheres", "hard-spheres", "random-direction"],
+                              ["hard-rods", ""]),
+        ("physics", "r"): ([0.7, 0.9, 1.0, 0.1], [0.0, 1.5]),
+        ("physics", "tau"): ([1.0, 100.0, "inf", "inf", 1e-30, 1e30], ["x", -1.0]),
+        ("physics", "T_F"): ([1.0, 2.0], [0.0, 1e30]),
+        ("grid", "nv"): ([16, 24, 32], [4, 10 ** 9]),
+        ("grid", "vmax"): ([6.0, 10.0], [0.0, -1.0, 1e30]),
+        ("initial", "temperature"): ([1.0, 0.5, 4.0], [0.0, -1.0, math.inf]),
+        ("initial", "shape"): (["gaussian", "uniform"], ["box"]),
+        ("run", "t_end"): ([0.5, 1.0, 2.0], [0.0, -1.0, 1e300]),
+        ("run", "rtol"): ([1e-3, 1e-2], [0.0, 2.0]),
+        ("output", "interval"): ([0.25, 0.5], [1e-12, 10.0]),
+        ("output", "grid_errors"): ([True, False, False], ["yes"]),
+    }
+    one_d_only = {("grid", "nx"): 8, ("physics", "kernel"): "maxwell",  # refused in d = 2, 3
+                  ("boundary", "left"): "thermal", ("run", "dt"): 0.01}
+    entries = []
+    for key, (valid, bad) in valid_bad.items():
+        value = weighted(st.sampled_from(valid), st.sampled_from(bad), 0.04)
+        absent = 0.05 if key in (("physics", "dim"), ("run", "t_end")) else 0.3
+        entries.append(weighted(value, st.none(), absent).map(
+            lambda v, k=key: None if v is None else (*k, v)))
+    for key, v in one_d_only.items():               # present one time in twenty-five
+        entries.append(weighted(st.none(), st.just((*key, v)), 0.04))
+
+    def render(drawn) -> str:
+        sections: dict[str, list[str]] = {}
+        for item in drawn:
+            if item is not None:
+                s, k, v = item
+                sections.setdefault(s, []).append(f"{k} = {toml_literal(v)}")
+        return "\n".join(f"[{s}]\n" + "\n".join(lines) for s, lines in sections.items()) + "\n"
+
+    return st.builds(render, st.tuples(*entries))
+
+
+@settings(**SETTINGS, max_examples=examples(0.3))
+@given(isotropic_toml_document())
+def test_run_contract_in_two_and_three_dimensions(text):
+    """``kinetic run`` with ``[physics] dim`` drawn: one JSON summary (its a2, and its grid errors
+    when asked for) or a one-line refusal with exit status 2; nothing written on refusal."""
+    with inside_empty_directory() as d:
+        (d / "run.toml").write_text(text)
+        before = set(os.listdir(d))
+        code, out, err = call_cli(main, ["run", "run.toml", "--json", "--no-progress",
+                                         "--out", "run.h5"])
+        doc = check_cli_contract(code, _json_line(out), err, "kinetic", d, before,
+                                 json_out=code in (0, 1))
+        if code == 0 and doc and doc.get("dim") in (2, 3):
+            assert "a2" in doc and math.isfinite(doc["temperature"])
+            if "grid_errors = false" not in text:
+                assert "a2_error" in doc
+
+
 @settings(**SETTINGS)
 @given(st.one_of(st.binary(max_size=64), st.text(max_size=64).map(str.encode),
                  toml_document().map(str.encode)))

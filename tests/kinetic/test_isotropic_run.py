@@ -56,7 +56,9 @@ def test_driven_run_ends_at_the_direct_steady_state():
 def test_cooling_run_follows_haff_and_ends_at_the_cooling_state(shape):
     """Free cooling in scaled variables keeps sum m = 1 and sum c^2 m = d to round-off at every
     step; the shape relaxes to the cooling state of the direct solve, and 1/sqrt(T) grows
-    linearly at zeta* Lambda n / 2 (Haff's law) once it has."""
+    linearly at zeta* Lambda n / 2 (Haff's law) once it has. Near the fixed point the explicit
+    steps sit at their stability limit, and the products wander within the local error (a2 by
+    about 0.02 rtol, measured at rtol = 1e-3 to 1e-6): the bound is rtol."""
     p = Parameters(r=0.8, tau=math.inf, Lambda=2.0, density=0.5)
     grid = SpeedGrid(64, 8.75, 3)
     solver = IsotropicSolver(p, 3, "hard-spheres", grid)
@@ -65,8 +67,8 @@ def test_cooling_run_follows_haff_and_ends_at_the_cooling_state(shape):
     for m in run.snapshots:
         assert m.sum() == pytest.approx(1.0, rel=1e-13)
         assert grid.v ** 2 @ m == pytest.approx(3.0, rel=1e-13)
-    assert run.series["a2"][-1] == pytest.approx(st.a2, abs=1e-6)
-    assert run.series["cooling_rate"][-1] == pytest.approx(st.cooling_rate, rel=1e-6)
+    assert run.series["a2"][-1] == pytest.approx(st.a2, abs=solver.rtol)
+    assert run.series["cooling_rate"][-1] == pytest.approx(st.cooling_rate, rel=solver.rtol)
     t = np.array(run.series["t"][-5:])
     slope = np.diff(np.exp(-0.5 * np.array(run.series["log_temperature"][-5:]))) / np.diff(t)
     assert slope == pytest.approx(np.full(4, 0.5 * st.cooling_rate * p.Lambda * p.density),

@@ -98,10 +98,12 @@ def test_dsmc_contract(opts):
                  option("--dim", st.sampled_from(["2", "3", "3", "1", "4", "x"])),
                  option("--rule", st.sampled_from(["hard-spheres", "random-direction", "x"])),
                  option("--dt", number_text(st.sampled_from([0.01, 0.1, 2.0]))),
-                 st.sampled_from([[], ["--rescale"]])))
+                 option("--checkpoint", number_text(st.sampled_from([0.5, 1e-300, -1.0]))),
+                 st.sampled_from([[], ["--rescale"]]), st.sampled_from([[], [], ["--resume"]])))
 def test_dsmc_contract_in_two_and_three_dimensions(opts):
-    """``particles dsmc --mode homogeneous --dim 2|3 --rule R``, everything else drawn: one
-    JSON object or a one-line refusal, never a traceback, nothing half-written."""
+    """``particles dsmc --mode homogeneous --dim 2|3 --rule R``, everything else drawn (with
+    ``--resume`` in a directory that has no checkpoint, and ``--checkpoint``): one JSON object
+    or a one-line refusal, never a traceback, nothing half-written."""
     run_particles(_argv("dsmc", opts))
 
 

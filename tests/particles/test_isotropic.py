@@ -100,3 +100,76 @@ def test_cli_runs_and_writes_its_summary(tmp_path):
 def test_parameters_refuse_a_step_beyond_tau():
     with pytest.raises(ParticleParameterError, match="dt = 2 is out of range"):
         IsotropicDSMCParameters(dim=3, tau=1.0, dt=2.0)
+
+
+def _same_products(a: dict, b: dict) -> None:
+    timing = {"wall_s", "particle_steps_per_s", "output"}
+    assert a.keys() - timing == b.keys() - timing
+    for k in a.keys() - timing:
+        assert a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]), k   # NaN equals NaN here
+
+
+@pytest.mark.parametrize("rescale", [False, True])
+def test_a_resumed_run_is_the_run_not_interrupted(tmp_path, rescale):
+    """Stop after a checkpoint, store it, load it and go on: every product (the histogram
+    too) is bit for bit the uninterrupted run's."""
+    from particles.isotropic import initial_state, load_isotropic, save_isotropic
+
+    p = IsotropicDSMCParameters(dim=3, n=500, r=0.8, tau=math.inf if rescale else 1.0,
+                                rescale=rescale)
+    whole = run_isotropic_dsmc(p, 8.0, 2.0, seed=5, histogram_bins=16)
+    path = tmp_path / "c.h5"
+
+    class StopRunError(Exception):
+        pass
+
+    def stop(state):
+        save_isotropic(None, path, p, state)
+        raise StopRunError
+
+    state = initial_state(p, 8.0, 2.0, seed=5, histogram_bins=16)
+    with pytest.raises(StopRunError):
+        run_isotropic_dsmc(p, 8.0, 2.0, seed=5, histogram_bins=16, resume=state,
+                           checkpoint_interval=3.0, on_checkpoint=stop)
+    stored, state, summary = load_isotropic(path)
+    assert stored == p and summary is None and 0 < state.done < state.steps
+    resumed = run_isotropic_dsmc(p, 8.0, 2.0, seed=5, histogram_bins=16, resume=state)
+    _same_products(whole, resumed)
+    with pytest.raises(ParticleParameterError, match="cannot resume"):
+        run_isotropic_dsmc(p, 9.0, 2.0, seed=5, histogram_bins=16, resume=state)
+
+
+def test_cli_resumes_a_killed_run(tmp_path):
+    """``particles dsmc --dim 3 --resume`` after SIGKILL mid-run: the stored checkpoint is whole
+    and the resumed run's summary is the uninterrupted run's; a complete file resumes to its
+    summary, and other parameters are refused in one line."""
+    import signal
+    import time
+
+    base = [sys.executable, "-m", "particles", "dsmc", "--mode", "homogeneous", "--dim", "3",
+            "--r", "0.8", "--n", "4000", "--length", "4000", "--t-end", "40", "--seed", "7",
+            "--json", "--no-progress"]
+    ref = subprocess.run(base + ["--out", str(tmp_path / "ref.h5")], capture_output=True,
+                         text=True, timeout=300)
+    assert ref.returncode == 0, ref.stderr
+    out = tmp_path / "run.h5"
+    run = base + ["--out", str(out), "--checkpoint", "2"]
+    proc = subprocess.Popen(run, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not out.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    killed = proc.poll() is None
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert out.exists()
+    resumed = subprocess.run(run + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    _same_products(json.loads(ref.stdout), json.loads(resumed.stdout))
+    again = subprocess.run(run + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and "is complete" in again.stderr
+    _same_products(json.loads(ref.stdout), json.loads(again.stdout))
+    other = subprocess.run([*run, "--resume", "--seed", "8"], capture_output=True, text=True,
+                           timeout=300)
+    assert other.returncode == 2 and other.stderr.count("\n") == 1
+    assert "cannot resume" in other.stderr
+    assert killed, "the run ended before it could be killed: lengthen it"
