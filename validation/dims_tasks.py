@@ -79,8 +79,8 @@ def iso_benchmark(spec: dict) -> dict:
 
 
 def iso_run(spec: dict) -> dict:
-    """``kinetic run`` with [physics] dim (kinetic.isotropic.run) on the default grid, and the
-    direct solve on the same grid: the final T, a2 and zeta of both, and the slope of
+    """``kinetic run`` with [physics] dim (kinetic.isotropic.run) on the default grid at the
+    step tolerance ``rtol`` (default 1e-4, the solver's), and the direct solve on the same grid: the final T, a2 and zeta of both, and the slope of
     1 / sqrt(T) over the last five records (free cooling)."""
     from kinetic import Parameters
     from kinetic.isotropic.run import IsotropicSolver
@@ -88,7 +88,8 @@ def iso_run(spec: dict) -> dict:
 
     tau = math.inf if spec["tau"] == "inf" else spec["tau"]
     p = Parameters(r=spec["r"], tau=tau)
-    solver = IsotropicSolver(p, spec["dim"], spec["rule"], temperature=spec.get("temperature"))
+    solver = IsotropicSolver(p, spec["dim"], spec["rule"], temperature=spec.get("temperature"),
+                             rtol=spec.get("rtol", 1e-4))
     t0 = time.perf_counter()
     run = solver.run(spec["t_end"], temperature=spec.get("temperature"),
                      shape=spec.get("shape", "gaussian"), interval=spec.get("interval"))

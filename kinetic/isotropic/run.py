@@ -27,9 +27,11 @@ neighbours (:meth:`IsotropicSolver.dilation`: a discontinuous start such as the 
 or a start whose tail is far thinner than the cooling state's, would make the central fluxes
 ring negative). The right-hand side has no mass and no energy, so the step (Heun's, the ETD-RK2
 step without a linear part) keeps sum m = 1 and sum c^2 m = d to round-off. The cooling state
-of the direct solve is its fixed point but at the edge of the range, where the upwind faces of
-the run act on the state's 1e-14 oscillation: measured, the long-time a2 and zeta of the run
-agree with the direct solve's to 3e-7 (relative for zeta), three orders below the grid error.
+of the direct solve is its fixed point (but at the edge of the range, where the upwind faces
+act on the state's 1e-14 oscillation). Near it the explicit steps sit at their stability limit
+and the products wander within the local error, in proportion to ``rtol``: measured at r = 0.9
+in 3D over the last 30 records, a2 within 5.6e-7 of the direct solve's at rtol = 1e-4, 5.3e-8
+at 1e-5 and 6.9e-9 at 1e-6 (zeta alike, relative), far below the grid error.
 The real time of a step of size h is that of a constant mean rate
 zeta_bar = (zeta(m_n) + zeta(A)) / 2: dt = h expm1(x) / (x Lambda n v0_n), x = zeta_bar h / 2,
 and ln T falls by zeta_bar h; a step that would pass a record time is shortened to land on it.
