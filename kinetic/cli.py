@@ -98,6 +98,11 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--residual-tol", type=_float, default=1e-10,
                     help="Newton's relative residual target")
     st.add_argument("--nv-max", type=_int, default=4096, help="cost bound for refinement")
+    st.add_argument("--extrapolate", action="store_true",
+                    help="--tau inf, hard rods: the products extrapolated in dc from the "
+                    "solves on nv, nv/2, nv/4 and nv/8 cells (nv >= 256), with the error of "
+                    "that extrapolation (e.g. --nv 1600 --extrapolate: the kurtosis to about "
+                    "1e-4 in a second)")
     st.add_argument("--dim", type=_int, default=1,
                     help="velocity dimensions: 1 (default), or 2 and 3 (an isotropic state "
                     "f(|v|) on a grid of speeds)")
@@ -222,6 +227,9 @@ def _cmd_steady(args: argparse.Namespace) -> int:
                              "(0, inf)")
     if args.tol is not None and not (0 < args.tol < 1):
         raise ParameterError(f"tol = {args.tol!r} is invalid; valid range (0, 1)")
+    if args.extrapolate and not params.free_cooling:
+        raise ParameterError("--extrapolate is for the cooling state (--tau inf) so far; the "
+                             "driven state's error estimate is its Richardson estimate")
     if params.free_cooling:
         from .homogeneous.cooling import scaled_grid
 
@@ -240,7 +248,8 @@ def _cmd_steady(args: argparse.Namespace) -> int:
 
         result, caught = recording_warnings(
             cooling_state, params, grid, tol=args.residual_tol, target=args.tol,
-            nv_max=args.nv_max, progress=progress if sys.stderr.isatty() else None)
+            nv_max=args.nv_max, progress=progress if sys.stderr.isatty() else None,
+            extrapolate=args.extrapolate)
         x, values = result.grid.v, result.f
     else:
         result, caught = recording_warnings(
@@ -266,6 +275,9 @@ def _cmd_steady(args: argparse.Namespace) -> int:
         if params.free_cooling:
             print(f"cooling state ({result.iterations} Newton iterations, residual "
                   f"{result.residual:.2e}, {result.wall_s * 1e3:.1f} ms)")
+            if result.extrapolated:
+                print(f"  extrapolated in dc from nv = {result.grid.nv} and its halvings; the "
+                      "errors are the extrapolation's one rung coarser")
             keys = ("kurtosis", "kurtosis_error", "cooling_rate", "cooling_rate_error",
                     "tail_mass_3", "tail_mass_4", "missing_dissipation")
         else:

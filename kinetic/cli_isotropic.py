@@ -20,6 +20,9 @@ def steady(args: argparse.Namespace) -> int:
 
     rule = args.rule or "hard-spheres"
     check_dimension(args.dim, rule)
+    if args.extrapolate:
+        raise ParameterError("--extrapolate is for --dim 1 (in --dim 2, 3 the error estimate is "
+                             "the companion grid's)")
     if args.kernel != "hard-rods":
         raise ParameterError(f"--kernel {args.kernel} is for --dim 1; in --dim {args.dim} the "
                              "pair rate is Lambda |g| and --rule chooses the collision")

@@ -80,8 +80,9 @@ def iso_benchmark(spec: dict) -> dict:
 
 def iso_run(spec: dict) -> dict:
     """``kinetic run`` with [physics] dim (kinetic.isotropic.run) on the default grid at the
-    step tolerance ``rtol`` (default 1e-4, the solver's), and the direct solve on the same grid: the final T, a2 and zeta of both, and the slope of
-    1 / sqrt(T) over the last five records (free cooling)."""
+    step tolerance ``rtol`` (default 1e-4, the solver's), and the direct solve on the same
+    grid: the final T, a2 and zeta of both, and the slope of 1 / sqrt(T) over the last five
+    records (free cooling)."""
     from kinetic import Parameters
     from kinetic.isotropic.run import IsotropicSolver
     from kinetic.isotropic.steady import isotropic_state

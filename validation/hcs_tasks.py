@@ -1,4 +1,5 @@
-"""Runs of the report group ``hcs_instability`` (validation/cases/hcs.toml): each takes a spec
+"""Runs of the report group ``hcs_instability`` (validation/cases/hcs.toml), and the cooling
+state's extrapolation rows of ``kinetic_cooling`` (validation/cases/cooling.toml): each takes a spec
 (a dict of numbers) and returns a dict of numbers and lists, as the tasks of
 :mod:`validation.tasks`, where they are registered.
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -227,6 +229,65 @@ def hcs_md(spec: dict) -> dict:
     return out
 
 
-KINDS = {"hcs_k0": hcs_k0, "hcs_critical": hcs_critical, "hcs_dispersion": hcs_dispersion,
+def _extrapolated(st) -> dict:
+    return {k: getattr(st, k) for k in ("kurtosis", "kurtosis_error", "cooling_rate",
+                                        "cooling_rate_error", "kurtosis_grid", "converged")}
+
+
+def hcs_extrapolation(spec: dict) -> dict:
+    """The cooling state extrapolated in dc from ``nv`` cells (with its error), and the
+    reference: the same three-grid fit of independent plain solves on ``reference_nv`` and its
+    halvings (no grid shared with the extrapolation's), with its spread one rung coarser."""
+    from kinetic import Parameters, VelocityGrid
+    from kinetic.homogeneous.cooling import cooling_state, scaled_grid
+    from kinetic.homogeneous.extrapolation import fit
+
+    p = Parameters(r=spec["r"], tau=math.inf)
+    vmax = scaled_grid(p).vmax
+    ex = cooling_state(p, VelocityGrid(spec["nv"], vmax), extrapolate=True)
+    nvs = [spec["reference_nv"] // 2 ** k for k in range(4)]
+    plain = [cooling_state(p, VelocityGrid(nv, vmax), error_estimate=False) for nv in nvs]
+    dv = np.array([s.grid.dv for s in plain])
+    out = {"extrapolated": _extrapolated(ex), "reference_nv": nvs, "vmax": vmax,
+           "warnings": ex.warnings + [w for s in plain for w in s.warnings]}
+    for key in ("kurtosis", "cooling_rate"):
+        x = np.array([getattr(s, key) for s in plain])
+        fine, coarse = fit(dv[:3], x[:3]), fit(dv[1:], x[1:])
+        out[f"reference_{key}"], out[f"reference_{key}_spread"] = fine, abs(fine - coarse)
+        out[f"reference_{key}_plain"] = x.tolist()
+    return out
+
+
+def hcs_extrapolation_benchmark(spec: dict) -> dict:
+    """Wall times, timed alone: ``repeats`` extrapolated cooling-state solves from ``nv`` cells
+    per r (after a warm-up), and one solve of the present rule to the same relative target
+    (``cooling_state(target=...)``: the default grid refined until its error estimate meets
+    it), with what each reports."""
+    from kinetic import Parameters, VelocityGrid
+    from kinetic.homogeneous.cooling import cooling_state, scaled_grid
+
+    cooling_state(Parameters(r=0.5, tau=math.inf), VelocityGrid(spec["nv"], 20.0),
+                  extrapolate=True)                                     # the compile
+    out = {}
+    for r in spec["r"]:
+        p = Parameters(r=r, tau=math.inf)
+        grid = VelocityGrid(spec["nv"], scaled_grid(p).vmax)
+        walls = []
+        for _ in range(spec["repeats"]):
+            t0 = time.perf_counter()
+            ex = cooling_state(p, grid, extrapolate=True)
+            walls.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        present = cooling_state(p, target=spec["target"], nv_max=spec["nv_max"])
+        out[f"{r:g}"] = {"walls": walls, "median": float(np.median(walls)),
+                         "extrapolated": _extrapolated(ex),
+                         "present_wall_s": time.perf_counter() - t0,
+                         "present": {**_extrapolated(present), "nv": present.grid.nv}}
+    return out
+
+
+KINDS = {"hcs_extrapolation": hcs_extrapolation,
+         "hcs_extrapolation_benchmark": hcs_extrapolation_benchmark, "hcs_k0": hcs_k0,
+         "hcs_critical": hcs_critical, "hcs_dispersion": hcs_dispersion,
          "hcs_growth": hcs_growth, "hcs_clusters": hcs_clusters, "hcs_dsmc": hcs_dsmc,
          "hcs_lna": hcs_lna, "hcs_md": hcs_md}

@@ -315,6 +315,12 @@ ERROR_CONVENTION = (
     "*_error are upper bounds: |X(dc) - X(2 dc)| (three times the order-2 Richardson "
     "estimate) plus the range truncation; read them as bounds. The error measured against "
     "a grid of a quarter of the spacing is smaller (kurtosis at r = 0.9: about half)")
+#: the same for an extrapolated state (``extrapolate=True``)
+EXTRAPOLATED_CONVENTION = (
+    "the products are extrapolated in dc (X = X* + a dc^2 + b dc^3 through the solves on nv, "
+    "nv/2, nv/4 cells of one range); *_error is the change of that extrapolation one rung "
+    "coarser (nv/2, nv/4, nv/8) plus the range truncation: an upper bound, measured 5-250x "
+    "above the true error; kurtosis_grid is the finest grid's own value")
 
 
 @dataclass
@@ -350,6 +356,7 @@ class CoolingStateResult:
     warnings: list = field(default_factory=list)
     exact: dict = field(default_factory=dict)
     error_target: float = float("nan")
+    extrapolated: bool = False
 
     @property
     def c(self) -> np.ndarray:
@@ -375,7 +382,9 @@ class CoolingStateResult:
             "residual": self.residual, "iterations": self.iterations, "nv": self.grid.nv,
             "cmax": self.grid.vmax, "dc": self.grid.dv, "wall_s": self.wall_s,
             "message": self.message, "warnings": list(self.warnings),
-            "error_target": self.error_target, "error_convention": ERROR_CONVENTION,
+            "error_target": self.error_target, "extrapolated": self.extrapolated,
+            "error_convention": EXTRAPOLATED_CONVENTION if self.extrapolated else
+            ERROR_CONVENTION,
             **({"exact": self.exact} if self.exact else {}),
             **self.params.to_dict(),
         }
@@ -469,7 +478,8 @@ def _state_numbers(eq: CoolingEquation, f: np.ndarray) -> dict[str, float]:
 def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
                   tol: float = 1e-10, error_estimate: bool = True,
                   initial: np.ndarray | None = None, target: float | None = None,
-                  nv_max: int = 4096, progress=None) -> CoolingStateResult:
+                  nv_max: int = 4096, progress=None,
+                  extrapolate: bool = False) -> CoolingStateResult:
     """The homogeneous cooling state: Newton on the scaled equation (see the module docstring),
     from a unit Gaussian; falls back to relaxing in s if Newton fails, and says so.
 
@@ -486,19 +496,28 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
     ``progress(message)``, if given, is told of every solve as it starts (the CLI prints them
     on a terminal: near r = 1 a solve is minutes).
 
+    ``extrapolate`` (hard rods): the products are extrapolated in dc from the solves on nv,
+    nv/2, nv/4 and nv/8 cells of the same range, and their errors are the change of the
+    extrapolation one rung coarser plus the range truncation
+    (:mod:`kinetic.homogeneous.extrapolation`); ``f`` is the finest grid's state, and
+    ``kurtosis_grid`` its kurtosis. With ``target`` the ladder is refined as the grid is.
+
     Maxwell kernel: the exact HCS has tails c^-4 and no finite kurtosis (module docstring); the
     grid state is returned, ``kurtosis`` is inf, ``kurtosis_grid`` the truncated value (it grows
     with the range), and ``exact`` holds the exact tail masses for comparison.
     """
     if target is not None and not (0 < target < 1):
         raise ParameterError(f"target = {target!r} is invalid; valid range (0, 1)")
+    if extrapolate and params.kernel == "maxwell":
+        raise ParameterError("extrapolation is for hard rods (the Maxwell cooling state has "
+                             "tails c^-4: its kurtosis is infinite and its range sets it)")
     from ..grid import refinement
 
     wall0 = time.perf_counter()
     refined: list[str] = []
     while True:
         out = _cooling_state_on(params, grid, tol, error_estimate or target is not None,
-                                initial, progress)
+                                initial, progress, extrapolate)
         if target is None or not out.converged:
             break
         out.error_target = target
@@ -517,9 +536,23 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
     return out
 
 
+def _companion(params: Parameters, coarse: VelocityGrid, f: np.ndarray | None, tol: float
+               ) -> tuple[dict, np.ndarray, bool]:
+    """The cooling state's products on a coarser grid of the same range: from the finer state's
+    cell pairs when the cells pair exactly (near r = 1 that converges where a Gaussian start
+    does not), else or if that fails from a Gaussian. Returns (products, f, converged)."""
+    eqc = CoolingEquation(params, coarse)
+    paired = f is not None and f.size == 2 * coarse.nv
+    start = 0.5 * (f[0::2] + f[1::2]) if paired else coarse.gaussian(1.0, 1.0)
+    fc, okc, _, _, _ = newton_cooling_state(eqc, start, tol)
+    if not okc and paired:
+        fc, okc, _, _, _ = newton_cooling_state(eqc, coarse.gaussian(1.0, 1.0), tol)
+    return _state_numbers(eqc, fc), fc, okc
+
+
 def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
                       error_estimate: bool, initial: np.ndarray | None,
-                      progress=None) -> CoolingStateResult:
+                      progress=None, extrapolate: bool = False) -> CoolingStateResult:
     """One cooling-state solve on one grid (:func:`cooling_state` without the target)."""
 
     def say(message: str) -> None:
@@ -537,6 +570,10 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     from ..grid import check_memory
 
     check_memory(grid.nv)
+    if extrapolate:
+        from .extrapolation import ladder
+
+        ladder(grid)                                # refuses a grid too coarse, up front
     eq = CoolingEquation(params, grid)
     f0 = grid.gaussian(1.0, 1.0) if initial is None else np.asarray(initial, dtype=float)
     say(f"cooling state at r = {params.r:g}: Newton on {grid.nv} cells")
@@ -580,18 +617,31 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     fr = tail_fractions(f, grid)
     out.tail_fraction = float(fr.max())
     truncation = float(fr[2])   # relative effect on the fourth moment, at most
-    if error_estimate and grid.nv >= 64:
+    extrapolated = None
+    if extrapolate and ok:
+        from .extrapolation import extrapolate as fit_products
+        from .extrapolation import ladder
+
+        grids, products, fine, all_ok = ladder(grid), [nums], f, True
+        for g in grids[1:]:
+            say(f"the extrapolation: the solve on {g.nv} cells")
+            numc, fine, okc = _companion(params, g, fine, tol)
+            products.append(numc)
+            all_ok &= okc
+        values, errors = fit_products(grids, products)
+        if all_ok:
+            extrapolated = values
+            for key, err in errors.items():
+                if key == "kurtosis":
+                    err += truncation * values[key]
+                setattr(out, f"{key}_error", err)
+        else:
+            warnings.append("a coarse solve of the extrapolation did not converge: the "
+                            "products are the grid's, with no error estimate")
+    elif error_estimate and grid.nv >= 64:
         say(f"the error estimate: the companion on {grid.nv // 2} cells")
-        coarse = VelocityGrid(grid.nv // 2, grid.vmax)
-        eqc = CoolingEquation(params, coarse)
-        # from the fine state's cell pairs (the same range: cells pair exactly), which near
-        # r = 1 converges where a Gaussian start does not; a Gaussian start otherwise
-        start = 0.5 * (f[0::2] + f[1::2]) if grid.nv % 2 == 0 and ok else \
-            eqc.grid.gaussian(1.0, 1.0)
-        fc, okc, _, _, _ = newton_cooling_state(eqc, start, tol)
-        if not okc:
-            fc, okc, _, _, _ = newton_cooling_state(eqc, eqc.grid.gaussian(1.0, 1.0), tol)
-        numc = _state_numbers(eqc, fc)
+        numc, _, okc = _companion(params, VelocityGrid(grid.nv // 2, grid.vmax),
+                                  f if ok else None, tol)
         for key in ("kurtosis", "cooling_rate", "tail_mass_3", "tail_mass_4"):
             err = abs(nums[key] - numc[key])
             if key == "kurtosis":
@@ -599,6 +649,11 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
             setattr(out, f"{key}_error", err if okc else float("nan"))
         if not okc:
             warnings.append("the coarse-grid solve for the error estimate did not converge")
+    if extrapolated is not None:
+        out.extrapolated = True
+        out.cooling_rate = extrapolated["cooling_rate"]
+        out.tail_mass_3, out.tail_mass_4 = extrapolated["tail_mass_3"], \
+            extrapolated["tail_mass_4"]
     if params.kernel == "maxwell":
         out.kurtosis = math.inf
         out.exact = {"cooling_rate": (1.0 - params.r ** 2) / 2.0,
@@ -608,7 +663,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
                         "c^-4 and an infinite kurtosis; kurtosis_grid is the truncated grid "
                         f"value at cmax = {grid.vmax:g} and grows with the range")
     else:
-        out.kurtosis = out.kurtosis_grid
+        out.kurtosis = out.kurtosis_grid if extrapolated is None else extrapolated["kurtosis"]
         if out.tail_fraction > DEFAULT_TAIL_TOL:
             warnings.append(f"{out.tail_fraction:.2g} of the fourth moment lies in the outer "
                             f"band of the range (cmax = {grid.vmax:g}); increase cmax")

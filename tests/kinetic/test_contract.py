@@ -57,7 +57,8 @@ def run_kinetic(argv: list[str], json_out: bool = True):
                  option("--nv", small_nv), option("--vmax", number_text(st.floats(0.5, 20))),
                  option("--tol", number_text(st.sampled_from([0.1, 0.02, 1e-3]))),
                  option("--nv-max", number_text(st.integers(256, 1024))),
-                 option("--residual-tol", number_text(st.sampled_from([1e-10, 1e-6])))))
+                 option("--residual-tol", number_text(st.sampled_from([1e-10, 1e-6]))),
+                 st.sampled_from([[], [], ["--extrapolate"]])))
 def test_steady_contract(opts):
     argv = ["steady", "--json", "--no-plot", "--out", "s.h5"] + [x for o in opts for x in o]
     doc = run_kinetic(argv)

@@ -56,17 +56,89 @@ class Cooling(Group):
                 "d1": seeded(dict(base, dt=c["dt"], cost=cost)),
                 "d2": seeded(dict(base, dt=c["dt"] / 2, cost=2 * cost))}
 
+    def extrapolation_specs(self) -> tuple[list[dict], dict]:
+        c = self.case["extrapolation"]
+        accuracy = [{"kind": "hcs_extrapolation", "r": r, "nv": c["nv"],
+                     "reference_nv": c["reference_nv"], "cost": 8.0} for r in c["r"]]
+        bench = {"kind": "hcs_extrapolation_benchmark", "r": list(c["r"]), "nv": c["nv"],
+                 "repeats": c["repeats"], "target": c["target"], "nv_max": c["nv_max"],
+                 "exclusive": True}
+        return accuracy, bench
+
     def specs(self):
         out = list(self.maxwell_specs())
         for r in self.case["hard_rods"]["r"]:
             out += list(self.rod_specs(r).values())
-        return out
+        accuracy, bench = self.extrapolation_specs()
+        return out + accuracy + [bench]
 
     # rows ----------------------------------------------------------------
     def rows(self, res, figdir):
         rows, figs = self._maxwell_rows(res, figdir)
         r2, f2 = self._rod_rows(res, figdir)
-        return rows + r2, figs + f2
+        return rows + r2 + self._extrapolation_rows(res), figs + f2
+
+    def _extrapolation_rows(self, res):
+        c = self.case["extrapolation"]
+        g = self.name
+        accuracy, bench_spec = self.extrapolation_specs()
+        rows = []
+        for spec in accuracy:
+            r, out = spec["r"], self.get(res, spec)
+            name = f"hard rods r={r:g}: extrapolated HCS (nv = {c['nv']})"
+            if out is None:
+                rows.append(self.failed_row(name, "", spec, res))
+                continue
+            ex = out["extrapolated"]
+            for key, label in (("kurtosis", "kurtosis"), ("cooling_rate", "cooling rate")):
+                ref, spread = out[f"reference_{key}"], out[f"reference_{key}_spread"]
+                rows.append(row(g, f"{name}: {label}", f"{label}, extrapolated in dc", ref,
+                                "the same fit of independent solves on nv = " + ", ".join(
+                                    str(n) for n in out["reference_nv"][:3]),
+                                ex[key], ex[f"{key}_error"], ex[f"{key}_error"] + spread,
+                                "within", f"reported error {ex[f'{key}_error']:.2g}, "
+                                f"reference spread {spread:.2g}; the finest grid's own value "
+                                + (f"{ex['kurtosis_grid']:.7g}" if key == "kurtosis" else
+                                   f"{out[f'reference_{key}_plain'][0]:.7g} (nv = "
+                                   f"{out['reference_nv'][0]})"),
+                                tolerance_parts={"reported_error": ex[f"{key}_error"],
+                                                 "reference_spread": spread}))
+            rel = ex["kurtosis_error"] / ex["kurtosis"]
+            rows.append(row(g, f"{name}: reported kurtosis error", "reported relative error of "
+                            "the kurtosis", c["target"], "the issue's target", rel, None, 0.0,
+                            "below", f"{ex['kurtosis_error']:.2g} on {ex['kurtosis']:.7g}"))
+        b = self.get(res, bench_spec)
+        if b is None:
+            return rows + [self.failed_row("extrapolated HCS wall time", "s", bench_spec, res)]
+        for r in c["r"]:
+            t = b[f"{r:g}"]
+            walls = t["walls"]
+            within = (max(walls) - min(walls)) / (2.0 * t["median"]) if len(walls) > 1 else 0.0
+            sigma = max(within, c["run_to_run"])
+            margin = c["sigmas"] * sigma * c["target_s"]
+            name = f"hard rods r={r:g}: extrapolated HCS (nv = {c['nv']})"
+            rows.append(row(g, f"{name}: wall time", "median wall time of the extrapolated "
+                            "cooling state (s)", c["target_s"], "the issue's target",
+                            t["median"], sigma * t["median"], -margin, "below",
+                            f"{len(walls)} repeats, timed alone: " + ", ".join(
+                                f"{w:.2f}" for w in walls) + f"; spread within the run "
+                            f"{100 * within:.1f} %, run to run {100 * c['run_to_run']:.0f} %; "
+                            f"margin {c['sigmas']:g} sigma = {margin:.3g} s",
+                            tolerance_parts={"spread_sigmas": c["sigmas"],
+                                             "relative_spread": sigma,
+                                             "within_run_spread": within,
+                                             "run_to_run_spread": c["run_to_run"]}))
+            pr = t["present"]
+            rows.append(row(g, f"hard rods r={r:g}: present rule to the same target, over "
+                            "the extrapolation", "wall-time ratio, same run", None, "",
+                            t["present_wall_s"] / t["median"], None, None, "info",
+                            f"the present rule (--tol {c['target']:g}): nv = {pr['nv']}, "
+                            f"{t['present_wall_s']:.2f} s, kurtosis {pr['kurtosis']:.7g} +- "
+                            f"{pr['kurtosis_error']:.2g} (converged: {pr['converged']}); "
+                            f"extrapolated {t['median']:.2f} s, "
+                            f"{t['extrapolated']['kurtosis']:.7g} +- "
+                            f"{t['extrapolated']['kurtosis_error']:.2g}"))
+        return rows
 
     def _maxwell_rows(self, res, figdir):
         m = self.case["maxwell"]
