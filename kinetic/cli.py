@@ -99,10 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="Newton's relative residual target")
     st.add_argument("--nv-max", type=_int, default=4096, help="cost bound for refinement")
     st.add_argument("--extrapolate", action="store_true",
-                    help="--tau inf, hard rods: the products extrapolated in dc from the "
-                    "solves on nv, nv/2, nv/4 and nv/8 cells (nv >= 256), with the error of "
-                    "that extrapolation (e.g. --nv 1600 --extrapolate: the kurtosis to about "
-                    "1e-4 in a second)")
+                    help="the products extrapolated in dv from the solves on nv, nv/2, nv/4 "
+                    "and nv/8 cells (nv >= 512; hard rods), with the error of that "
+                    "extrapolation (e.g. --tau inf --nv 1600 --extrapolate: the cooling "
+                    "state's kurtosis to better than 1e-4 in half a second)")
     st.add_argument("--dim", type=_int, default=1,
                     help="velocity dimensions: 1 (default), or 2 and 3 (an isotropic state "
                     "f(|v|) on a grid of speeds)")
@@ -227,9 +227,6 @@ def _cmd_steady(args: argparse.Namespace) -> int:
                              "(0, inf)")
     if args.tol is not None and not (0 < args.tol < 1):
         raise ParameterError(f"tol = {args.tol!r} is invalid; valid range (0, 1)")
-    if args.extrapolate and not params.free_cooling:
-        raise ParameterError("--extrapolate is for the cooling state (--tau inf) so far; the "
-                             "driven state's error estimate is its Richardson estimate")
     if params.free_cooling:
         from .homogeneous.cooling import scaled_grid
 
@@ -254,7 +251,8 @@ def _cmd_steady(args: argparse.Namespace) -> int:
     else:
         result, caught = recording_warnings(
             steady_state, params, None if args.nv is None and args.vmax is None else grid,
-            tol=args.residual_tol, target=args.tol, nv_max=args.nv_max)
+            tol=args.residual_tol, target=args.tol, nv_max=args.nv_max,
+            extrapolate=args.extrapolate)
         x, values = result.grid.v, result.P
     _report_warnings(caught + list(result.warnings))
     if params.free_cooling:
@@ -283,6 +281,9 @@ def _cmd_steady(args: argparse.Namespace) -> int:
         else:
             print(f"steady state ({result.method}, {result.iterations} iterations, "
                   f"residual {result.residual:.2e}, {result.wall_s * 1e3:.1f} ms)")
+            if result.extrapolated:
+                print(f"  T and the kurtosis extrapolated in dv from nv = {result.grid.nv} and "
+                      "its halvings; the errors are the extrapolation's one rung coarser")
             keys = ("temperature", "temperature_error", "kurtosis", "kurtosis_error",
                     "dissipation", "energy_balance_residual", "leakage")
         for k in keys:

@@ -10,9 +10,14 @@ cells, gives
     error = |X*(nv, nv/2, nv/4) - X*(nv/2, nv/4, nv/8)|,
 
 the error being the change of the extrapolation when the ladder is one rung coarser: an upper
-bound as long as the coarser extrapolation is the worse one (measured 5-250x above the true
-error of X*, r = 0.1 ... 0.9). The state itself (its f, positive and conservative) is the
-finest grid's; only the scalar products are extrapolated.
+bound as long as the coarser extrapolation is the worse one (measured 4-700x above the true
+error of X* for the cooling state from nv = 512 to 1600, r = 0.1 ... 0.9, and 7-14x for the
+driven state from nv = 512). The coarsest rung has at least 64 cells: with 32 (the driven
+state from nv = 256) the estimate fell 5x below the true error of the kurtosis at r = 0.2,
+tau = 100. The state itself (its P or f, positive and conservative) is the finest grid's;
+only the scalar products are extrapolated. A rung whose solve does not converge (the cooling
+state's wide range on 64 cells: dc = 0.8 at r = 0.1) leaves the grid's products, with a
+warning and no error estimate: take nv >= 1600 there.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from ..params import ParameterError
 #: the grids of one ladder: nv, nv/2, nv/4, nv/8 (the same range)
 RUNGS = 4
 #: the coarsest rung has at least this many cells (nv >= 8 times it)
-MIN_RUNG_NV = 32
+MIN_RUNG_NV = 64
 
 
 def ladder(grid: VelocityGrid) -> list[VelocityGrid]:

@@ -78,6 +78,9 @@ class SteadyStateResult:
     temperature_error: float = float("nan")
     kurtosis_error: float = float("nan")
     error_target: float = float("nan")
+    extrapolated: bool = False
+    temperature_grid: float = float("nan")      # the grid's own values (extrapolated: the
+    kurtosis_grid: float = float("nan")         # finest grid's)
     message: str = ""
     history: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
@@ -100,7 +103,9 @@ class SteadyStateResult:
             "iterations": self.iterations, "method": self.method,
             "nv": self.grid.nv, "vmax": self.grid.vmax, "dv": self.grid.dv,
             "leakage": self.leakage, "tail_fraction": self.tail_fraction,
-            "error_target": self.error_target, "wall_s": self.wall_s,
+            "error_target": self.error_target, "extrapolated": self.extrapolated,
+            "temperature_grid": self.temperature_grid, "kurtosis_grid": self.kurtosis_grid,
+            "wall_s": self.wall_s,
             "message": self.message, "warnings": list(self.warnings),
             **{k: v for k, v in self.params.to_dict().items()},
         }
@@ -110,8 +115,8 @@ def _fill(result: SteadyStateResult, eq: HomogeneousFPB) -> SteadyStateResult:
     P, v = result.P, eq.grid.v
     m = moments(P, v)
     W = eq.collision.dissipation(P) / m.density
-    result.temperature = m.temperature
-    result.kurtosis = m.kurtosis
+    result.temperature = result.temperature_grid = m.temperature
+    result.kurtosis = result.kurtosis_grid = m.kurtosis
     result.density = m.density
     result.momentum = m.density * m.velocity
     result.dissipation = W
@@ -188,7 +193,7 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
                  tol: float = 1e-10, initial: np.ndarray | None = None,
                  max_iter: int = 40, fallback: bool = True, error_estimate: bool = True,
                  target: float | None = None, nv_max: int = 4096,
-                 tail_tol: float = 1e-6) -> SteadyStateResult:
+                 tail_tol: float = 1e-6, extrapolate: bool = False) -> SteadyStateResult:
     """Steady state of dP/dt = (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2 + Q(P, P) at density n.
 
     Newton from a Gaussian at the expected granular temperature (or ``initial``) to a relative
@@ -199,16 +204,28 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
     ``target``: refine (double nv) until the relative errors of T and the kurtosis are below
     it, within ``nv_max`` and the machine's memory. With the default grid, a range whose outer
     tenth holds more than ``tail_tol`` of the fourth moment is extended first (x1.5).
+    ``extrapolate``: T and the kurtosis extrapolated in dv from the solves on nv, nv/2, nv/4
+    (the fit X* + a dv^2 + b dv^3, :mod:`kinetic.homogeneous.extrapolation`), their errors the
+    change of that fit one rung coarser (nv/8) plus the truncation; ``P`` and the energy
+    balance are the finest grid's, ``temperature_grid`` and ``kurtosis_grid`` its own values.
     """
     if params.free_cooling:
         raise ParameterError("tau = inf has no steady state; solve the cooling state "
                              "(kinetic.homogeneous.cooling.cooling_state) or run free cooling")
+    if extrapolate and params.kernel == "maxwell":
+        raise ParameterError("extrapolation is for hard rods (the Maxwell kernel's "
+                             "unresolved-pair error is of order dv^3, outside its model)")
     if target is not None and not (0 < target < 1):
         raise ParameterError(f"target = {target!r} is invalid; valid range (0, 1)")
     wall0 = time.perf_counter()
     default_grid = grid is None
     grid = grid if grid is not None else VelocityGrid.for_parameters(params)
     check_memory(grid.nv)
+    if extrapolate:
+        from .extrapolation import ladder
+
+        ladder(grid)                                # refuses a grid too coarse, up front
+        error_estimate = True
     notes: list[str] = []
     refined: list[str] = []
     while True:
@@ -224,7 +241,10 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
         grid = wider
         initial = None
     while error_estimate:
-        _estimate_errors(result, params, tol, max_iter, fallback)
+        if extrapolate:
+            _extrapolate(result, params, tol, max_iter, fallback)
+        else:
+            _estimate_errors(result, params, tol, max_iter, fallback)
         if target is None:
             break
         result.error_target = target
@@ -271,3 +291,30 @@ def _estimate_errors(result: SteadyStateResult, params: Parameters, tol: float,
     result.temperature_error = abs(result.temperature - coarse.temperature) + \
         trunc * result.temperature
     result.kurtosis_error = abs(result.kurtosis - coarse.kurtosis) + trunc * result.kurtosis
+
+
+def _extrapolate(result: SteadyStateResult, params: Parameters, tol: float, max_iter: int,
+                 fallback: bool) -> None:
+    """T and the kurtosis extrapolated from the ladder of ``result.grid`` (see
+    :func:`steady_state`), with their errors; unchanged, with a warning, if a coarse solve
+    fails."""
+    from .extrapolation import extrapolate, ladder
+
+    if not result.converged:
+        return
+    grids = ladder(result.grid)
+    products = [{"temperature": result.temperature, "kurtosis": result.kurtosis}]
+    for g in grids[1:]:
+        coarse = _solve(params, g, tol, None, max_iter, fallback)
+        if not coarse.converged:
+            result.warnings.append(f"the extrapolation's solve on nv = {g.nv} did not "
+                                   "converge: T and the kurtosis are the grid's, with no error "
+                                   "estimate")
+            return
+        products.append({"temperature": coarse.temperature, "kurtosis": coarse.kurtosis})
+    values, errors = extrapolate(grids, products)
+    trunc = result.tail_fraction
+    result.extrapolated = True
+    result.temperature, result.kurtosis = values["temperature"], values["kurtosis"]
+    result.temperature_error = errors["temperature"] + trunc * result.temperature
+    result.kurtosis_error = errors["kurtosis"] + trunc * result.kurtosis

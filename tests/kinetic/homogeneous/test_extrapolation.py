@@ -1,7 +1,8 @@
-"""Extrapolation in dc of the cooling state's products (kinetic.homogeneous.extrapolation):
-the fit is exact on its model, the state itself is the finest grid's, the extrapolation on
-nv = 1600 beats the plain grid of twice the cells against a finer extrapolation and its error
-covers that, and what it cannot do is refused in one line."""
+"""Extrapolation in dv of the cooling and driven states' products
+(kinetic.homogeneous.extrapolation): the fit is exact on its model, the state itself is the
+finest grid's, the cooling state's extrapolation on nv = 1600 beats the plain grid of twice the
+cells against a finer extrapolation and its error covers that, the driven state's too against
+independent grids, and what it cannot do is refused in one line."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import pytest
 from kinetic import ParameterError, Parameters, VelocityGrid
 from kinetic.homogeneous.cooling import cooling_state, scaled_grid
 from kinetic.homogeneous.extrapolation import extrapolate, fit, ladder
+from kinetic.homogeneous.steady import steady_state
 
 
 def test_fit_is_exact_on_its_model():
@@ -63,7 +65,31 @@ def test_extrapolation_beats_twice_the_cells_and_its_error_covers_it(r05):
 
 def test_refusals():
     p = Parameters(r=0.5, tau=math.inf)
-    with pytest.raises(ParameterError, match="nv >= 256"):
-        cooling_state(p, VelocityGrid(128, 20.0), extrapolate=True)
+    with pytest.raises(ParameterError, match="nv >= 512"):
+        cooling_state(p, VelocityGrid(256, 20.0), extrapolate=True)
     with pytest.raises(ParameterError, match="hard rods"):
         cooling_state(Parameters(r=0.5, tau=math.inf, kernel="maxwell"), extrapolate=True)
+    with pytest.raises(ParameterError, match="nv >= 512"):
+        steady_state(Parameters(), extrapolate=True)           # the default grid: 256 cells
+    with pytest.raises(ParameterError, match="hard rods"):
+        steady_state(Parameters(kernel="maxwell"), VelocityGrid(512, 3.0), extrapolate=True)
+
+
+def test_driven_state_at_the_papers_parameters():
+    """r = 0.7, tau = 100 from nv = 512: T and the kurtosis against the same fit through
+    independent solves on 1536, 768, 384 cells (no grid in common) within the reported error,
+    which is at least 50 times below the plain grid's estimate for the kurtosis; P is the plain
+    grid's."""
+    p = Parameters(r=0.7, tau=100.0)
+    vmax = VelocityGrid.for_parameters(p).vmax
+    ex = steady_state(p, VelocityGrid(512, vmax), extrapolate=True)
+    plain = steady_state(p, VelocityGrid(512, vmax))
+    np.testing.assert_array_equal(ex.P, plain.P)
+    assert ex.extrapolated and ex.kurtosis_grid == plain.kurtosis
+    ref = [steady_state(p, VelocityGrid(nv, vmax), error_estimate=False)
+           for nv in (1536, 768, 384)]
+    dv = np.array([s.grid.dv for s in ref])
+    for key in ("temperature", "kurtosis"):
+        reference = fit(dv, np.array([getattr(s, key) for s in ref]))
+        assert abs(getattr(ex, key) - reference) <= getattr(ex, key + "_error"), key
+    assert ex.kurtosis_error < plain.kurtosis_error / 50
