@@ -4,6 +4,10 @@
 figures into ``docs/_data/report/``, records the commit that built it (from the summary, not
 the checkout ``store`` runs in) and writes its runtimes to ``validation/runtimes.json`` (what
 ``python -m validation --help`` quotes);
+``python docs/_ext/results.py piece REPORT_DIR`` keeps a piece of a report (built with
+``python -m validation --only``) in ``docs/_data/pieces/MODE-FINGERPRINT/``, so that pieces
+built on different days or machines can be merged (``python -m validation merge``) and stored;
+the validation page says which groups of the full report are stored for which code;
 ``docs/conf.py`` calls :func:`write` before each build, which renders ``validation.md`` (every
 group's rows and figures) and ``benchmarks.md`` (the performance group's rows) from that copy.
 No number on either page is typed by hand: a rerun of the report and ``store`` regenerate
@@ -20,6 +24,7 @@ import sys
 from pathlib import Path
 
 DATA = Path(__file__).resolve().parent.parent / "_data" / "report"
+PIECES = Path(__file__).resolve().parent.parent / "_data" / "pieces"
 RUNTIMES = Path(__file__).resolve().parents[2] / "validation" / "runtimes.json"
 
 
@@ -68,6 +73,67 @@ def store(report: str | Path, dest: Path = DATA, runtimes: Path = RUNTIMES) -> P
     (dest / "summary.json").write_text(json.dumps(summary, indent=1))
     record_runtimes(summary, runtimes)
     return dest
+
+
+def store_piece(report: str | Path, dest: Path = PIECES) -> Path:
+    """Keep a piece of a report (its summary and figures) in ``dest/MODE-FINGERPRINT/GROUPS``,
+    where the pieces of one code and mode gather for a later merge. A stored piece with one
+    of its groups, of the same code and mode, is replaced (merge refuses a group twice)."""
+    report = Path(report)
+    summary = json.loads((report / "summary.json").read_text())
+    summary["figures"] = figures_of(report)
+    home = dest / f"{summary['mode']}-{summary['report_fingerprint']}"
+    for old in (home.glob("*/summary.json") if home.is_dir() else []):
+        if set(json.loads(old.read_text())["groups"]) & set(summary["groups"]):
+            shutil.rmtree(old.parent)
+    target = home / "+".join(summary["groups"])
+    (target / "figures").mkdir(parents=True)
+    for files in summary["figures"].values():
+        for f in files:
+            shutil.copy2(report / "figures" / f, target / "figures" / f)
+    (target / "summary.json").write_text(json.dumps(summary, indent=1))
+    return target
+
+
+def stored_pieces(dest: Path = PIECES, mode: str = "full") -> dict[str, dict]:
+    """Per report fingerprint, the stored pieces of ``mode``: {"groups": [...], "runs",
+    "runtime_s", "commits": [...], "dirs": [...]}."""
+    out: dict[str, dict] = {}
+    for path in sorted(dest.glob(f"{mode}-*/*/summary.json")) if dest.is_dir() else []:
+        s = json.loads(path.read_text())
+        e = out.setdefault(s["report_fingerprint"], {"groups": [], "runs": 0, "runtime_s": 0.0,
+                                                      "commits": [], "dirs": []})
+        e["groups"] += s["groups"]
+        e["runs"] += s["runs"]
+        e["runtime_s"] += s["runtime_s"]
+        e["dirs"].append(str(path.parent))
+        c = commit_text(s.get("commit"))
+        if c not in e["commits"]:
+            e["commits"].append(c)
+    return out
+
+
+def pieces_status(summary: dict, dest: Path = PIECES) -> list[str]:
+    """The validation page's line on the full report's stored pieces, when the page shows a
+    quick report: which groups are stored, for which code, and which are missing."""
+    if summary["mode"] == "full":
+        return []
+    stored = stored_pieces(dest)
+    if not stored:
+        return ["- **Full report**: not built for this code (no stored piece).", ""]
+    lines = []
+    for fp, e in stored.items():
+        missing = [g for g in summary["groups"] if g not in e["groups"]]
+        same = fp == summary.get("report_fingerprint")
+        lines.append(
+            f"- **Full report in pieces**, report fingerprint `{fp}` ("
+            + ("the code of this report" if same else "other code than this report's")
+            + f"; commit {', '.join(e['commits'])}): {len(e['groups'])} of "
+            f"{len(summary['groups'])} groups stored ({e['runs']} runs, "
+            f"{e['runtime_s'] / 60:.0f} min): {', '.join(e['groups'])}; "
+            + (f"not yet built: {', '.join(missing)}." if missing else
+               "every group built: merge and store them."))
+    return lines + [""]
 
 
 def commit_text(commit: dict | None) -> str:
@@ -191,6 +257,7 @@ def validation_page(summary: dict, figures: dict[str, list[str]]) -> str:
              "recomputed from the row by the test suite. How to run the report, and what "
              "each group checks: [the validation report](guide/validation.md).", ""]
     lines += _header(summary)
+    lines += pieces_status(summary)
     lines += known_failures(summary)
     lines += ["**Reading a row.** `within`: \\|measured - reference\\| <= tolerance; `above`: "
               "measured - reference >= tolerance; `below`: reference - measured >= tolerance "
@@ -285,6 +352,6 @@ def write(docs: Path, data: Path = DATA) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3 or sys.argv[1] != "store":
-        sys.exit("usage: python docs/_ext/results.py store REPORT_DIR")
-    print(store(sys.argv[2]))
+    if len(sys.argv) != 3 or sys.argv[1] not in ("store", "piece"):
+        sys.exit("usage: python docs/_ext/results.py store|piece REPORT_DIR")
+    print((store if sys.argv[1] == "store" else store_piece)(sys.argv[2]))

@@ -133,3 +133,41 @@ def test_store_records_the_commit_that_built_the_report(tmp_path):
     assert json.loads((tmp_path / "data" / "summary.json").read_text())["provenance"][
         "commit"] == "7654321 (with uncommitted changes)"
     assert json.loads(runtimes.read_text())["quick"]["commit"] == "1234567"   # not rewritten
+
+
+def test_pieces_kept_in_the_docs_merge_and_say_what_is_missing(tmp_path):
+    """``results.py piece`` keeps pieces per mode and fingerprint; a piece of a group already
+    kept replaces the old one; the page lists the stored and the missing groups; the kept
+    pieces merge into a report."""
+    import importlib.util
+
+    import pytest
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "_ext" / "results.py"
+    if not path.exists():
+        pytest.skip("docs/_ext is not in this tree")
+    spec = importlib.util.spec_from_file_location("results_pieces_under_test", path)
+    results = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(results)
+    dest = tmp_path / "pieces"
+    a = piece(tmp_path / "a", ["walls", "paper_d2"], ["pass"], mode="full")
+    b = piece(tmp_path / "b", ["kinetic_cooling"], ["fail"], mode="full")
+    other = piece(tmp_path / "o", ["walls"], ["pass"], mode="full", fingerprint="abc-9")
+    for p in (a, b, other):
+        results.store_piece(p, dest)
+    again = piece(tmp_path / "a2", ["walls"], ["info"], mode="full")
+    kept = results.store_piece(again, dest)
+    stored = results.stored_pieces(dest)
+    assert set(stored) == {"abc-1", "abc-9"}
+    assert sorted(stored["abc-1"]["groups"]) == ["kinetic_cooling", "walls"]  # paper_d2 went
+    assert (kept / "figures" / "walls.png").exists()
+    quick = {"mode": "quick", "report_fingerprint": "abc-1",
+             "groups": ["walls", "kinetic_cooling", "paper_d2"]}
+    text = "\n".join(results.pieces_status(quick, dest))
+    assert "2 of 3 groups stored" in text and "not yet built: paper_d2" in text
+    assert "the code of this report" in text and "other code" in text
+    assert results.pieces_status({**quick, "mode": "full"}, dest) == []
+    assert main(["merge", *stored["abc-1"]["dirs"], "--out", str(tmp_path / "m")]) == 0
+    merged = json.loads((tmp_path / "m" / "summary.json").read_text())
+    assert merged["counts"]["fail"] == 1 and merged["counts"]["info"] == 1
+    assert "not built for this code" in results.pieces_status(quick, tmp_path / "none")[0]
