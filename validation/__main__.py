@@ -222,6 +222,8 @@ def runtime_text(path: Path = RUNTIMES) -> str:
             lines.append(f"  {mode}: not measured yet")
             continue
         part = " (in pieces)" if m.get("pieces", 1) > 1 else ""
+        if m.get("runs_reused"):
+            part += f" ({m['runs_reused']} runs read back from an earlier build, not in it)"
         lines.append(f"  {mode}: {m['runs']} runs, {m['runtime_s'] / 60:.0f} min{part} on "
                      f"{m['cores']} cores ({m['cpu']}), commit {m['commit']}; "
                      f"{m['run_s'] / 3600:.1f} worker hours")

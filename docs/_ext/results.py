@@ -144,12 +144,15 @@ def commit_text(commit: dict | None) -> str:
 
 
 def record_runtimes(summary: dict, path: Path = RUNTIMES) -> None:
-    """Write the report's measured runtime (per mode) into ``path``; not for a report that
-    read runs back from an earlier build (its wall time is not the report's)."""
-    if summary.get("runs_reused"):
-        print(f"results: {summary['runs_reused']} of the report's runs were read back from an "
-              f"earlier build, so its runtime is not recorded in {path}", file=sys.stderr)
-        return
+    """Write the report's measured runtime (per mode) into ``path``. The worker seconds are
+    every run's own (stored with the run); a report that read runs back from an earlier build
+    (a piece resumed on another day, say) records how many, since its wall time covers only
+    the runs made in it."""
+    reused = summary.get("runs_reused", 0)
+    if reused:
+        print(f"results: {reused} of the report's {summary['runs']} runs were read back from "
+              f"an earlier build: the wall time in {path} covers the other runs, the worker "
+              "seconds all of them", file=sys.stderr)
     data = json.loads(path.read_text()) if path.exists() else {}
     costs = summary.get("group_costs", {})
     data[summary["mode"]] = {
@@ -157,7 +160,7 @@ def record_runtimes(summary: dict, path: Path = RUNTIMES) -> None:
         "run_s": round(sum(c["run_s"] for c in costs.values()), 1),
         "cores": summary["machine"].get("cpus"), "cpu": summary["machine"].get("cpu"),
         "commit": commit_text(summary.get("commit")),
-        "pieces": len(summary.get("pieces", [None])),
+        "pieces": len(summary.get("pieces", [None])), "runs_reused": reused,
         "groups": {g: round(c["run_s"], 1) for g, c in costs.items()}}
     path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 

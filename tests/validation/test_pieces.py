@@ -107,7 +107,7 @@ def test_help_quotes_the_measured_runtimes(tmp_path):
 
 def test_store_records_the_commit_that_built_the_report(tmp_path):
     """``docs/_ext/results.py store`` takes the commit from the summary (the checkout it runs
-    in may be another), and writes the runtimes --help quotes, unless runs were read back."""
+    in may be another), and writes the runtimes --help quotes, with the runs read back."""
     import importlib.util
 
     path = Path(__file__).resolve().parents[2] / "docs" / "_ext" / "results.py"
@@ -132,7 +132,10 @@ def test_store_records_the_commit_that_built_the_report(tmp_path):
     results.store(rep, tmp_path / "data", runtimes)
     assert json.loads((tmp_path / "data" / "summary.json").read_text())["provenance"][
         "commit"] == "7654321 (with uncommitted changes)"
-    assert json.loads(runtimes.read_text())["quick"]["commit"] == "1234567"   # not rewritten
+    # runs read back: recorded, with how many (the wall time covers only the others)
+    data = json.loads(runtimes.read_text())["quick"]
+    assert data["commit"] == "7654321 (with uncommitted changes)" and data["runs_reused"] == 1
+    assert "1 runs read back from an earlier build" in runtime_text(runtimes)
 
 
 def test_pieces_kept_in_the_docs_merge_and_say_what_is_missing(tmp_path):
