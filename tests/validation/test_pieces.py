@@ -14,6 +14,21 @@ from validation.pieces import report_fingerprint, source_commit
 ORDER = [g.name for g in GROUPS]
 
 
+def docs_results():
+    """docs/_ext/results.py as a module (skipped where the tree has no docs/_ext)."""
+    import importlib.util
+
+    import pytest
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "_ext" / "results.py"
+    if not path.exists():
+        pytest.skip("docs/_ext is not in this tree")
+    spec = importlib.util.spec_from_file_location("results_under_test", path)
+    results = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(results)
+    return results
+
+
 def piece(path: Path, groups: list[str], verdicts: list[str], code="abc",
           fingerprint="abc-1", mode="quick", figure=True) -> Path:
     (path / "figures").mkdir(parents=True)
@@ -108,16 +123,7 @@ def test_help_quotes_the_measured_runtimes(tmp_path):
 def test_store_records_the_commit_that_built_the_report(tmp_path):
     """``docs/_ext/results.py store`` takes the commit from the summary (the checkout it runs
     in may be another), and writes the runtimes --help quotes, with the runs read back."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[2] / "docs" / "_ext" / "results.py"
-    if not path.exists():
-        import pytest
-
-        pytest.skip("docs/_ext is not in this tree")
-    spec = importlib.util.spec_from_file_location("results_under_test", path)
-    results = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(results)
+    results = docs_results()
     rep = piece(tmp_path / "rep", ["walls"], ["pass"])
     runtimes = tmp_path / "runtimes.json"
     results.store(rep, tmp_path / "data", runtimes)
@@ -142,16 +148,7 @@ def test_pieces_kept_in_the_docs_merge_and_say_what_is_missing(tmp_path):
     """``results.py piece`` keeps pieces per mode and fingerprint; a piece of a group already
     kept replaces the old one; the page lists the stored and the missing groups; the kept
     pieces merge into a report."""
-    import importlib.util
-
-    import pytest
-
-    path = Path(__file__).resolve().parents[2] / "docs" / "_ext" / "results.py"
-    if not path.exists():
-        pytest.skip("docs/_ext is not in this tree")
-    spec = importlib.util.spec_from_file_location("results_pieces_under_test", path)
-    results = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(results)
+    results = docs_results()
     dest = tmp_path / "pieces"
     a = piece(tmp_path / "a", ["walls", "paper_d2"], ["pass"], mode="full")
     b = piece(tmp_path / "b", ["kinetic_cooling"], ["fail"], mode="full")
