@@ -332,8 +332,7 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
     # the grid errors of the responses: the same on the grid of twice the spacing
     companion = None
     if args.times is not None and grid.nv >= 64:
-        companion = hcs_operator(params, VelocityGrid(grid.nv // 2 + grid.nv // 2 % 2,
-                                                      grid.vmax))
+        companion = hcs_operator(params, grid.with_cells(grid.nv // 2 + grid.nv // 2 % 2))
     eigenvalues, labels, responses, response_errors = [], [], [], []
     for k in args.k:
         lin = LinearizedFPB(params, k, steady=op)

@@ -1,8 +1,16 @@
-"""Uniform, symmetric velocity grid (finite volumes).
+"""Uniform, symmetric velocity grid, with the order of the velocity discretisation on it.
 
-Cell k has centre ``v_k = -vmax + (k + 1/2) dv`` and width ``dv = 2 vmax / nv``; ``P_k`` is the
-cell average of P, so ``n = sum_k P_k dv``. Fluxes live on the nv - 1 interior faces
-``v_{k+1/2}``; the two outer faces carry zero flux.
+Cell k has centre ``v_k = -vmax + (k + 1/2) dv`` and width ``dv = 2 vmax / nv``, and
+``n = sum_k P_k dv``. Fluxes live on the nv - 1 interior faces ``v_{k+1/2}``; the two outer
+faces carry zero flux. ``order`` selects the discretisation of the operators in v:
+
+* ``order = 2`` (the default): the energy-exact two-point pair rule, the exponentially fitted
+  bath and the kappa-scheme dilation, all second order and positive (``P_k`` read as cell
+  averages or centre values alike at this order);
+* ``order = 4``: the cubic pair rule (:func:`kinetic.kernels.collision.placement_tables`), the
+  fourth-order bath (:func:`kinetic.kernels.bath.bath_bands`) and dilation, all for centre
+  values ``P_k = P(v_k)`` (the midpoint sums of the moments are then spectrally accurate);
+  exactly conservative, not guaranteed positive.
 """
 
 from __future__ import annotations
@@ -16,6 +24,8 @@ import numpy as np
 from .params import ParameterError, Parameters
 
 MIN_NV = 16
+#: the orders of the velocity discretisation
+ORDERS = (2, 4)
 #: the largest grid: a dense steady solve at 2^20 cells would need 8 TiB
 MAX_NV = 2 ** 20
 #: velocity ranges: the thermal speeds of the representable temperatures (1e-30 to 1e30, see
@@ -41,10 +51,12 @@ DEFAULT_NV = {"hard-rods": 256, "maxwell": 512}
 
 @dataclass(frozen=True)
 class VelocityGrid:
-    """A uniform velocity grid of ``nv`` cells on ``[-vmax, vmax]``."""
+    """A uniform velocity grid of ``nv`` cells on ``[-vmax, vmax]``, with the ``order`` (2 or
+    4) of the velocity discretisation of the operators built on it (module docstring)."""
 
     nv: int
     vmax: float
+    order: int = 2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nv", checked_count("nv", self.nv, MIN_NV, MAX_NV))
@@ -56,10 +68,18 @@ class VelocityGrid:
             raise ParameterError(f"vmax = {self.vmax!r} is invalid; valid range "
                                  f"[{VMAX_MIN:g}, {VMAX_MAX:g}]")
         object.__setattr__(self, "vmax", vmax)
+        if self.order not in ORDERS or isinstance(self.order, (bool, np.bool_)):
+            raise ParameterError(f"order = {self.order!r} is invalid; valid: 2 or 4 (the order "
+                                 "of the velocity discretisation)")
+        object.__setattr__(self, "order", int(self.order))
+
+    def with_cells(self, nv: int, vmax: float | None = None) -> VelocityGrid:
+        """The grid of ``nv`` cells on ``vmax`` (default the same range), of the same order."""
+        return VelocityGrid(nv, self.vmax if vmax is None else vmax, self.order)
 
     @classmethod
     def for_parameters(cls, params: Parameters, nv: int | None = None,
-                       vmax: float | None = None) -> VelocityGrid:
+                       vmax: float | None = None, order: int = 2) -> VelocityGrid:
         """The default grid for ``params``: the range follows the expected granular
         temperature and tails (:meth:`Parameters.expected_vmax`), not only T_F."""
         if vmax is None:
@@ -70,7 +90,7 @@ class VelocityGrid:
                     f"{params.expected_temperature():.3g} and a velocity range {vmax:.3g} "
                     f"outside [{VMAX_MIN:g}, {VMAX_MAX:g}]: tau, T_F, density and lambda "
                     "are each valid, not together")
-        return cls(DEFAULT_NV[params.kernel] if nv is None else nv, vmax)
+        return cls(DEFAULT_NV[params.kernel] if nv is None else nv, vmax, order)
 
     @property
     def dv(self) -> float:
@@ -98,7 +118,7 @@ class VelocityGrid:
         return float(np.max(edge / P.sum(axis=-1)))
 
     def to_dict(self) -> dict:
-        return {"nv": self.nv, "vmax": self.vmax, "dv": self.dv}
+        return {"nv": self.nv, "vmax": self.vmax, "dv": self.dv, "order": self.order}
 
 
 #: Newton's dense Jacobian, its LU and the fallback's exponentials need about this many
@@ -137,7 +157,7 @@ def refinement(grid: VelocityGrid, rel: float, target: float, nv_max: int
                ) -> tuple[VelocityGrid | None, str]:
     """The grid of half the spacing (same range) for an error target that ``grid`` misses,
     with the note that says so; or None and why not (beyond ``nv_max`` or the memory)."""
-    finer = VelocityGrid(2 * grid.nv, grid.vmax) if 2 * grid.nv <= MAX_NV else None
+    finer = grid.with_cells(2 * grid.nv) if 2 * grid.nv <= MAX_NV else None
     if finer is None or finer.nv > nv_max or \
             memory_needed(finer.nv) > 0.8 * available_memory():
         return None, (f"the error target {target:g} is not met: estimated relative error "

@@ -24,7 +24,9 @@ def _rows(P: np.ndarray) -> tuple[np.ndarray, bool]:
 
 class CollisionOperator:
     """The inelastic collision integral Q(P, P) of eq. (6) of the paper, energy-exact
-    discretisation (see :mod:`kinetic.kernels.collision`).
+    discretisation (see :mod:`kinetic.kernels.collision`) of the grid's order: the two-point
+    pair rule (order 2) or the cubic one (order 4, :func:`~kinetic.kernels.collision.
+    placement_tables`).
 
     Parameters
     ----------
@@ -37,17 +39,19 @@ class CollisionOperator:
         self.params = params
         self.grid = grid
         self.kernel_code = coll.KERNEL_CODES[params.kernel]
-        (self.active, self.hi_offset, self.hi_weight,
-         self.lo_offset, self.lo_weight) = coll.redistribution_tables(grid.nv, params.r)
-        self.unresolved_excess = coll.unresolved_excess(grid.nv, params.r)
+        (self.active, self.hi_base, self.hi_weight,
+         self.lo_base, self.lo_weight) = coll.placement_tables(grid.nv, params.r, grid.order)
+        # order 4 resolves every pair's energy: nothing is left undissipated
+        self.unresolved_excess = coll.unresolved_excess(grid.nv, params.r) if grid.order == 2 \
+            else np.zeros(grid.nv)
         self.rate = coll.pair_rates(grid.nv, grid.dv, params.Lambda, params.kernel)
-        self._tables = (self.rate, self.active, self.hi_offset, self.hi_weight,
-                        self.lo_offset, self.lo_weight)
+        self._tables = (self.rate, self.active, self.hi_base, self.hi_weight,
+                        self.lo_base, self.lo_weight)
         self._apply = coll.collision_rows_parallel if parallel else coll.collision_rows
 
     @property
     def tables(self) -> tuple[np.ndarray, ...]:
-        """(rate, active, hi_offset, hi_weight, lo_offset, lo_weight), for the kernels."""
+        """(rate, active, hi_base, hi_weight, lo_base, lo_weight), for the kernels."""
         return self._tables
 
     def __call__(self, P: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -121,8 +125,9 @@ class CollisionOperator:
 
 
 class BathOperator:
-    """The Fokker-Planck bath (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2, exponentially fitted
-    flux form with zero flux at the grid edges (see :mod:`kinetic.kernels.bath`).
+    """The Fokker-Planck bath (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2 in flux form with zero flux
+    at the grid edges, exponentially fitted (order 2) or fourth order (order 4), by the grid's
+    order (see :mod:`kinetic.kernels.bath`).
 
     Linear: it is applied implicitly (exactly, via its matrix exponential) by the solvers.
     """
@@ -130,8 +135,7 @@ class BathOperator:
     def __init__(self, params: Parameters, grid: VelocityGrid):
         self.params = params
         self.grid = grid
-        self.lower, self.diag, self.upper = bath_kernels.bath_coefficients(
-            grid.v, params.T_F, params.tau)
+        self.bands = bath_kernels.bath_bands(grid.v, params.T_F, params.tau, grid.order)
 
     @property
     def is_zero(self) -> bool:
@@ -140,16 +144,21 @@ class BathOperator:
     def __call__(self, P: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         rows, single = _rows(P)
         res = np.empty_like(rows) if out is None else out.reshape(rows.shape)
-        bath_kernels.bath_rows(rows, self.lower, self.diag, self.upper, res)
+        bath_kernels.bath_band_rows(rows, self.bands, res)
         return res[0] if single else res
 
+    @property
+    def diag(self) -> np.ndarray:
+        """The diagonal of the operator."""
+        return self.bands[self.bands.shape[0] // 2]
+
     def matrix(self) -> sparse.csr_matrix:
-        return sparse.diags([self.lower[1:], self.diag, self.upper[:-1]], [-1, 0, 1],
-                            format="csr")
+        return bath_kernels.band_matrix(self.bands)
 
     def dense(self) -> np.ndarray:
         return self.matrix().toarray()
 
     def steady_state(self, density: float) -> np.ndarray:
-        """The exact discrete null vector: the sampled Gaussian at T_F."""
+        """The sampled Gaussian at T_F: the exact discrete null vector at order 2, to O(dv^4)
+        at order 4."""
         return self.grid.gaussian(density, self.params.T_F)

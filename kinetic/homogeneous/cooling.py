@@ -159,15 +159,15 @@ def highest_resolved_r(params: Parameters) -> float:
 
 
 def scaled_grid(params: Parameters, nv: int | None = None, cmax: float | None = None,
-                dc: float | None = None) -> VelocityGrid:
+                dc: float | None = None, order: int = 2) -> VelocityGrid:
     """The default grid in c = (v - u)/v0: spacing ``dc`` (default :func:`default_dc`), range
-    :func:`default_cmax`; nv even."""
+    :func:`default_cmax`; nv even; of the velocity discretisation's ``order``."""
     dc = default_dc(params) if dc is None else dc
     cmax = default_cmax(params) if cmax is None else cmax
     if nv is None:
         VelocityGrid(MIN_NV, cmax)            # checks cmax (a finite range) before it is used
         nv = 2 * math.ceil(cmax / dc)
-    return VelocityGrid(int(nv), float(cmax))
+    return VelocityGrid(int(nv), float(cmax), order)
 
 
 def tail_fractions(f: np.ndarray, grid: VelocityGrid, band: float = TAIL_BAND) -> np.ndarray:
@@ -202,7 +202,7 @@ class CoolingEquation:
     def set_dilation(self, f: np.ndarray | None) -> None:
         """Build A for the state f (faces where f is not smooth take the upwind value; see
         :mod:`kinetic.kernels.dilation`) and its energy functional w = A^T c^2 dc."""
-        self.A = dilation_matrix(self.grid.nv, self.grid.vmax, f)
+        self.A = dilation_matrix(self.grid.nv, self.grid.vmax, f, self.grid.order)
         self.w = self.A.T @ self.c2            # c2 . (A f) = w . f
 
     # ------------------------------------------------------------------ diagnostics
@@ -640,7 +640,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
                             "products are the grid's, with no error estimate")
     elif error_estimate and grid.nv >= 64:
         say(f"the error estimate: the companion on {grid.nv // 2} cells")
-        numc, _, okc = _companion(params, VelocityGrid(grid.nv // 2, grid.vmax),
+        numc, _, okc = _companion(params, grid.with_cells(grid.nv // 2),
                                   f if ok else None, tol)
         for key in ("kurtosis", "cooling_rate", "tail_mass_3", "tail_mass_4"):
             err = abs(nums[key] - numc[key])

@@ -264,7 +264,7 @@ class FreeCoolingSolver:
                          f"{self.tail_tol:g}); raise nv_max")
             return f
         pad = (new_nv - grid.nv) // 2
-        new_grid = VelocityGrid(new_nv, grid.vmax + pad * grid.dv)
+        new_grid = grid.with_cells(new_nv, grid.vmax + pad * grid.dv)
         g = np.zeros(new_nv)
         g[pad:pad + grid.nv] = f
         self._set_grid(new_grid)
@@ -289,7 +289,7 @@ def _land_fraction(solver: FreeCoolingSolver, log_scale: float, st: StepResult, 
 
 def _extended(grid: VelocityGrid, cmax: float) -> VelocityGrid:
     pad = math.ceil((cmax - grid.vmax) / grid.dv)
-    return VelocityGrid(grid.nv + 2 * pad, grid.vmax + pad * grid.dv)
+    return grid.with_cells(grid.nv + 2 * pad, grid.vmax + pad * grid.dv)
 
 
 @dataclass

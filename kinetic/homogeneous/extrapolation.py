@@ -45,7 +45,7 @@ def ladder(grid: VelocityGrid) -> list[VelocityGrid]:
     out = [grid]
     for k in range(1, RUNGS):
         nv = int(round(grid.nv / 2 ** k))
-        out.append(VelocityGrid(nv + nv % 2, grid.vmax))
+        out.append(grid.with_cells(nv + nv % 2))
     return out
 
 

@@ -577,7 +577,7 @@ class HomogeneousSolver:
                      f"mass, {frac[1]:.2g} of the energy and {frac[2]:.2g} of the fourth moment "
                      f"lie in the outer band |v| > 0.9 vmax (tolerance {self.tail_tol:g})")
             return P
-        new_grid = VelocityGrid(grid.nv + 2 * pad, grid.vmax + pad * grid.dv)
+        new_grid = grid.with_cells(grid.nv + 2 * pad, grid.vmax + pad * grid.dv)
         out = np.zeros(new_grid.nv)
         out[pad:pad + grid.nv] = P
         self._set_grid(new_grid)

@@ -232,7 +232,7 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
         result = _solve(params, grid, tol, initial, max_iter, fallback)
         if result.tail_fraction <= tail_tol or not default_grid or not result.converged:
             break
-        wider = VelocityGrid(2 * math.ceil(0.75 * grid.nv), 1.5 * grid.vmax * (
+        wider = grid.with_cells(2 * math.ceil(0.75 * grid.nv), 1.5 * grid.vmax * (
             2 * math.ceil(0.75 * grid.nv)) / (1.5 * grid.nv))
         if wider.nv > nv_max:
             break
@@ -282,7 +282,7 @@ def _estimate_errors(result: SteadyStateResult, params: Parameters, tol: float,
     grid = result.grid
     if grid.nv < 32:
         return
-    coarse = _solve(params, VelocityGrid(grid.nv // 2, grid.vmax), tol, None, max_iter,
+    coarse = _solve(params, grid.with_cells(grid.nv // 2), tol, None, max_iter,
                     fallback)
     if not coarse.converged:
         result.warnings.append("the coarse-grid solve of the error estimate did not converge")

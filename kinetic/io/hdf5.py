@@ -97,7 +97,8 @@ def _read_snapshots(f: h5py.File) -> tuple[list, list]:
     values, offsets = g["values"][()], g["offsets"][()]
     nv, vmax = g["nv"][()], g["vmax"][()]
     snaps = [values[o:o + n].copy() for o, n in zip(offsets, nv, strict=True)]
-    grids = [VelocityGrid(int(n), float(vm)) for n, vm in zip(nv, vmax, strict=True)]
+    order = int(json.loads(f.attrs["grid"]).get("order", 2)) if "grid" in f.attrs else 2
+    grids = [VelocityGrid(int(n), float(vm), order) for n, vm in zip(nv, vmax, strict=True)]
     return snaps, grids
 
 
@@ -128,7 +129,8 @@ def save_run(result, path: str | os.PathLike, config_text: str = "") -> Path:
                             "steps": cp.steps, "rejected_steps": cp.rejected,
                             "range_extensions": cp.extensions, "error_sum": cp.error_sum,
                             "h_cap": cp.h_cap,
-                            "nv": cp.grid.nv, "vmax": cp.grid.vmax, "wall_s": result.wall_s,
+                            "nv": cp.grid.nv, "vmax": cp.grid.vmax, "order": cp.grid.order,
+                            "wall_s": result.wall_s,
                             "tail_warned": result.tail_warned, "rtol": result.rtol,
                             "tail_tol": result.tail_tol, "nv_max": result.nv_max})
             c.create_dataset("f", data=cp.f)
@@ -141,7 +143,8 @@ def save_run(result, path: str | os.PathLike, config_text: str = "") -> Path:
                             "range_extensions": result.range_extensions,
                             "step_error_estimate": result.step_error_estimate,
                             "rtol": result.rtol, "wall_s": result.wall_s,
-                            "vmax": result.grid.vmax, "nv": result.grid.nv})
+                            "vmax": result.grid.vmax, "nv": result.grid.nv,
+                            "order": result.grid.order})
             c.create_dataset("P", data=result.P)
     return Path(path)
 
@@ -149,7 +152,7 @@ def save_run(result, path: str | os.PathLike, config_text: str = "") -> Path:
 def _params_grid(f: h5py.File) -> tuple[Parameters, VelocityGrid]:
     params = Parameters.from_dict(json.loads(f.attrs["parameters"]))
     g = json.loads(f.attrs["grid"])
-    return params, VelocityGrid(int(g["nv"]), float(g["vmax"]))
+    return params, VelocityGrid(int(g["nv"]), float(g["vmax"]), int(g.get("order", 2)))
 
 
 def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
@@ -198,7 +201,7 @@ def load(path: str | os.PathLike) -> SteadyStateResult | TimeSeriesResult:
 
             return PhaseCoolingRun.from_file(path)
         c = f["checkpoint"].attrs
-        cgrid = VelocityGrid(int(c["nv"]), float(c["vmax"]))
+        cgrid = VelocityGrid(int(c["nv"]), float(c["vmax"]), int(c.get("order", 2)))
         snaps, grids = _read_snapshots(f)
         series = {k: f["series"][k][()] for k in f["series"]}
         warns = json.loads(f.attrs.get("warnings", "[]"))

@@ -21,6 +21,24 @@ unchanged) makes the discrete energy balance d<v^2>/dt = 2 (T_F - <v^2>) / tau h
 
 The coefficients are computed once (:func:`bath_coefficients`); :func:`bath_rows` applies them
 to a batch of rows and :func:`bath_matrix` assembles the same tridiagonal matrix.
+
+Fourth order (:func:`bath_bands` with ``order = 4``, for centre values P_k = P(v_k)): the same
+flux form, dP_k/dt = (H_{k+1/2} - H_{k-1/2}) / (tau dv) with H = v P + T_F dP/dv on the faces
+at fourth order,
+
+    H_{k+1/2} = (-F_{k-1} + 7 F_k + 7 F_{k+1} - F_{k+2}) / 12                      (F = v P)
+              + T_F (P_{k-1} - 15 P_k + 15 P_{k+1} - P_{k+2}) / (12 dv),
+
+so that the difference is the five-point derivative of v P plus T_F times the five-point second
+derivative (error O(dv^4) at every cell). The first and last interior faces take the
+second-order face values (F_k + F_{k+1})/2 + T_F (P_{k+1} - P_k)/dv, the outer faces zero flux:
+mass is conserved exactly. The operator is pentadiagonal and not an M-matrix (its outer bands
+are negative where the diffusion dominates), so exp(t B) is not guaranteed non-negative; the
+Gaussian at T_F is its null vector to O(dv^4), not exactly, and no energy factor is needed (its
+energy rate is exact to O(dv^4) already).
+
+Both orders are applied as bands (:func:`bath_bands`, :func:`bath_band_rows`): ``bands[h + o,
+k]`` is the coefficient of P_{k+o} in dP_k/dt, o = -h .. h (h = 1 or 2).
 """
 
 from __future__ import annotations
@@ -78,19 +96,64 @@ def bath_coefficients(v: np.ndarray, T_F: float, tau: float) -> tuple[np.ndarray
     return lower, diag, upper
 
 
+def fourth_order_bands(v: np.ndarray, T_F: float, tau: float) -> np.ndarray:
+    """The five bands of the fourth-order bath (module docstring), shape (5, nv)."""
+    nv = v.shape[0]
+    dv = float(v[1] - v[0])
+    # H[f] on the interior face f between cells f - 1 and f (f = 1 .. nv - 1), as the
+    # coefficients of P_{f-2} .. P_{f+1}
+    H = np.zeros((nv + 1, nv))
+    for f in range(1, nv):
+        if 2 <= f <= nv - 2:
+            cells = np.arange(f - 2, f + 2)
+            H[f, cells] = (np.array([-1.0, 7.0, 7.0, -1.0]) / 12.0 * v[cells]
+                           + T_F * np.array([1.0, -15.0, 15.0, -1.0]) / (12.0 * dv))
+        else:
+            H[f, f - 1] = 0.5 * v[f - 1] - T_F / dv
+            H[f, f] = 0.5 * v[f] + T_F / dv
+    B = (H[1:] - H[:-1]) / (tau * dv)
+    bands = np.zeros((5, nv))
+    for o in range(-2, 3):
+        k = np.arange(max(0, -o), min(nv, nv - o))
+        bands[2 + o, k] = B[k, k + o]
+    return bands
+
+
+def bath_bands(v: np.ndarray, T_F: float, tau: float, order: int = 2) -> np.ndarray:
+    """The bath operator as bands (module docstring): three (order 2, the exponentially fitted
+    scheme of :func:`bath_coefficients`) or five (order 4). All zero for tau = inf."""
+    if order == 2:
+        return np.stack(bath_coefficients(v, T_F, tau))
+    if order != 4:
+        raise ValueError(f"order = {order!r}: the bath is of order 2 or 4")
+    if math.isinf(tau):
+        return np.zeros((5, v.shape[0]))
+    return fourth_order_bands(v, T_F, tau)
+
+
 @njit(cache=True, fastmath=False)
-def bath_rows(P, lower, diag, upper, out):
-    """out[row] = B P[row] for a batch of rows (tridiagonal product)."""
+def bath_band_rows(P, bands, out):
+    """out[row] = B P[row] for a batch of rows, B as bands (:func:`bath_bands`)."""
     nrows, nv = P.shape
+    h = bands.shape[0] // 2
     for row in range(nrows):
-        out[row, 0] = diag[0] * P[row, 0] + upper[0] * P[row, 1]
-        for k in range(1, nv - 1):
-            out[row, k] = (lower[k] * P[row, k - 1] + diag[k] * P[row, k]
-                           + upper[k] * P[row, k + 1])
-        out[row, nv - 1] = lower[nv - 1] * P[row, nv - 2] + diag[nv - 1] * P[row, nv - 1]
+        for k in range(nv):
+            acc = 0.0
+            for b in range(bands.shape[0]):
+                m = k + b - h
+                if 0 <= m < nv:
+                    acc += bands[b, k] * P[row, m]
+            out[row, k] = acc
 
 
-def bath_matrix(v: np.ndarray, T_F: float, tau: float) -> sparse.csr_matrix:
+def bath_matrix(v: np.ndarray, T_F: float, tau: float, order: int = 2) -> sparse.csr_matrix:
     """The same operator as a sparse matrix (rows act on a column vector P)."""
-    lower, diag, upper = bath_coefficients(v, T_F, tau)
-    return sparse.diags([lower[1:], diag, upper[:-1]], [-1, 0, 1], format="csr")
+    return band_matrix(bath_bands(v, T_F, tau, order))
+
+
+def band_matrix(bands: np.ndarray) -> sparse.csr_matrix:
+    """The sparse matrix of :func:`bath_bands`' layout."""
+    h = bands.shape[0] // 2
+    nv = bands.shape[1]
+    diagonals = [bands[h + o, max(0, -o):min(nv, nv - o)] for o in range(-h, h + 1)]
+    return sparse.diags(diagonals, list(range(-h, h + 1)), format="csr")

@@ -114,18 +114,127 @@ def pair_rates(nv: int, dv: float, Lambda: float, kernel: str) -> np.ndarray:
     return np.full(nv, Lambda * dv)
 
 
-@njit(inline="always")
-def pair_targets(d, hi_off, hi_w, lo_off, lo_w):
-    """(a, wa, b, wb) of a pair of cells (j, j + d): the upper post-collision velocity lands
-    in cells j + a and j + a + 1 (weights 1 - wa, wa), the lower in j + b and j + b + 1."""
-    half = d >> 1
-    return half + hi_off[d], hi_w[d], half + lo_off[d], lo_w[d]
+def placement_tables(nv: int, r: float, order: int = 2) -> tuple[np.ndarray, ...]:
+    """The post-collision placement of every pair separation d as stencils, for the kernels.
+
+    Returns ``(active, hi_base, hi_w, lo_base, lo_w)``: for a pair (j, j + d) the upper
+    particle's post-collision mass goes to cells ``j + hi_base[d] + s`` with weights
+    ``hi_w[d, s]`` (s = 0 .. W - 1), the lower one's likewise; ``active[d]`` is False where
+    the pair is left unchanged.
+
+    * ``order = 2``: the energy-exact two-point rule of :func:`redistribution_tables` (W = 2,
+      weights in [0, 1], the targets inside [j, j + d]);
+    * ``order = 4``: each exact post-collision velocity t (in cells, relative to j) goes to
+      the four cells floor(t) - 1 .. floor(t) + 2 with the weights of cubic Lagrange
+      interpolation (W = 4). They reproduce 1, v, v^2 and v^3 at t, so every pair conserves
+      mass, momentum and the exact post-collision energy, with no unresolved pairs (every d is
+      active), and the gain is accurate to O(dv^4); the outer two weights are negative (at
+      most 0.0642 in size), so positivity is not guaranteed (see :func:`cubic_weights`).
+      Pairs whose stencil would leave the grid (at most two per d at each end) are placed by
+      :func:`edge_stencil` in the kernels.
+    """
+    if order == 2:
+        active, hi_off, hi_w, lo_off, lo_w = redistribution_tables(nv, r)
+        half = np.arange(nv) // 2
+        return (active, half + hi_off, np.stack([1.0 - hi_w, hi_w], axis=1),
+                half + lo_off, np.stack([1.0 - lo_w, lo_w], axis=1))
+    if order != 4:
+        raise ValueError(f"order = {order!r}: the velocity discretisation is of order 2 or 4")
+    active = np.ones(nv, dtype=np.bool_)
+    active[0] = False
+    bases, weights = [], []
+    for sign in (1.0, -1.0):
+        base = np.zeros(nv, dtype=np.int64)
+        w = np.zeros((nv, 4))
+        for d in range(1, nv):
+            k0, w[d] = cubic_stencil(0.5 * d * (1.0 + sign * r))
+            base[d] = k0
+        bases.append(base)
+        weights.append(w)
+    return active, bases[0], weights[0], bases[1], weights[1]
+
+
+def cubic_weights(s: float) -> np.ndarray:
+    """Cubic Lagrange weights of a point at s in [0, 1) on the nodes -1, 0, 1, 2: they sum to
+    1 and reproduce s, s^2 and s^3; the outer two are <= 0 (-s (1 - s)(2 - s)/6 and
+    -s (1 - s)(1 + s)/6)."""
+    return np.array([-s * (s - 1.0) * (s - 2.0) / 6.0, (s + 1.0) * (s - 1.0) * (s - 2.0) / 2.0,
+                     -(s + 1.0) * s * (s - 2.0) / 2.0, (s + 1.0) * s * (s - 1.0) / 6.0])
+
+
+def cubic_stencil(t: float) -> tuple[int, np.ndarray]:
+    """(first cell, four weights) of a point t (in cells) on the cells floor(t) - 1 ..
+    floor(t) + 2. A t within 1e-12 of a cell centre is put on it (weights 0, 1, 0, 0)."""
+    k = math.floor(t + 1e-12)
+    s = max(t - k, 0.0)
+    if s < 1e-12:
+        s = 0.0
+    return k - 1, cubic_weights(s)
 
 
 @njit(cache=True, fastmath=False)
-def collide_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, Q, pair_rate):
-    """Q = Q(P, P) for one velocity row (overwrites Q; ``pair_rate`` is scratch, len nv)."""
+def edge_stencil(t, nv, out):
+    """Cubic Lagrange weights of a point t (absolute cell position) on the four consecutive
+    cells nearest to it inside the grid: fills ``out`` (4 weights) and returns the first
+    cell. Inside the grid the cells are floor(t) - 1 .. floor(t) + 2, as in the tables."""
+    k0 = math.floor(t + 1e-12) - 1
+    if k0 < 0:
+        k0 = 0
+    if k0 > nv - 4:
+        k0 = nv - 4
+    for a in range(4):
+        w = 1.0
+        for b in range(4):
+            if b != a:
+                w *= (t - (k0 + b)) / (a - b)
+        out[a] = w
+    return k0
+
+
+@njit(cache=True, fastmath=False)
+def stencil_range(d, nv, hi_base, lo_base, width):
+    """[j0, j1): the pairs (j, j + d) whose two stencils lie inside the grid."""
+    low = min(hi_base[d], lo_base[d])
+    high = max(hi_base[d], lo_base[d]) + width - 1
+    j0 = max(0, -low)
+    j1 = min(nv - d, nv - high)
+    return j0, max(j0, j1)
+
+
+@njit(cache=True, fastmath=False)
+def place_edge_pair(Q, j, d, r, R, nv, w4):
+    """Add the gain R of the pair (j, j + d) whose stencil leaves the grid (order 4): each
+    post-collision velocity on the four cells nearest to it inside the grid."""
+    for sign in (1.0, -1.0):
+        k0 = edge_stencil(j + 0.5 * d * (1.0 + sign * r), nv, w4)
+        for a in range(4):
+            Q[k0 + a] += w4[a] * R
+
+
+@njit(cache=True, fastmath=False)
+def _stencil_position(w):
+    """The position (relative to the stencil's second cell) that cubic weights w encode:
+    sum_a w_a (a - 1) (the weights reproduce the first moment)."""
+    return -w[0] + w[2] + 2.0 * w[3]
+
+
+@njit(cache=True, fastmath=False)
+def restitution_of(hi_base, hi_w):
+    """r as the order-4 tables encode it (d = 2: the upper target is 1 + r cells above j); 0
+    for order 2, whose pairs never leave the grid."""
+    if hi_w.shape[1] != 4:
+        return 0.0
+    return hi_base[2] + 1 + _stencil_position(hi_w[2]) - 1.0
+
+
+@njit(cache=True, fastmath=False)
+def collide_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, Q, pair_rate):
+    """Q = Q(P, P) for one velocity row (overwrites Q; ``pair_rate`` is scratch, len nv).
+    The tables are :func:`placement_tables`' (the stencil width is that of ``hi_w``)."""
     nv = P.shape[0]
+    width = hi_w.shape[1]
+    w4 = np.empty(4)
+    r = restitution_of(hi_base, hi_w)
     for k in range(nv):
         Q[k] = 0.0
     for d in range(1, nv):
@@ -139,52 +248,77 @@ def collide_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, Q, pair_rate):
             Q[j] -= pair_rate[j]
         for j in range(m):
             Q[j + d] -= pair_rate[j]
-        half = d >> 1
-        a = half + hi_off[d]
-        w = hi_w[d]
-        w0 = 1.0 - w
-        for j in range(m):
-            Q[j + a] += w0 * pair_rate[j]
-        for j in range(m):
-            Q[j + a + 1] += w * pair_rate[j]
-        b = half + lo_off[d]
-        w = lo_w[d]
-        w0 = 1.0 - w
-        for j in range(m):
-            Q[j + b] += w0 * pair_rate[j]
-        for j in range(m):
-            Q[j + b + 1] += w * pair_rate[j]
+        j0, j1 = stencil_range(d, nv, hi_base, lo_base, width)
+        for s in range(width):
+            a = hi_base[d] + s
+            w = hi_w[d, s]
+            for j in range(j0, j1):
+                Q[j + a] += w * pair_rate[j]
+        for s in range(width):
+            b = lo_base[d] + s
+            w = lo_w[d, s]
+            for j in range(j0, j1):
+                Q[j + b] += w * pair_rate[j]
+        for j in range(j0):
+            place_edge_pair(Q, j, d, r, pair_rate[j], nv, w4)
+        for j in range(j1, m):
+            place_edge_pair(Q, j, d, r, pair_rate[j], nv, w4)
 
 
 @njit(cache=True, fastmath=False)
-def collision_rows(P, rate, active, hi_off, hi_w, lo_off, lo_w, Q):
+def collision_rows(P, rate, active, hi_base, hi_w, lo_base, lo_w, Q):
     """Q[row] = Q(P[row], P[row]) for a batch of rows, serially."""
     scratch = np.empty(P.shape[1])
     for row in range(P.shape[0]):
-        collide_row(P[row], rate, active, hi_off, hi_w, lo_off, lo_w, Q[row], scratch)
+        collide_row(P[row], rate, active, hi_base, hi_w, lo_base, lo_w, Q[row], scratch)
 
 
 @njit(cache=True, fastmath=False, parallel=True)
-def collision_rows_parallel(P, rate, active, hi_off, hi_w, lo_off, lo_w, Q):
+def collision_rows_parallel(P, rate, active, hi_base, hi_w, lo_base, lo_w, Q):
     """As :func:`collision_rows`, rows shared between threads (for many rows)."""
     for row in prange(P.shape[0]):
         scratch = np.empty(P.shape[1])
-        collide_row(P[row], rate, active, hi_off, hi_w, lo_off, lo_w, Q[row], scratch)
+        collide_row(P[row], rate, active, hi_base, hi_w, lo_base, lo_w, Q[row], scratch)
 
 
 @njit(cache=True, fastmath=False)
-def collision_jacobian_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, J):
+def pair_stencils(j, d, nv, r, hi_base, hi_w, lo_base, lo_w, cells, weights):
+    """The cells and weights of both post-collision velocities of the pair (j, j + d):
+    ``cells[0, :W], weights[0, :W]`` the upper particle's, ``[1]`` the lower one's (fills
+    them, returns W). Inside the grid from the tables, else from :func:`edge_stencil`."""
+    width = hi_w.shape[1]
+    j0, j1 = stencil_range(d, nv, hi_base, lo_base, width)
+    if j0 <= j < j1:
+        for s in range(width):
+            cells[0, s] = j + hi_base[d] + s
+            weights[0, s] = hi_w[d, s]
+            cells[1, s] = j + lo_base[d] + s
+            weights[1, s] = lo_w[d, s]
+        return width
+    for p in range(2):
+        sign = 1.0 if p == 0 else -1.0
+        k0 = edge_stencil(j + 0.5 * d * (1.0 + sign * r), nv, weights[p])
+        for s in range(4):
+            cells[p, s] = k0 + s
+    return 4
+
+
+@njit(cache=True, fastmath=False)
+def collision_jacobian_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, J):
     """Dense Jacobian J[k, m] = dQ_k/dP_m of one row (overwrites J). Q is bilinear, so
     J(P) dP = Q(P, dP) + Q(dP, P) and Q(P) = J(P) P / 2."""
     nv = P.shape[0]
     J[:, :] = 0.0
+    r = restitution_of(hi_base, hi_w)
+    cells = np.zeros((2, 4), dtype=np.int64)
+    weights = np.zeros((2, 4))
     for d in range(1, nv):
         if not active[d]:
             continue
         c = rate[d]
-        a, wa, b, wb = pair_targets(d, hi_off, hi_w, lo_off, lo_w)
         for j in range(nv - d):
             i = j + d
+            width = pair_stencils(j, d, nv, r, hi_base, hi_w, lo_base, lo_w, cells, weights)
             for col in range(2):
                 if col == 0:
                     m = i
@@ -194,10 +328,9 @@ def collision_jacobian_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, J):
                     g = c * P[i]
                 J[i, m] -= g
                 J[j, m] -= g
-                J[j + a, m] += (1.0 - wa) * g
-                J[j + a + 1, m] += wa * g
-                J[j + b, m] += (1.0 - wb) * g
-                J[j + b + 1, m] += wb * g
+                for p in range(2):
+                    for s in range(width):
+                        J[cells[p, s], m] += weights[p, s] * g
 
 
 @njit(cache=True, fastmath=False)

@@ -35,6 +35,13 @@ use it: their momentum eigenvalue is then zeta / 2 to round-off).
 
 The operator is a 5-band matrix; :func:`dilation_matrix` returns it as a scipy sparse matrix and
 :func:`banded_form` in the layout of ``scipy.linalg.solve_banded`` (l = u = 2).
+
+Fourth order (``order = 4``, for centre values f_k = f(c_k)): central face values
+F_i = c_i (-f_{i-2} + 7 f_{i-1} + 7 f_i - f_{i+1}) / 12, so that (F_{i+1} - F_i)/dc is the
+five-point derivative of c f (error O(dc^4)); the first and last interior faces take the
+average of their two cells, the outer faces zero flux. No face switches to upwind, so the
+operator is the same for every state and not guaranteed to keep f non-negative (the solvers
+report negative values); it is still a 5-band matrix, with the same mass and energy identities.
 """
 
 from __future__ import annotations
@@ -51,12 +58,37 @@ KAPPA_EDGE = -1.0
 EDGE_BAND = 0.8
 
 
-def face_weights(nv: int, cmax: float, f: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+def central_face_weights(nv: int, cmax: float, f: np.ndarray | None = None
+                         ) -> tuple[np.ndarray, ...]:
+    """The faces of the fourth-order A (module docstring) in :func:`face_weights`' layout, with
+    four cells per face (i - 2 .. i + 1; the clipped cells of the two edge faces carry weight
+    0). The face flux combines the cells' products c_k f_k, so the cells' velocities are in
+    the weights and the returned face velocities are 1. The weights take the rows' shape of
+    ``f`` if it is given (no face switches)."""
+    dc = 2.0 * cmax / nv
+    i = np.arange(1, nv)
+    cells = np.clip(np.stack([i - 2, i - 1, i, i + 1]), 0, nv - 1)
+    share = np.tile(np.array([-1.0, 7.0, 7.0, -1.0])[:, None] / 12.0, (1, nv - 1))
+    edge = (i == 1) | (i == nv - 1)
+    share[:, edge] = np.array([0.0, 0.5, 0.5, 0.0])[:, None]
+    c_cells = -cmax + (cells + 0.5) * dc
+    weights = share * c_cells
+    if f is not None:
+        shape = np.asarray(f).shape[:-1] + (nv - 1,)
+        weights = np.stack([np.broadcast_to(w, shape) for w in weights])
+    return i, np.ones(nv - 1), cells, weights
+
+
+def face_weights(nv: int, cmax: float, f: np.ndarray | None = None,
+                 order: int = 2) -> tuple[np.ndarray, ...]:
     """The faces of A (module docstring): ``(i, c, cells, weights)`` with i the interior face
     indices 1..nv-1, c their velocities, ``cells`` the (3, nv-1) downwind, upwind and second
     upwind cell of each face and ``weights`` their (3, ..., nv-1) weights. With a state f (one
     row, or rows of shape (nrows, nv)) the faces where it is not smooth at the cell scale take
-    the upwind value; the weights then have the rows' shape."""
+    the upwind value; the weights then have the rows' shape. ``order = 4``: the central faces
+    of :func:`central_face_weights`."""
+    if order == 4:
+        return central_face_weights(nv, cmax, f)
     dc = 2.0 * cmax / nv
     i = np.arange(1, nv)                              # interior faces; F_0 = F_nv = 0
     c = -cmax + i * dc
@@ -79,10 +111,12 @@ def face_weights(nv: int, cmax: float, f: np.ndarray | None = None) -> tuple[np.
     return i, c, np.stack([k_down, k_up1, k_up2]), np.stack(np.broadcast_arrays(down, up1, up2))
 
 
-def dilation_matrix(nv: int, cmax: float, f: np.ndarray | None = None) -> sparse.csr_matrix:
-    """A = -(1/2) d(c f)/dc on ``nv`` cells of [-cmax, cmax] (module docstring); with a state
-    ``f``, faces where it is not smooth at the cell scale take the upwind value."""
-    i, c, cells, weights = face_weights(nv, cmax, f)
+def dilation_matrix(nv: int, cmax: float, f: np.ndarray | None = None,
+                    order: int = 2) -> sparse.csr_matrix:
+    """A = -(1/2) d(c f)/dc on ``nv`` cells of [-cmax, cmax] (module docstring) at ``order`` 2
+    or 4; with a state ``f`` (order 2), faces where it is not smooth at the cell scale take the
+    upwind value."""
+    i, c, cells, weights = face_weights(nv, cmax, f, order)
     dc = 2.0 * cmax / nv
     rows, cols, vals = [], [], []
     for k, w in zip(cells, weights, strict=True):
@@ -95,12 +129,12 @@ def dilation_matrix(nv: int, cmax: float, f: np.ndarray | None = None) -> sparse
                                                      np.concatenate(cols))), shape=(nv, nv))
 
 
-def dilation_bands(nv: int, cmax: float, f: np.ndarray) -> np.ndarray:
+def dilation_bands(nv: int, cmax: float, f: np.ndarray, order: int = 2) -> np.ndarray:
     """A of every row of f (shape (nrows, nv)), each with its own rough faces, as bands
     ``B[row, 2 + k - m, m] = A_row[k, m]`` (the layout of ``scipy.linalg.solve_banded`` with
     l = u = 2): the same operator as :func:`dilation_matrix` on each row."""
     f = np.atleast_2d(np.asarray(f, dtype=np.float64))
-    i, c, cells, weights = face_weights(nv, cmax, f)
+    i, c, cells, weights = face_weights(nv, cmax, f, order)
     dc = 2.0 * cmax / nv
     bands = np.zeros((f.shape[0], 5, nv))
     for k, w in zip(cells, weights, strict=True):

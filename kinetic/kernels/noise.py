@@ -28,12 +28,11 @@ from __future__ import annotations
 
 from numba import njit
 
-from .collision import pair_targets
-
 
 @njit(cache=True, fastmath=False)
-def collision_jacobian_parts_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, J_self, J_cross):
-    """J_self + J_cross = dQ/dP of one row (overwrites both)."""
+def collision_jacobian_parts_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, J_self, J_cross):
+    """J_self + J_cross = dQ/dP of one row (overwrites both). The order-2 tables of
+    :func:`kinetic.kernels.collision.placement_tables` (two cells per particle)."""
     nv = P.shape[0]
     J_self[:, :] = 0.0
     J_cross[:, :] = 0.0
@@ -41,7 +40,7 @@ def collision_jacobian_parts_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, J_
         if not active[d]:
             continue
         c = rate[d]
-        a, wa, b, wb = pair_targets(d, hi_off, hi_w, lo_off, lo_w)
+        a, wa, b, wb = hi_base[d], hi_w[d, 1], lo_base[d], lo_w[d, 1]
         for j in range(nv - d):
             i = j + d
             # the velocities cross (v_i' - v_j' = -r (v_i - v_j)): the upper particle, in
@@ -94,7 +93,7 @@ def _add_cross_jumps(B, s1, a0, wa, s2, b0, wb, R):
 
 
 @njit(cache=True, fastmath=False)
-def collision_noise_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, dv, B_self, B_cross):
+def collision_noise_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, dv, B_self, B_cross):
     """B_self + B_cross of the collision process at state P (overwrites both; per unit length
     in cell counts; see the module docstring)."""
     nv = P.shape[0]
@@ -104,7 +103,7 @@ def collision_noise_row(P, rate, active, hi_off, hi_w, lo_off, lo_w, dv, B_self,
         if not active[d]:
             continue
         c = rate[d] * dv
-        a, wa, b, wb = pair_targets(d, hi_off, hi_w, lo_off, lo_w)
+        a, wa, b, wb = hi_base[d], hi_w[d, 1], lo_base[d], lo_w[d, 1]
         for j in range(nv - d):
             i = j + d
             R = c * P[i] * P[j]

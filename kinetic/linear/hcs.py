@@ -342,7 +342,7 @@ def critical_wavenumber(params: Parameters, grid: VelocityGrid | None = None, *,
     error = math.nan
     if error_estimate:
         g = op.grid
-        coarse = hcs_operator(params, VelocityGrid(g.nv // 2 + g.nv // 2 % 2, g.vmax))
+        coarse = hcs_operator(params, g.with_cells(g.nv // 2 + g.nv // 2 % 2))
         error = abs(k_c - _critical_on(coarse))
     lam2 = momentum_mode_curvature(op)
     hydro = math.sqrt(-0.5 * op.zeta / lam2) if lam2 < 0 else math.inf

@@ -89,7 +89,7 @@ class CoolingRows:
         self.w4 = 1.0 + grid.v ** 4
 
     def bands(self, f: np.ndarray) -> np.ndarray:
-        return dilation_bands(self.grid.nv, self.grid.vmax, f)
+        return dilation_bands(self.grid.nv, self.grid.vmax, f, self.grid.order)
 
     def zeta_energy(self, f: np.ndarray, Qf: np.ndarray | None = None) -> float:
         """2 sum_x W1(f_x) / sum_x <c^2>_x: the ring's d ln E / ds, W1 the pair-rule

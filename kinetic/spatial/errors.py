@@ -68,7 +68,7 @@ def companion_grids(grid: pde.CartesianGrid, boundary: Boundary = RING
                              f"nv = {nv}); set [output] grid_errors = false")
     vg = velocity_grid_of(grid)
     length = float(grid.axes_bounds[0][1] - grid.axes_bounds[0][0])
-    coarse_v = VelocityGrid(nv // 2, vg.vmax)
+    coarse_v = vg.with_cells(nv // 2)
     return (phase_space_grid(length, nx, coarse_v, boundary),
             phase_space_grid(length, nx // 2, coarse_v, boundary))
 

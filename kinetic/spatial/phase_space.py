@@ -42,7 +42,7 @@ from threadpoolctl import threadpool_limits
 from ..grid import VelocityGrid, checked_count
 from ..homogeneous.solver import DEFAULT_RTOL, HomogeneousSolver
 from ..homogeneous.steady import steady_state
-from ..kernels.bath import bath_coefficients, bath_rows
+from ..kernels.bath import bath_band_rows, bath_bands
 from ..kernels.collision import collision_rows
 from ..kernels.transport import streaming_rate_rows
 from ..kernels.walls import streaming_rate_walls
@@ -69,14 +69,14 @@ def velocity_grid_of(grid: pde.CartesianGrid) -> VelocityGrid:
         raise ParameterError(f"the velocity axis must be symmetric, got [{lo:g}, {hi:g}]")
     if grid.shape[0] < MIN_NX:
         raise ParameterError(f"nx = {grid.shape[0]} is invalid; valid range: integer >= {MIN_NX}")
-    return VelocityGrid(grid.shape[1], hi)
+    return VelocityGrid(grid.shape[1], hi, getattr(grid, "velocity_order", 2))
 
 
 def phase_space_grid(length: float, nx: int, vgrid: VelocityGrid,
                      boundary: Boundary = RING) -> pde.CartesianGrid:
     """The (x, v) grid of ``length`` in ``nx`` cells (length in [1e-30, 1e30], nx an integer
     in [4, 2^24]) times ``vgrid``: periodic in x for a ring (the default ``boundary``), not
-    periodic between walls."""
+    periodic between walls. The grid carries ``vgrid.order`` as ``velocity_order``."""
     try:
         L = float(length)
     except (TypeError, ValueError):
@@ -89,8 +89,11 @@ def phase_space_grid(length: float, nx: int, vgrid: VelocityGrid,
         raise ParameterError(f"vgrid = {vgrid!r} is invalid; valid: a VelocityGrid")
     if not isinstance(boundary, Boundary):
         raise ParameterError(f"boundary = {boundary!r} is invalid; valid: a Boundary")
-    return pde.CartesianGrid([[0.0, L], [-vgrid.vmax, vgrid.vmax]], [n, vgrid.nv],
+    grid = pde.CartesianGrid([[0.0, L], [-vgrid.vmax, vgrid.vmax]], [n, vgrid.nv],
                              periodic=[boundary.periodic, False])
+    # the order of the velocity discretisation travels with the grid (velocity_grid_of)
+    grid.velocity_order = vgrid.order
+    return grid
 
 
 def check_boundary(grid: pde.CartesianGrid, boundary: Boundary) -> None:
@@ -114,11 +117,11 @@ def streaming_of(grid: pde.CartesianGrid, boundary: Boundary = RING) -> Streamin
 def _make_bath_operator(grid: pde.CartesianGrid, *, tau: float, T_F: float, backend=None):
     """py-pde factory: the bath operator on every x row (zero flux through the v edges)."""
     vg = velocity_grid_of(grid)
-    lower, diag, upper = bath_coefficients(vg.v, T_F, tau)
+    bands = bath_bands(vg.v, T_F, tau, vg.order)
 
     @numba.njit
     def apply(arr_full, out, args=None):
-        bath_rows(np.ascontiguousarray(arr_full[1:-1, 1:-1]), lower, diag, upper, out)
+        bath_band_rows(np.ascontiguousarray(arr_full[1:-1, 1:-1]), bands, out)
 
     return apply
 
@@ -176,7 +179,7 @@ class FokkerPlanckBoltzmannPDE(pde.PDEBase):
                 "vgrid": vg, "dx": grid.discretization[0],
                 "streaming": streaming_of(grid, self.boundary),
                 "collision": CollisionOperator(self.params, vg, parallel=self.parallel),
-                "bath": bath_coefficients(vg.v, self.params.T_F, self.params.tau)}
+                "bath": bath_bands(vg.v, self.params.T_F, self.params.tau, vg.order)}
         return self._cache[key]
 
     def evolution_rate(self, state: pde.ScalarField, t: float = 0) -> pde.ScalarField:
@@ -196,7 +199,7 @@ class FokkerPlanckBoltzmannPDE(pde.PDEBase):
         parts = self._parts(state.grid)
         v = parts["vgrid"].v
         dx = float(parts["dx"])
-        lower, diag, upper = parts["bath"]
+        bands = parts["bath"]
         rate, active, hi_off, hi_w, lo_off, lo_w = parts["collision"].tables
         with_bath = not self.params.free_cooling
         st = parts["streaming"]
@@ -213,7 +216,7 @@ class FokkerPlanckBoltzmannPDE(pde.PDEBase):
             else:
                 streaming_rate_walls(data, v, dx, left, right, eL, eR, out, np.zeros((2, 4)))
             if with_bath:
-                bath_rows(data, lower, diag, upper, tmp)
+                bath_band_rows(data, bands, tmp)
                 out += tmp
             collision_rows(data, rate, active, hi_off, hi_w, lo_off, lo_w, tmp)
             out += tmp
@@ -445,7 +448,7 @@ class MomentsTracker(TrackerBase):
         vg = velocity_grid_of(grid)
         if "coll" not in self._ops:
             self._ops["coll"] = CollisionOperator(self.params, vg)
-            self._ops["bath"] = bath_coefficients(vg.v, self.params.T_F, self.params.tau)
+            self._ops["bath"] = bath_bands(vg.v, self.params.T_F, self.params.tau, vg.order)
             self._ops["streaming"] = streaming_of(grid, self.boundary)
         P = field.data
         m = row_moments(P, vg.v)
@@ -456,7 +459,7 @@ class MomentsTracker(TrackerBase):
         rate = self._ops["coll"](P)
         if not self.params.free_cooling:
             tmp = np.empty_like(rate)
-            bath_rows(np.ascontiguousarray(P), *self._ops["bath"], tmp)
+            bath_band_rows(np.ascontiguousarray(P), self._ops["bath"], tmp)
             rate += tmp
         heat = {"heat_left": 0.0, "heat_right": 0.0}
         if not self.boundary.periodic:

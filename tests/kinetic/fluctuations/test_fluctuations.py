@@ -91,10 +91,10 @@ def _simulate_jump_process(p, grid, st, N, n_samples, seed):
             hop[k, 0] = Lb[k - 1, k]
         if k < grid.nv - 1:
             hop[k, 1] = Lb[k + 1, k]
-    rate, active, hi_o, hi_w, lo_o, lo_w = CollisionOperator(p, grid).tables
-    d = np.arange(grid.nv)
-    hi_t = (d // 2 + hi_o).astype(np.int64)
-    lo_t = (d // 2 + lo_o).astype(np.int64)
+    rate, active, hi_t, hi_stencil, lo_t, lo_stencil = CollisionOperator(p, grid).tables
+    # the order-2 stencils: two cells from hi_t (lo_t), the second one's weight
+    hi_w = np.ascontiguousarray(hi_stencil[:, 1])
+    lo_w = np.ascontiguousarray(lo_stencil[:, 1])
     counts = np.rint(st.P * grid.dv * N).astype(np.int64)
     counts[np.argmax(counts)] += N - counts.sum()
     samples = np.zeros((n_samples, grid.nv), dtype=np.int64)
