@@ -125,3 +125,31 @@ def clip_roundoff(P: np.ndarray) -> bool:
         return False
     np.maximum(P, 0.0, out=P)
     return True
+
+
+#: order 4 (:class:`kinetic.grid.VelocityGrid`): the negative mass, as a share of each row's
+#: mass, that a state may carry. The cubic pair rule's negative outer weights and the
+#: fourth-order bath and dilation leave small negative values in the far tails, where the
+#: state is below about 1e-10 of its peak; nothing is clipped (clipping would break the exact
+#: conservation), the solvers report the negative mass instead.
+NEGATIVE_MASS_TOL = 1e-8
+
+
+def negative_mass(P: np.ndarray) -> float:
+    """The largest share, over rows, of a row's mass carried by its negative values:
+    max_rows sum max(-P, 0) / sum |P| (0 for a non-negative state)."""
+    P2 = np.atleast_2d(np.asarray(P, dtype=np.float64))
+    total = np.abs(P2).sum(axis=1)
+    neg = np.maximum(-P2, 0.0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = np.where(total > 0, neg / total, 0.0)
+    return float(share.max()) if share.size else 0.0
+
+
+def admissible(P: np.ndarray, order: int = 2) -> bool:
+    """Whether a solver may accept the state P: order 2, :func:`clip_roundoff` (non-negative
+    up to round-off, which it clips in place); order 4, finite with a negative mass of at most
+    :data:`NEGATIVE_MASS_TOL` per row (nothing is clipped)."""
+    if order == 2:
+        return clip_roundoff(P)
+    return bool(np.all(np.isfinite(P))) and negative_mass(P) <= NEGATIVE_MASS_TOL

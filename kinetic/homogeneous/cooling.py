@@ -419,7 +419,7 @@ def newton_cooling_state(eq: CoolingEquation, f0: np.ndarray, tol: float = 1e-10
         rhs[k_energy] = 1.0 - eq.c2 @ f
 
     f, ok, res, its, _, message = newton(f0, eq.rate, eq.jacobian, eq.residual, constrain,
-                                         tol, max_iter)
+                                         tol, max_iter, grid.order)
     return f, ok, res, its, message
 
 
@@ -602,7 +602,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
         warnings.append(f"Newton from a Gaussian failed ({message}); relaxed in time ({why}) "
                         f"and restarted Newton: {'converged' if ok else message2}")
         message = warnings[-1]
-    if ok and not (np.all(np.isfinite(f)) and f.min() >= -1e-12 * f.max()):
+    if ok and grid.order == 2 and not (np.all(np.isfinite(f)) and f.min() >= -1e-12 * f.max()):
         ok = False
         message = (f"the solution is not a distribution on this grid (min f = {f.min():.3g}, "
                    f"max f = {f.max():.3g}; cmax = {grid.vmax:g}, nv = {grid.nv}): widen the "

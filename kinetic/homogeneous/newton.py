@@ -9,18 +9,23 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..distribution import NEGATIVE_MASS_TOL, negative_mass
+
 
 def newton(x0: np.ndarray, rate: Callable[[np.ndarray], np.ndarray],
            jacobian: Callable[[np.ndarray], np.ndarray],
            residual: Callable[[np.ndarray, np.ndarray], float],
            constrain: Callable[[np.ndarray, np.ndarray, np.ndarray], None],
-           tol: float, max_iter: int) -> tuple[np.ndarray, bool, float, int, list, str]:
+           tol: float, max_iter: int, order: int = 2
+           ) -> tuple[np.ndarray, bool, float, int, list, str]:
     """Solve rate(x) = 0 from x0.
 
     ``constrain(J, rhs, x)`` replaces, in place, the rows of the Newton system J dx = -F made
     redundant by the conservation laws with the constraints (e.g. the mass). The step is halved
     until ||F|| decreases, down to 1/1024; if it never does, the iteration stops and says so. The
-    solution must be non-negative up to 1e-12 of its maximum (then clipped). Returns (x,
+    solution must be non-negative up to 1e-12 of its maximum (then clipped); at ``order`` 4
+    (the grid's) it may carry a negative mass of up to
+    :data:`kinetic.distribution.NEGATIVE_MASS_TOL`, which is kept (the solvers report it). Returns (x,
     converged, residual, iterations, residual history, message: why it stopped when it did not
     converge)."""
     x = np.array(x0, dtype=np.float64)
@@ -62,11 +67,15 @@ def newton(x0: np.ndarray, rate: Callable[[np.ndarray], np.ndarray],
         if not math.isfinite(res):
             message = f"non-finite residual at iteration {it}"
             break
-    positive = bool(np.min(x) >= -1e-12 * np.max(x))
+    if order == 4:
+        positive = bool(np.all(np.isfinite(x)) and negative_mass(x) <= NEGATIVE_MASS_TOL)
+    else:
+        positive = bool(np.min(x) >= -1e-12 * np.max(x))
     converged = bool(res <= tol and positive)
     if not converged and not message:
         message = (f"residual {res:.3g} after {it} iterations (target {tol:g})" if positive
-                   else f"the solution has negative values (min {np.min(x):.3g})")
-    if positive:
+                   else f"the solution has negative values (min {np.min(x):.3g}, negative mass "
+                        f"{negative_mass(x):.3g})")
+    if positive and order == 2:
         x = np.maximum(x, 0.0)
     return x, converged, res, it, history, message

@@ -43,6 +43,7 @@ from ..distribution import (  # noqa: F401 (public here too)
     ROUNDOFF,
     ROUNDOFF_MASS,
     RemapError,
+    admissible,
     clip_roundoff,
     remap_masses,
     tail_fraction,
@@ -526,7 +527,7 @@ class HomogeneousSolver:
         while pos < 2 ** depth:
             h = math.ldexp(segment, -level)
             P_new, err_vec = self.step_with_error(P, h, segment, level)
-            positive = clip_roundoff(P_new)
+            positive = admissible(P_new, self.grid.order)
             err = error_norm(err_vec, P_new, self.grid.v) if positive else math.inf
             if not positive or err > self.rtol:
                 counts["rejected"] += 1
@@ -608,7 +609,8 @@ class HomogeneousSolver:
                 return P, t, res, f"step size underflow at t = {t:.3g} (residual {res:.3g})"
             h = math.ldexp(segment, -level)
             P_new, err_vec = self.step_with_error(P, h, segment, level)
-            if not clip_roundoff(P_new) or error_norm(err_vec, P_new, self.grid.v) > self.rtol:
+            if not admissible(P_new, self.grid.order) or \
+                    error_norm(err_vec, P_new, self.grid.v) > self.rtol:
                 level += 1
                 continue
             P = P_new

@@ -146,7 +146,7 @@ def newton_steady_state(eq: HomogeneousFPB, P0: np.ndarray, tol: float = 1e-10,
         rhs[m0] = n - P.sum() * dv
 
     return newton(P0, eq.rate, lambda P: L + eq.collision.jacobian(P), eq.residual,
-                  constrain, tol, max_iter)
+                  constrain, tol, max_iter, eq.grid.order)
 
 
 def _solve(params: Parameters, grid: VelocityGrid, tol: float, initial: np.ndarray | None,
