@@ -92,6 +92,11 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--vmax", type=_float, default=None,
                     help="velocity range (default from the expected granular temperature and "
                     "tails; --tau inf: in thermal speeds)")
+    st.add_argument("--order", type=_int, default=2,
+                    help="order of the velocity discretisation: 2 (default; positive) or 4 "
+                    "(the cubic pair rule and fourth-order bath and dilation: the same error "
+                    "on about a quarter of the cells; small negative values in the far tails "
+                    "are reported)")
     st.add_argument("--tol", type=_float, default=None,
                     help="target relative error of T and the kurtosis: the grid is refined "
                     "until the error estimate meets it (or the run says it cannot)")
@@ -115,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     md = sub.add_parser("modes", help="linearised operator: modes, stability, response")
     for a in st._actions:
-        if a.dest in ("r", "tau", "tf", "density", "Lambda", "kernel", "nv", "vmax"):
+        if a.dest in ("r", "tau", "tf", "density", "Lambda", "kernel", "nv", "vmax", "order"):
             md._add_action(a)
     md.add_argument("--k", required=True, type=_float_list,
                     help="wavenumbers, comma separated")
@@ -230,9 +235,9 @@ def _cmd_steady(args: argparse.Namespace) -> int:
     if params.free_cooling:
         from .homogeneous.cooling import scaled_grid
 
-        grid = scaled_grid(params, args.nv, args.vmax)
+        grid = scaled_grid(params, args.nv, args.vmax, order=args.order)
     else:
-        grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
+        grid = VelocityGrid.for_parameters(params, args.nv, args.vmax, args.order)
     check_memory(grid.nv)
     if not params.free_cooling:
         params_grid_check(params, grid)
@@ -252,7 +257,7 @@ def _cmd_steady(args: argparse.Namespace) -> int:
         result, caught = recording_warnings(
             steady_state, params, None if args.nv is None and args.vmax is None else grid,
             tol=args.residual_tol, target=args.tol, nv_max=args.nv_max,
-            extrapolate=args.extrapolate)
+            extrapolate=args.extrapolate, order=args.order)
         x, values = result.grid.v, result.P
     _report_warnings(caught + list(result.warnings))
     if params.free_cooling:
@@ -324,7 +329,7 @@ def _cmd_modes_cooling(args: argparse.Namespace, params: Parameters) -> int:
                              "from the homogeneous ideal gas at s = 0)")
     if args.structure_factor and any(k == 0.0 for k in args.k):
         raise ParameterError("--structure-factor needs k != 0 (at k = 0 the mass is fixed)")
-    grid = scaled_grid(params, args.nv, args.vmax)
+    grid = scaled_grid(params, args.nv, args.vmax, order=args.order)
     check_memory(grid.nv)
     out, png = state_outputs(args.out, not args.no_plot)
     op = hcs_operator(params, grid)
@@ -445,7 +450,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         return _cmd_modes_cooling(args, params)
     if args.critical:
         raise ParameterError("--critical is for tau = inf (a driven gas is linearly stable)")
-    grid = VelocityGrid.for_parameters(params, args.nv, args.vmax)
+    grid = VelocityGrid.for_parameters(params, args.nv, args.vmax, args.order)
     check_memory(grid.nv)
     params_grid_check(params, grid)
     out, png = state_outputs(args.out, not args.no_plot)

@@ -45,7 +45,7 @@ def checked_count(name: str, value: object, low: int, high: int) -> int:
     return int(value)
 #: Default resolution per kernel. The unresolved-pair dissipation scales as dv^4 for hard rods
 #: but dv^3 for Maxwell molecules, so the Maxwell kernel needs the finer default to keep the
-#: steady-state energy-balance residual below 1e-4.
+#: steady-state energy-balance residual below 1e-4. Order 4 takes half as many cells.
 DEFAULT_NV = {"hard-rods": 256, "maxwell": 512}
 
 
@@ -90,7 +90,9 @@ class VelocityGrid:
                     f"{params.expected_temperature():.3g} and a velocity range {vmax:.3g} "
                     f"outside [{VMAX_MIN:g}, {VMAX_MAX:g}]: tau, T_F, density and lambda "
                     "are each valid, not together")
-        return cls(DEFAULT_NV[params.kernel] if nv is None else nv, vmax, order)
+        if nv is None:
+            nv = DEFAULT_NV[params.kernel] // (2 if order == 4 else 1)
+        return cls(nv, vmax, order)
 
     @property
     def dv(self) -> float:

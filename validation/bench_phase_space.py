@@ -18,7 +18,10 @@
 * ``griderrors``: the cost of the grid error companions at paper scale
   (:func:`grid_error_cost`);
 * ``rings``: L = 2000 and 20000 to t = 100, the cost per unit time and its linearity in nx
-  (:func:`long_rings`).
+  (:func:`long_rings`);
+* ``order4``: the paper-scale ring with explicit transport, today's velocity grid (order 2,
+  nv = 128) against order-4 grids, errors against the converged run
+  (:func:`velocity_order_paper`; the converged run is cached in ``--cache``).
 """
 
 from __future__ import annotations
@@ -132,15 +135,17 @@ PERTURBATIONS = (("mode 3, 5 %", {"mode": 3, "amplitude": 0.05}),
 
 
 def paper_run(nx: int, nv: int, transport: str, pert: dict, t_end: float,
-              rtol: float = 1e-4, case: dict = PAPER) -> dict:
+              rtol: float = 1e-4, case: dict = PAPER, order: int = 2,
+              decades: float = 14.0) -> dict:
     """One paper-scale run (or of another ``case``: r, tau, length, interval): wall time,
     counts and the records (density, temperature per x cell; energy and dissipation per
     particle). ``transport="auto"`` chooses as ``kinetic run`` does, and its probe is in the
-    wall time."""
+    wall time. ``order`` of the velocity grid, its range ``expected_vmax(decades)``."""
     from kinetic.spatial.transport_choice import choose_transport
 
     p = Parameters(r=case["r"], tau=case["tau"])
-    grid = phase_space_grid(case["length"], nx, VelocityGrid(nv, p.expected_vmax()))
+    grid = phase_space_grid(case["length"], nx, VelocityGrid(nv, p.expected_vmax(decades),
+                                                             order))
     state = homogeneous_initial_state(p, grid, **pert)
     tracker = MomentsTracker(p, interrupts=case["interval"])
     iv = case["interval"]
@@ -224,6 +229,37 @@ def paper_scale(t_end: float = 500.0, cache: str | None = None,
                          "speedup": explicit["wall_s"] / sh["wall_s"],
                          "shift_errors": field_errors(sh, ref)})
     return rows
+
+
+#: the order-4 velocity grids of the paper-scale benchmark: (nv, range in decades of the peak)
+ORDER4_GRIDS = ((48, 8.0), (64, 8.0), (64, 14.0))
+
+
+def velocity_order_paper(t_end: float = 500.0, cache: str | None = None,
+                         grids: tuple = ORDER4_GRIDS, repeats: int = 3) -> dict:
+    """The paper-scale ring (mode 3 at 5 %) with explicit transport: today's run (order 2,
+    nv = 128, the default range of 14 decades) against order-4 velocity grids (nv, decades),
+    ``repeats`` rounds interleaved in this run (medians), each with its errors against the
+    converged reference (:func:`reference_run`, :func:`field_errors`)."""
+    pert = dict(PERTURBATIONS[0][1])
+    ref = reference_run(PERTURBATIONS[0][0], pert, t_end, cache)
+    specs = [("order 2, nv = 128, 14 decades", 128, 2, 14.0)] + [
+        (f"order 4, nv = {nv}, {dec:g} decades", nv, 4, dec) for nv, dec in grids]
+    walls: dict = {s[0]: [] for s in specs}
+    errors: dict = {}
+    for _ in range(repeats):
+        for label, nv, order, dec in specs:
+            run = paper_run(512, nv, "explicit", pert, t_end, order=order, decades=dec)
+            walls[label].append(run["wall_s"])
+            errors[label] = field_errors(run, ref)
+            errors[label]["local_substeps"] = run["local_substeps"]
+    base = statistics.median(walls[specs[0][0]])
+    return {"t_end": t_end, "repeats": repeats, "rows": [
+        {"grid": label, "nv": nv, "order": order, "decades": dec, "walls": walls[label],
+         "median_s": statistics.median(walls[label]),
+         "speedup": base / statistics.median(walls[label]),
+         "errors": {k: v for k, v in errors[label].items() if k != "density_per_record"}}
+        for label, nv, order, dec in specs]}
 
 
 #: the cases of the auto transport's benchmark (issue: defaults that pay): the paper's scale and
@@ -377,7 +413,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--only", default=None,
                     help="comma-separated parts: kernels, stiff, memory, paper, threads, "
-                    "auto, griderrors, rings")
+                    "auto, griderrors, rings, order4")
     ap.add_argument("--cache", default=None,
                     help="directory for the paper-scale reference runs (half an hour each)")
     ap.add_argument("--paper-cases", default="mode,random",
@@ -442,6 +478,18 @@ def main(argv: list[str] | None = None) -> int:
                   f"({e['shift']['density']:.2e}), auto {w['auto']:.1f} s ({r['chosen']}: "
                   f"{r['choice']['reason']}); admissible {', '.join(r['admissible'])}; auto / "
                   f"{r['better']} = {r['auto_over_better']:.3f}")
+    if "order4" in parts:
+        res["velocity_order_paper"] = o4 = velocity_order_paper(
+            100.0 if a.quick else 500.0, a.cache, repeats=1 if a.quick else 3)
+        print(f"paper scale, mode 3, explicit transport, to t = {o4['t_end']:g} "
+              f"(medians of {o4['repeats']}):")
+        print("| velocity grid | wall s | speed-up | density rms / initial rms | T rms / T | "
+              "E | W |\n|---|---:|---:|---:|---:|---:|---:|")
+        for r in o4["rows"]:
+            e = r["errors"]
+            print(f"| {r['grid']} | {r['median_s']:.1f} | {r['speedup']:.2f} | "
+                  f"{e['density']:.1e} | {e['temperature']:.1e} | {e['energy']:.1e} | "
+                  f"{e['dissipation']:.1e} |")
     if "griderrors" in parts:
         res["grid_error_cost"] = grid_error_cost(50.0 if a.quick else 100.0)
         for r in res["grid_error_cost"]:

@@ -262,12 +262,15 @@ def hcs_extrapolation_benchmark(spec: dict) -> dict:
     """Wall times, timed alone: ``repeats`` extrapolated cooling-state solves from ``nv`` cells
     per r (after a warm-up), and one solve of the present rule to the same relative target
     (``cooling_state(target=...)``: the default grid refined until its error estimate meets
-    it), with what each reports."""
+    it), with what each reports; with ``order4_target``, also ``repeats`` solves on the
+    order-4 grid to that target (``cooling_state(order=4, target=...)``)."""
     from kinetic import Parameters, VelocityGrid
     from kinetic.homogeneous.cooling import cooling_state, scaled_grid
 
     cooling_state(Parameters(r=0.5, tau=math.inf), VelocityGrid(spec["nv"], 20.0),
                   extrapolate=True)                                     # the compile
+    if spec.get("order4_target"):
+        cooling_state(Parameters(r=0.5, tau=math.inf), order=4)         # its kernels' too
     out = {}
     for r in spec["r"]:
         p = Parameters(r=r, tau=math.inf)
@@ -283,6 +286,16 @@ def hcs_extrapolation_benchmark(spec: dict) -> dict:
                          "extrapolated": _extrapolated(ex),
                          "present_wall_s": time.perf_counter() - t0,
                          "present": {**_extrapolated(present), "nv": present.grid.nv}}
+        if spec.get("order4_target"):
+            walls4 = []
+            for _ in range(spec["repeats"]):
+                t0 = time.perf_counter()
+                st4 = cooling_state(p, target=spec["order4_target"], nv_max=spec["nv_max"],
+                                    order=4)
+                walls4.append(time.perf_counter() - t0)
+            out[f"{r:g}"]["order4"] = {"walls": walls4, "median": float(np.median(walls4)),
+                                       **_extrapolated(st4), "nv": st4.grid.nv,
+                                       "negative_mass": st4.negative_mass}
     return out
 
 

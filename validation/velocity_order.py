@@ -40,22 +40,23 @@ DRIVEN = ((0.7, 100.0), (0.2, 100.0))
 N0 = 100
 
 
-def _cooling(r: float, nv: int, vmax: float) -> dict:
+def _cooling(r: float, nv: int, vmax: float, order: int = 2) -> dict:
     from kinetic import Parameters, VelocityGrid
     from kinetic.homogeneous.cooling import cooling_state
 
-    s = cooling_state(Parameters(r=r, tau=math.inf), VelocityGrid(nv, vmax),
+    s = cooling_state(Parameters(r=r, tau=math.inf), VelocityGrid(nv, vmax, order),
                       error_estimate=False)
     return {"kurtosis": s.kurtosis, "cooling_rate": s.cooling_rate,
             "tail_mass_3": s.tail_mass_3, "tail_mass_4": s.tail_mass_4}
 
 
-def _driven(r: float, tau: float, nv: int, vmax: float) -> dict:
+def _driven(r: float, tau: float, nv: int, vmax: float, order: int = 2) -> dict:
     from kinetic import Parameters, VelocityGrid
     from kinetic.homogeneous.steady import steady_state
     from kinetic.moments import tail_masses
 
-    s = steady_state(Parameters(r=r, tau=tau), VelocityGrid(nv, vmax), error_estimate=False)
+    s = steady_state(Parameters(r=r, tau=tau), VelocityGrid(nv, vmax, order),
+                     error_estimate=False)
     t3, t4 = tail_masses(s.P, s.grid)
     return {"temperature": s.temperature, "kurtosis": s.kurtosis, "tail_mass_3": t3,
             "tail_mass_4": t4}
@@ -66,13 +67,39 @@ def _even(n: int) -> int:
 
 
 def fit_reference(dv: np.ndarray, x: np.ndarray) -> float:
-    """X* of X = X* + a dv^2 + b dv^3 through three points."""
-    a = np.c_[np.ones(3), dv ** 2, dv ** 3]
-    return float(np.linalg.solve(a, x)[0])
+    """X* of X = X* + a dv^2 + b dv^3 through three points (the package's fit,
+    :func:`kinetic.homogeneous.extrapolation.fit`)."""
+    from kinetic.homogeneous.extrapolation import fit
+
+    return fit(dv, x)
 
 
-def study(name: str, solve, default_nv: int, rungs: int) -> dict:
-    """The ladder, the default grid and its companion for one case (``solve(nv)`` -> dict)."""
+def order4_ladder(solve4, rungs: int, products: dict) -> dict:
+    """The order-4 grid on the same ladder (``solve4(nv)`` -> dict): per product the values, the
+    observed orders, the true error of each rung against the order-2 reference X* (an
+    independent discretisation), the estimate |X(dv) - X(2 dv)| and the wall time per rung."""
+    ladder = [N0 * 2 ** k for k in range(rungs)]
+    values, walls = [], []
+    for nv in ladder:
+        t0 = time.perf_counter()
+        values.append(solve4(nv))
+        walls.append(time.perf_counter() - t0)
+    out = {"ladder_nv": ladder, "ladder_wall_s": walls, "products": {}}
+    for key in values[0]:
+        x = np.array([v[key] for v in values])
+        d = np.diff(x)
+        orders = [math.log2(abs(d[i] / d[i + 1])) if d[i + 1] != 0 else math.nan
+                  for i in range(len(d) - 1)]
+        ref = products[key]["reference"]
+        out["products"][key] = {"ladder": x.tolist(), "observed_orders": orders,
+                                "true_errors": np.abs(x - ref).tolist(),
+                                "estimates": [math.nan] + np.abs(d).tolist()}
+    return out
+
+
+def study(name: str, solve, default_nv: int, rungs: int, solve4=None) -> dict:
+    """The ladder, the default grid and its companion for one case (``solve(nv)`` -> dict);
+    with ``solve4``, the order-4 grid on the same ladder (:func:`order4_ladder`)."""
     ladder = [N0 * 2 ** k for k in range(rungs)]
     values, walls = [], []
     for nv in ladder:
@@ -106,6 +133,8 @@ def study(name: str, solve, default_nv: int, rungs: int) -> dict:
             "reference": ref, "reference_spread": spread, "default": xd,
             "true_error": abs(xd - ref), "estimate": abs(xd - xc),
             "richardson_error": abs(richardson - ref), "three_grid": windows}
+    if solve4 is not None:
+        out["order4"] = order4_ladder(solve4, rungs, out["products"])
     return out
 
 
@@ -118,12 +147,14 @@ def run(quick: bool = False) -> dict:
     for r in COOLING_R[1:3] if quick else COOLING_R:
         g = scaled_grid(Parameters(r=r, tau=math.inf))
         cases.append(study(f"cooling state r = {r:g}",
-                           lambda nv, r=r, vmax=g.vmax: _cooling(r, nv, vmax), g.nv, rungs))
+                           lambda nv, r=r, vmax=g.vmax: _cooling(r, nv, vmax), g.nv, rungs,
+                           lambda nv, r=r, vmax=g.vmax: _cooling(r, nv, vmax, 4)))
     for r, tau in DRIVEN[:1] if quick else DRIVEN:
         g = VelocityGrid.for_parameters(Parameters(r=r, tau=tau))
         cases.append(study(f"driven r = {r:g}, tau = {tau:g}",
                            lambda nv, r=r, tau=tau, vmax=g.vmax: _driven(r, tau, nv, vmax),
-                           g.nv, rungs))
+                           g.nv, rungs,
+                           lambda nv, r=r, tau=tau, vmax=g.vmax: _driven(r, tau, nv, vmax, 4)))
     from kinetic import __version__
     return {"quick": quick, "version": __version__, "machine": platform.processor() or
             platform.machine(), "python": sys.version.split()[0], "cases": cases}
@@ -142,6 +173,18 @@ def markdown(result: dict) -> str:
                          + "; ".join(f"{w['error']:.1e} ({w['estimate']:.1e}), "
                                      f"{w['nv'][0]}-{w['nv'][-1]}" for w in p["three_grid"][1:])
                          + f" | {p['reference_spread']:.1e} |")
+    lines += ["", "Order 4 on the same ladder (nv = " + ", ".join(
+        str(n) for n in result["cases"][0]["order4"]["ladder_nv"]) + "), true errors against "
+        "the order-2 reference:", "",
+        "| case | product | observed orders | true error per rung | wall s per rung |",
+        "|---|---|---|---|---|"]
+    for c in result["cases"]:
+        o = c["order4"]
+        for key, p in o["products"].items():
+            lines.append(f"| {c['case']} | {key} | "
+                         + ", ".join(f"{x:.2f}" for x in p["observed_orders"]) + " | "
+                         + ", ".join(f"{e:.1e}" for e in p["true_errors"]) + " | "
+                         + ", ".join(f"{w:.2f}" for w in o["ladder_wall_s"]) + " |")
     return "\n".join(lines)
 
 

@@ -39,7 +39,7 @@ import scipy.linalg
 
 from ..grid import VelocityGrid
 from ..homogeneous.cooling import CoolingStateResult, scaled_grid
-from ..kernels.noise import collision_jacobian_parts_row, collision_noise_row
+from ..kernels.noise import collision_jacobian_parts_row, collision_noise_row, require_order_2
 from ..linear.hcs import HCSOperator, hcs_operator
 from ..operators import CollisionOperator
 from ..params import ParameterError, Parameters
@@ -77,6 +77,7 @@ class CoolingFluctuations:
         self.window = float(window)
         self.op = operator
         self.grid = g = operator.grid
+        require_order_2(g)
         f = operator.f / (operator.f.sum() * g.dv)          # unit mass
         self.counts = f * g.dv
         unit = Parameters(r=params.r, tau=math.inf, T_F=1.0, density=1.0, Lambda=1.0,

@@ -71,7 +71,7 @@ import scipy.optimize
 
 from ..grid import VelocityGrid
 from ..kernels.collision import collide_row
-from ..kernels.noise import collision_jacobian_parts_row, collision_noise_row
+from ..kernels.noise import collision_jacobian_parts_row, collision_noise_row, require_order_2
 from ..operators import BathOperator, CollisionOperator
 from ..params import SCALE_MAX, ParameterError, Parameters
 
@@ -170,6 +170,7 @@ class FluctuatingFPB:
         self.window = float(window)
         self.steady = steady
         self.grid = steady.grid
+        require_order_2(self.grid)
         self.P0 = steady.P
         dv = self.grid.dv
         self.counts = self.P0 * dv                 # particles per unit length in each cell

@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ..distribution import clip_roundoff
+from ..distribution import clip_roundoff, negative_mass
 from ..grid import MIN_NV, VelocityGrid
 from ..kernels.dilation import banded_form, dilation_matrix
 from ..moments import tail_masses  # noqa: F401 (public here too)
@@ -143,6 +143,22 @@ def default_dc(params: Parameters) -> float:
     return DEFAULT_DC
 
 
+#: order 4's default spacing over order 2's: twice it, and 1.5 times it for hard rods above
+#: ORDER4_NARROW_R, where the peaks narrow (measured, 2026-12-25: at r = 0.9 twice the
+#: spacing gives 172 cells and its companion at 86 cells does not converge; 1.5 times gives
+#: 230 cells, kurtosis 1.98963 against 1.98954 on 344; r = 0.95 at twice the spacing, 686
+#: cells, does not converge from a Gaussian, at 1.5 times, 914 cells, it does)
+ORDER4_SPACING = 2.0
+ORDER4_SPACING_NARROW = 1.5
+ORDER4_NARROW_R = 0.875
+
+
+def order4_spacing(params: Parameters) -> float:
+    """The factor of :data:`ORDER4_SPACING` (or ``_NARROW`` near r = 1, hard rods)."""
+    narrow = params.kernel == "hard-rods" and params.r > ORDER4_NARROW_R
+    return ORDER4_SPACING_NARROW if narrow else ORDER4_SPACING
+
+
 def highest_resolved_r(params: Parameters) -> float:
     """The largest r (hard rods) whose peaks the capped default grid resolves with
     MIN_CELLS_PER_PEAK cells: 4 (1 - r)^0.43 = MIN_CELLS_PER_PEAK 2 cmax / DEFAULT_NV_MAX
@@ -161,8 +177,10 @@ def highest_resolved_r(params: Parameters) -> float:
 def scaled_grid(params: Parameters, nv: int | None = None, cmax: float | None = None,
                 dc: float | None = None, order: int = 2) -> VelocityGrid:
     """The default grid in c = (v - u)/v0: spacing ``dc`` (default :func:`default_dc`), range
-    :func:`default_cmax`; nv even; of the velocity discretisation's ``order``."""
-    dc = default_dc(params) if dc is None else dc
+    :func:`default_cmax`; nv even; of the velocity discretisation's ``order`` (order 4: the
+    default spacing times :func:`order4_spacing`)."""
+    if dc is None:
+        dc = default_dc(params) * (order4_spacing(params) if order == 4 else 1.0)
     cmax = default_cmax(params) if cmax is None else cmax
     if nv is None:
         VelocityGrid(MIN_NV, cmax)            # checks cmax (a finite range) before it is used
@@ -351,6 +369,7 @@ class CoolingStateResult:
     tail_mass_4: float = float("nan")
     tail_mass_4_error: float = float("nan")
     missing_dissipation: float = float("nan")
+    negative_mass: float = 0.0
     tail_fraction: float = float("nan")
     message: str = ""
     warnings: list = field(default_factory=list)
@@ -378,6 +397,7 @@ class CoolingStateResult:
             "tail_mass_3": self.tail_mass_3, "tail_mass_3_error": self.tail_mass_3_error,
             "tail_mass_4": self.tail_mass_4, "tail_mass_4_error": self.tail_mass_4_error,
             "missing_dissipation": self.missing_dissipation,
+            "negative_mass": self.negative_mass,
             "tail_fraction": self.tail_fraction, "converged": self.converged,
             "residual": self.residual, "iterations": self.iterations, "nv": self.grid.nv,
             "cmax": self.grid.vmax, "dc": self.grid.dv, "wall_s": self.wall_s,
@@ -479,7 +499,7 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
                   tol: float = 1e-10, error_estimate: bool = True,
                   initial: np.ndarray | None = None, target: float | None = None,
                   nv_max: int = 4096, progress=None,
-                  extrapolate: bool = False) -> CoolingStateResult:
+                  extrapolate: bool = False, order: int = 2) -> CoolingStateResult:
     """The homogeneous cooling state: Newton on the scaled equation (see the module docstring),
     from a unit Gaussian; falls back to relaxing in s if Newton fails, and says so.
 
@@ -502,6 +522,9 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
     (:mod:`kinetic.homogeneous.extrapolation`); ``f`` is the finest grid's state, and
     ``kurtosis_grid`` its kurtosis. With ``target`` the ladder is refined as the grid is.
 
+    ``order``: of the default grid (2 or 4, :class:`kinetic.grid.VelocityGrid`; a given grid
+    has its own). Order 4 is not extrapolated (the fit models order 2's error).
+
     Maxwell kernel: the exact HCS has tails c^-4 and no finite kurtosis (module docstring); the
     grid state is returned, ``kurtosis`` is inf, ``kurtosis_grid`` the truncated value (it grows
     with the range), and ``exact`` holds the exact tail masses for comparison.
@@ -513,6 +536,9 @@ def cooling_state(params: Parameters, grid: VelocityGrid | None = None, *,
                              "tails c^-4: its kurtosis is infinite and its range sets it)")
     from ..grid import refinement
 
+    if grid is None and order != 2:
+        grid = scaled_grid(params, cmax=MAXWELL_CMAX if params.kernel == "maxwell" else None,
+                           order=order)
     wall0 = time.perf_counter()
     refined: list[str] = []
     while True:
@@ -573,6 +599,9 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     if extrapolate:
         from .extrapolation import ladder
 
+        if grid.order == 4:
+            raise ParameterError("extrapolation models the order-2 error (dc^2 and dc^3 "
+                                 "terms); an order-4 grid is not extrapolated")
         ladder(grid)                                # refuses a grid too coarse, up front
     eq = CoolingEquation(params, grid)
     f0 = grid.gaussian(1.0, 1.0) if initial is None else np.asarray(initial, dtype=float)
@@ -614,6 +643,7 @@ def _cooling_state_on(params: Parameters, grid: VelocityGrid | None, tol: float,
     out.cooling_rate = nums["cooling_rate"]
     out.tail_mass_3, out.tail_mass_4 = nums["tail_mass_3"], nums["tail_mass_4"]
     out.missing_dissipation = eq.missing_fraction(f)
+    out.negative_mass = negative_mass(f)
     fr = tail_fractions(f, grid)
     out.tail_fraction = float(fr.max())
     truncation = float(fr[2])   # relative effect on the fourth moment, at most

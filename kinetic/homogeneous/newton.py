@@ -25,7 +25,8 @@ def newton(x0: np.ndarray, rate: Callable[[np.ndarray], np.ndarray],
     until ||F|| decreases, down to 1/1024; if it never does, the iteration stops and says so. The
     solution must be non-negative up to 1e-12 of its maximum (then clipped); at ``order`` 4
     (the grid's) it may carry a negative mass of up to
-    :data:`kinetic.distribution.NEGATIVE_MASS_TOL`, which is kept (the solvers report it). Returns (x,
+    :data:`kinetic.distribution.NEGATIVE_MASS_TOL`, which is kept (the solvers report it).
+    Returns (x,
     converged, residual, iterations, residual history, message: why it stopped when it did not
     converge)."""
     x = np.array(x0, dtype=np.float64)

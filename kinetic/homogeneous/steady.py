@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..distribution import NEGATIVE_MASS_TOL, negative_mass
 from ..grid import (  # noqa: F401 (memory and refinement: public here too)
     MAX_NV,
     VelocityGrid,
@@ -55,6 +56,8 @@ class SteadyStateResult:
     by tau W. A residual below its floor says that the balance holds to round-off.
     ``temperature_error`` and ``kurtosis_error`` are absolute estimates of the error of the
     reported values against the converged (continuum) solution (module docstring).
+    ``negative_mass``: the share of the mass in negative values (:func:`kinetic.distribution.
+    negative_mass`; 0 at order 2, whose states are non-negative).
     """
 
     params: Parameters
@@ -71,6 +74,7 @@ class SteadyStateResult:
     momentum: float = float("nan")
     dissipation: float = float("nan")
     missing_dissipation: float = float("nan")
+    negative_mass: float = 0.0
     energy_balance_residual: float = float("nan")
     energy_balance_roundoff: float = float("nan")
     leakage: float = float("nan")
@@ -97,6 +101,7 @@ class SteadyStateResult:
             "density": self.density, "momentum": self.momentum,
             "dissipation": self.dissipation,
             "missing_dissipation": self.missing_dissipation,
+            "negative_mass": self.negative_mass,
             "energy_balance_residual": self.energy_balance_residual,
             "energy_balance_roundoff": self.energy_balance_roundoff,
             "converged": self.converged, "residual": self.residual,
@@ -121,6 +126,7 @@ def _fill(result: SteadyStateResult, eq: HomogeneousFPB) -> SteadyStateResult:
     result.momentum = m.density * m.velocity
     result.dissipation = W
     result.missing_dissipation = eq.collision.missing_dissipation(P) / m.density
+    result.negative_mass = negative_mass(P)
     p = eq.params
     result.energy_balance_residual = ((p.T_F - m.temperature) / p.tau - W) / W if W > 0 \
         else float("nan")
@@ -149,6 +155,14 @@ def newton_steady_state(eq: HomogeneousFPB, P0: np.ndarray, tol: float = 1e-10,
                   constrain, tol, max_iter, eq.grid.order)
 
 
+def unresolved_tail_message(share: float, grid: VelocityGrid) -> str:
+    """Why an order-4 state with too much negative mass is refused."""
+    return (f"order 4: the state on nv = {grid.nv} cells of [-{grid.vmax:.4g}, {grid.vmax:.4g}] "
+            f"has a negative mass of {share:.2g} of its mass (at most {NEGATIVE_MASS_TOL:g} is "
+            "accepted): its far tail falls too steeply for the cells; use more cells, a shorter "
+            "range (vmax) or order 2")
+
+
 def _solve(params: Parameters, grid: VelocityGrid, tol: float, initial: np.ndarray | None,
            max_iter: int, fallback: bool) -> SteadyStateResult:
     wall0 = time.perf_counter()
@@ -160,7 +174,10 @@ def _solve(params: Parameters, grid: VelocityGrid, tol: float, initial: np.ndarr
         P0 = P0 * params.density / (P0.sum() * grid.dv)
     P, ok, res, its, hist, why = newton_steady_state(eq, P0, tol, max_iter)
     method, message = "newton", ""
-    if not ok and fallback:
+    if not ok and grid.order == 4 and res <= tol:
+        # the discrete steady state itself is not a distribution: time stepping cannot help
+        message = unresolved_tail_message(negative_mass(P), grid)
+    elif not ok and fallback:
         message = f"Newton failed ({why}); fell back to time stepping"
         warnings.warn(message, RuntimeWarning, stacklevel=3)
         solver = HomogeneousSolver(params, grid)
@@ -193,7 +210,8 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
                  tol: float = 1e-10, initial: np.ndarray | None = None,
                  max_iter: int = 40, fallback: bool = True, error_estimate: bool = True,
                  target: float | None = None, nv_max: int = 4096,
-                 tail_tol: float = 1e-6, extrapolate: bool = False) -> SteadyStateResult:
+                 tail_tol: float = 1e-6, extrapolate: bool = False,
+                 order: int = 2) -> SteadyStateResult:
     """Steady state of dP/dt = (1/tau) d(vP)/dv + (T_F/tau) d2P/dv2 + Q(P, P) at density n.
 
     Newton from a Gaussian at the expected granular temperature (or ``initial``) to a relative
@@ -208,6 +226,8 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
     (the fit X* + a dv^2 + b dv^3, :mod:`kinetic.homogeneous.extrapolation`), their errors the
     change of that fit one rung coarser (nv/8) plus the truncation; ``P`` and the energy
     balance are the finest grid's, ``temperature_grid`` and ``kurtosis_grid`` its own values.
+    ``order``: of the default grid (2 or 4, :class:`kinetic.grid.VelocityGrid`; a given grid
+    has its own). Order 4 is not extrapolated (the fit models order 2's error).
     """
     if params.free_cooling:
         raise ParameterError("tau = inf has no steady state; solve the cooling state "
@@ -217,9 +237,12 @@ def steady_state(params: Parameters, grid: VelocityGrid | None = None, *,
                              "unresolved-pair error is of order dv^3, outside its model)")
     if target is not None and not (0 < target < 1):
         raise ParameterError(f"target = {target!r} is invalid; valid range (0, 1)")
+    if extrapolate and (grid.order if grid is not None else order) == 4:
+        raise ParameterError("extrapolation models the order-2 error (dv^2 and dv^3 terms); "
+                             "an order-4 grid is not extrapolated")
     wall0 = time.perf_counter()
     default_grid = grid is None
-    grid = grid if grid is not None else VelocityGrid.for_parameters(params)
+    grid = grid if grid is not None else VelocityGrid.for_parameters(params, order=order)
     check_memory(grid.nv)
     if extrapolate:
         from .extrapolation import ladder

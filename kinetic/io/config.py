@@ -7,9 +7,10 @@
                                                keys are ISOTROPIC_KEYS: homogeneous only,
                                                [initial] shape = "gaussian" or "uniform",
                                                [output] grid_errors)
-    [grid]     nv, vmax                       (optional; defaults follow the physics; for free
+    [grid]     nv, vmax, order                (optional; defaults follow the physics; for free
                                                cooling, tau = inf, vmax is the range of the
-                                               scaled velocity c = (v - u)/sqrt(T))
+                                               scaled velocity c = (v - u)/sqrt(T); order 2
+                                               (default) or 4, kinetic.grid.VelocityGrid)
                nx, length                     (both: a phase-space run P(x, v) on a ring)
     [initial]  temperature                    (homogeneous runs: Gaussian initial state, default
                                                the expected granular temperature)
@@ -81,7 +82,8 @@ SCHEMA: dict[str, dict[str, type | tuple]] = {
     "physics": {"r": (int, float), "tau": (int, float, str), "T_F": (int, float),
                 "density": (int, float), "lambda": (int, float), "kernel": str, "dim": int,
                 "rule": str},
-    "grid": {"nv": int, "vmax": (int, float), "nx": int, "length": (int, float)},
+    "grid": {"nv": int, "vmax": (int, float), "nx": int, "length": (int, float),
+             "order": int},
     "initial": {"temperature": (int, float), "perturbation": dict, "restart": str,
                 "shape": str},
     "run": {"t_end": (int, float), "s_end": (int, float), "dt": (int, float), "rtol": (int, float),
@@ -203,6 +205,10 @@ def parse_config(path: str | Path) -> RunConfig:
             raise ParameterError(f"[initial] temperature = {T0!r} is invalid; valid range "
                                  "(0, inf)")
         vmax = grid_cfg.get("vmax")
+        order = grid_cfg.get("order", 2)
+        if order not in (2, 4):
+            raise ParameterError(f"[grid] order = {order!r} is invalid; valid: 2 or 4 (the "
+                                 "order of the velocity discretisation)")
         if walls:
             if vmax is None:    # the hottest Gaussian the run meets, to 1e-14 of its peak
                 hottest = max(boundary.temperatures() + ([T0] if T0 is not None else []) +
@@ -210,17 +216,17 @@ def parse_config(path: str | Path) -> RunConfig:
                 vmax = math.sqrt(2 * hottest * 14 * math.log(10))
                 if not params.free_cooling:
                     vmax = max(vmax, params.expected_vmax())
-            grid = VelocityGrid.for_parameters(params, grid_cfg.get("nv"), vmax)
+            grid = VelocityGrid.for_parameters(params, grid_cfg.get("nv"), vmax, order)
         elif params.free_cooling:
             from ..homogeneous.cooling import scaled_grid
 
-            grid = scaled_grid(params, grid_cfg.get("nv"), vmax)
+            grid = scaled_grid(params, grid_cfg.get("nv"), vmax, order=order)
         else:
             if vmax is None:
                 vmax = params.expected_vmax()
                 if T0 is not None:   # the grid must also hold the initial Gaussian
                     vmax = max(vmax, math.sqrt(2 * T0 * 14 * math.log(10)))
-            grid = VelocityGrid.for_parameters(params, grid_cfg.get("nv"), vmax)
+            grid = VelocityGrid.for_parameters(params, grid_cfg.get("nv"), vmax, order)
     except ParameterError as exc:
         raise ConfigError(f"{p}: {exc}") from None
     run = data.get("run", {})

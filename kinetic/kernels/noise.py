@@ -28,6 +28,18 @@ from __future__ import annotations
 
 from numba import njit
 
+from ..params import ParameterError
+
+
+def require_order_2(grid) -> None:
+    """The jump process is that of the order-2 pair rule (each particle to one of two cells,
+    with the weights as probabilities); the order-4 rule's negative weights are not
+    probabilities, so its noise is refused in one line."""
+    if getattr(grid, "order", 2) != 2:
+        raise ParameterError("the fluctuations (the collision process's noise) need an "
+                             "order-2 velocity grid: the order-4 rule's weights are not "
+                             "probabilities")
+
 
 @njit(cache=True, fastmath=False)
 def collision_jacobian_parts_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, J_self, J_cross):

@@ -116,7 +116,8 @@ def save_phase_cooling(path, solver: PhaseCoolingSolver, series: dict, state: Co
                         "config": config_text,
                         "grid": json.dumps({"nx": solver.nx, "nv": solver.grid.nv,
                                             "length": solver.length,
-                                            "cmax": solver.grid.vmax, "vmax": solver.grid.vmax}),
+                                            "cmax": solver.grid.vmax, "vmax": solver.grid.vmax,
+                                            "order": solver.grid.order}),
                         "time_variable": "s = int Lambda n v0 dt; t is real time",
                         **{k: v for k, v in extra.items()}})
         f.create_dataset("x", data=solver.x)

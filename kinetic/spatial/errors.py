@@ -36,13 +36,13 @@ import numpy as np
 import pde
 
 from ..grid import VelocityGrid
-from ..homogeneous.steady import steady_state
 from ..params import ParameterError, Parameters
 from .boundary import RING, Boundary
 from .phase_space import (
     FokkerPlanckBoltzmannPDE,
     MomentsTracker,
     StrangSplittingSolver,
+    converged_homogeneous_state,
     default_dt,
     phase_space_grid,
     velocity_grid_of,
@@ -83,7 +83,7 @@ def companion_state(params: Parameters, profile: np.ndarray, grid: pde.Cartesian
         Pv = vg.gaussian(params.density, temperature)
     else:
         Pv = vg.gaussian(params.density, params.T_F) if params.free_cooling else \
-            steady_state(params, vg).P
+            converged_homogeneous_state(params, vg)
     return pde.ScalarField(grid, profile[:, None] * Pv[None, :])
 
 

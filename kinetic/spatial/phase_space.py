@@ -495,6 +495,15 @@ class MomentsTracker(TrackerBase):
 
 
 # ------------------------------------------------------------------------- initial states
+def converged_homogeneous_state(params: Parameters, vg: VelocityGrid) -> np.ndarray:
+    """P of the homogeneous steady state on ``vg``; on an order-4 grid whose steady state is
+    not a distribution (too much negative mass) a ParameterError that says what to change."""
+    st = steady_state(params, vg)
+    if vg.order == 4 and not st.converged:
+        raise ParameterError(st.message)
+    return st.P
+
+
 def homogeneous_initial_state(params: Parameters, grid: pde.CartesianGrid, *,
                               mode: int | None = None, amplitude: float = 0.0,
                               random: float | None = None, seed: int = 0,
@@ -514,7 +523,7 @@ def homogeneous_initial_state(params: Parameters, grid: pde.CartesianGrid, *,
     elif params.free_cooling:
         Pv = vg.gaussian(params.density, params.T_F)
     else:
-        Pv = steady_state(params, vg).P
+        Pv = converged_homogeneous_state(params, vg)
     x = grid.axes_coords[0]
     L = grid.axes_bounds[0][1] - grid.axes_bounds[0][0]
     profile = np.ones_like(x)

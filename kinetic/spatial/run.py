@@ -37,9 +37,11 @@ from .phase_space import (
     FokkerPlanckBoltzmannPDE,
     MomentsTracker,
     StrangSplittingSolver,
+    converged_homogeneous_state,
     default_dt,
     homogeneous_initial_state,
     phase_space_grid,
+    velocity_grid_of,
 )
 from .resolution import WARN_CELLS, unresolved_range
 from .snapshots import KIND, SERIES, load_phase_run, write_snapshots  # noqa: F401
@@ -69,7 +71,8 @@ def save_phase_run(path, params: Parameters, grid: pde.CartesianGrid, series: di
                         "parameters": json.dumps(params.to_dict()), "config": config_text,
                         "grid": json.dumps({"nx": grid.shape[0], "nv": grid.shape[1],
                                             "length": grid.axes_bounds[0][1],
-                                            "vmax": grid.axes_bounds[1][1]}),
+                                            "vmax": grid.axes_bounds[1][1],
+                                            "order": getattr(grid, "velocity_order", 2)}),
                         "boundary": json.dumps(boundary.to_dict())})
         if steady is not None:
             f.attrs["steady"] = json.dumps(steady)
@@ -331,7 +334,12 @@ def _grid_errors_wanted(cfg, grid: pde.CartesianGrid,
     if initial_density is None:
         return False, "off: the resumed file does not hold the initial density"
     try:
-        companion_grids(grid, cfg.boundary)
+        grid_v, _ = companion_grids(grid, cfg.boundary)
+        if grid_v.velocity_order == 4 and not cfg.params.free_cooling and \
+                _initial_temperature(cfg) is None:
+            # the companion starts from its own steady state: on an order-4 grid of half the
+            # cells it may not be a distribution (checked here, before the run)
+            converged_homogeneous_state(cfg.params, velocity_grid_of(grid_v))
     except ParameterError as exc:
         if cfg.grid_errors:
             raise

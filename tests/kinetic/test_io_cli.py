@@ -66,6 +66,8 @@ def test_cli_steady_json(tmp_path):
     ["steady", "--tf", "0.01", "--vmax", "10", "--nv", "16"], ["steady", "--nv", "100000000"],
     ["steady", "--tau", "inf", "--nv", "100000000"], ["steady", "--tol", "2"],
     ["steady", "--tau", "inf", "--r", "1"], ["run", "cfl.toml"], ["run", "huge.toml"],
+    ["steady", "--order", "3"], ["run", "order.toml"],
+    ["steady", "--order", "4", "--extrapolate", "--nv", "1024"],
 ])
 def test_cli_bad_input(tmp_path, args):
     (tmp_path / "bad.toml").write_text("[physics\nr = 0.7\n")
@@ -73,6 +75,7 @@ def test_cli_bad_input(tmp_path, args):
     (tmp_path / "ok.toml").write_text("[run]\nt_end = 1\n")
     (tmp_path / "cfl.toml").write_text("[run]\nt_end = 1\ncfl = 0.5\n")
     (tmp_path / "huge.toml").write_text("[grid]\nnv = 100000000\n[run]\nt_end = 1\n")
+    (tmp_path / "order.toml").write_text("[grid]\norder = 3\n[run]\nt_end = 1\n")
     before = set(os.listdir(tmp_path))
     out = run_cli(*args, cwd=tmp_path)
     assert out.returncode == 2
@@ -102,7 +105,7 @@ def test_cli_cooling_state_json(tmp_path):
 def test_unknown_key_lists_valid_ones(tmp_path):
     (tmp_path / "u.toml").write_text("[grid]\nnz = 4\n[run]\nt_end = 1\n")
     out = run_cli("run", "u.toml", cwd=tmp_path)
-    assert out.returncode == 2 and "valid keys: nv, vmax, nx, length" in out.stderr
+    assert out.returncode == 2 and "valid keys: nv, vmax, nx, length, order" in out.stderr
 
 
 CONFIG = """
@@ -338,3 +341,46 @@ def test_cli_phase_space_grid_errors_on_by_default_off_by_option_and_resumed(tmp
     out = run_cli("run", "small.toml", cwd=tmp_path)
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
     assert "nv >= 32" in out.stderr
+
+
+def test_cli_fourth_order_steady_and_phase_space_run(tmp_path):
+    """--order 4: the cooling state's JSON names its grid's order and negative mass; a
+    phase-space run with [grid] order = 4 conserves mass, records the order, and its resume
+    repeats the uninterrupted run."""
+    out = run_cli("steady", "--tau", "inf", "--r", "0.7", "--order", "4", "--json",
+                  "--out", "h.h5", "--no-plot", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["converged"] and 0 <= d["negative_mass"] <= 1e-8
+    assert abs(d["kurtosis"] - 2.93379) < 3e-4 and d["kurtosis_error"] < 1e-3
+    assert kinetic.load(tmp_path / "h.h5").grid.order == 4
+
+    # 24 cells on the default range (14 decades of the peak) do not resolve the far tail at
+    # order 4: the steady state has negative mass, and the run says so in one line; on 48
+    # cells the run's own grid does, its companion on 24 does not: no grid errors, and why
+    coarse = PHASE.format(pert=WAVE, t_end=4.0, file="c.h5").replace("[grid]\n",
+                                                                   "[grid]\norder = 4\n")
+    (tmp_path / "coarse.toml").write_text(coarse.replace("nv = 48", "nv = 24"))
+    out = run_cli("run", "coarse.toml", cwd=tmp_path)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert "order 4" in out.stderr and "shorter range" in out.stderr
+    assert not (tmp_path / "c.h5").exists()
+    (tmp_path / "coarse.toml").write_text(coarse)
+    out = run_cli("run", "coarse.toml", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["grid_errors"].startswith("off: order 4")
+
+    def order4(text: str) -> str:       # a range of 8 decades of the peak
+        return text.replace("[grid]\n", "[grid]\norder = 4\nvmax = 2.0\n")
+
+    write_resume_configs(tmp_path, 16.0, order4)
+    out = run_cli("run", "full.toml", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert abs(json.loads(out.stdout)["total_mass"] - 100.0) < 1e-10
+    assert run_cli("run", "part.toml", cwd=tmp_path).returncode == 0
+    assert run_cli("run", "rest.toml", "--resume", cwd=tmp_path).returncode == 0
+    from kinetic.spatial.run import load_phase_run
+    a, b = load_phase_run(tmp_path / "f.h5"), load_phase_run(tmp_path / "p.h5")
+    assert np.array_equal(a["P"], b["P"])
+    with h5py.File(tmp_path / "f.h5") as f:
+        assert json.loads(f.attrs["grid"])["order"] == 4

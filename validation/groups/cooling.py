@@ -62,7 +62,7 @@ class Cooling(Group):
                      "reference_nv": c["reference_nv"], "cost": 8.0} for r in c["r"]]
         bench = {"kind": "hcs_extrapolation_benchmark", "r": list(c["r"]), "nv": c["nv"],
                  "repeats": c["repeats"], "target": c["target"], "nv_max": c["nv_max"],
-                 "exclusive": True}
+                 "order4_target": self.case["fourth_order"]["target"], "exclusive": True}
         return accuracy, bench
 
     def specs(self):
@@ -76,7 +76,8 @@ class Cooling(Group):
     def rows(self, res, figdir):
         rows, figs = self._maxwell_rows(res, figdir)
         r2, f2 = self._rod_rows(res, figdir)
-        return rows + r2 + self._extrapolation_rows(res), figs + f2
+        return (rows + r2 + self._extrapolation_rows(res) + self._fourth_order_rows(res),
+                figs + f2)
 
     def _extrapolation_rows(self, res):
         c = self.case["extrapolation"]
@@ -138,6 +139,68 @@ class Cooling(Group):
                             f"extrapolated {t['median']:.2f} s, "
                             f"{t['extrapolated']['kurtosis']:.7g} +- "
                             f"{t['extrapolated']['kurtosis_error']:.2g}"))
+        return rows
+
+    def _fourth_order_rows(self, res):
+        """The order-4 cooling state against [extrapolation]'s reference, its reported error,
+        negative mass and wall time (cases/cooling.toml [fourth_order])."""
+        c, e = self.case["fourth_order"], self.case["extrapolation"]
+        g = self.name
+        accuracy, bench_spec = self.extrapolation_specs()
+        b = self.get(res, bench_spec)
+        rows = []
+        for spec in accuracy:
+            r = spec["r"]
+            name = f"hard rods r={r:g}: order-4 HCS to {c['target']:g}"
+            ref = self.get(res, spec)
+            if b is None or ref is None or "order4" not in b[f"{r:g}"]:
+                rows.append(self.failed_row(name, "", bench_spec if b is None else spec, res))
+                continue
+            t = b[f"{r:g}"]
+            o = t["order4"]
+            for key, label in (("kurtosis", "kurtosis"), ("cooling_rate", "cooling rate")):
+                x_ref, spread = ref[f"reference_{key}"], ref[f"reference_{key}_spread"]
+                rows.append(row(g, f"{name}: {label}", f"{label}, order-4 grid", x_ref,
+                                "the order-2 fit of independent solves on nv = " + ", ".join(
+                                    str(n) for n in ref["reference_nv"][:3]),
+                                o[key], o[f"{key}_error"], o[f"{key}_error"] + spread,
+                                "within", f"nv = {o['nv']}; reported error "
+                                f"{o[f'{key}_error']:.2g}, reference spread {spread:.2g}",
+                                tolerance_parts={"reported_error": o[f"{key}_error"],
+                                                 "reference_spread": spread}))
+            rows.append(row(g, f"{name}: reported kurtosis error", "reported relative error of "
+                            "the kurtosis", c["target"], "the issue's target",
+                            o["kurtosis_error"] / o["kurtosis"], None, 0.0, "below",
+                            f"{o['kurtosis_error']:.2g} on {o['kurtosis']:.7g} (nv = "
+                            f"{o['nv']})"))
+            rows.append(row(g, f"{name}: negative mass", "share of the mass in negative values",
+                            c["negative_mass"], "what the solvers accept (NEGATIVE_MASS_TOL)",
+                            o["negative_mass"], None, 0.0, "below",
+                            "the cubic rule's negative weights; nothing is clipped"))
+            walls = o["walls"]
+            within = (max(walls) - min(walls)) / (2.0 * o["median"]) if len(walls) > 1 else 0.0
+            sigma = max(within, e["run_to_run"])
+            margin = e["sigmas"] * sigma * c["target_s"]
+            rows.append(row(g, f"{name}: wall time", "median wall time of the order-4 cooling "
+                            "state to the target (s)", c["target_s"], "the issue's target",
+                            o["median"], sigma * o["median"], -margin, "below",
+                            f"{len(walls)} repeats, timed alone: " + ", ".join(
+                                f"{w:.2f}" for w in walls) + f"; spread within the run "
+                            f"{100 * within:.1f} %, run to run {100 * e['run_to_run']:.0f} %; "
+                            f"margin {e['sigmas']:g} sigma = {margin:.3g} s",
+                            tolerance_parts={"spread_sigmas": e["sigmas"],
+                                             "relative_spread": sigma,
+                                             "within_run_spread": within,
+                                             "run_to_run_spread": e["run_to_run"]}))
+            pr = t["present"]
+            rows.append(row(g, f"hard rods r={r:g}: present rule to the same target, over "
+                            "order 4", "wall-time ratio, same run", None, "",
+                            t["present_wall_s"] / o["median"], None, None, "info",
+                            f"the present rule (order 2, --tol {c['target']:g}): nv = "
+                            f"{pr['nv']}, {t['present_wall_s']:.2f} s, kurtosis "
+                            f"{pr['kurtosis']:.7g} +- {pr['kurtosis_error']:.2g}; order 4: nv = "
+                            f"{o['nv']}, {o['median']:.2f} s, {o['kurtosis']:.7g} +- "
+                            f"{o['kurtosis_error']:.2g}"))
         return rows
 
     def _maxwell_rows(self, res, figdir):
