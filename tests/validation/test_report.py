@@ -14,7 +14,7 @@ from validation.runner import code_fingerprint, run_all, source_fingerprint
 EXPECTED = {
     "paper_d2": 3, "paper_pv": 2, "paper_boxes": 4, "paper_energy_balance": 4,
     "paper_thermo_limit": 5, "paper_dsmc_2d": 2, "kinetic_vs_dsmc": 22,
-    "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 58,
+    "kinetic_vs_spatial_dsmc": 4, "md_vs_kinetic": 16, "kinetic_cooling": 76,
     "linear_modes": 13, "performance": 17, "fluctuations": 24, "md_bath_step": 77,
     "hcs_instability": 58, "walls": 23, "velocity_dimensions": 40,
 }
