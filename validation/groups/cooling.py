@@ -113,22 +113,10 @@ class Cooling(Group):
             return rows + [self.failed_row("extrapolated HCS wall time", "s", bench_spec, res)]
         for r in c["r"]:
             t = b[f"{r:g}"]
-            walls = t["walls"]
-            within = (max(walls) - min(walls)) / (2.0 * t["median"]) if len(walls) > 1 else 0.0
-            sigma = max(within, c["run_to_run"])
-            margin = c["sigmas"] * sigma * c["target_s"]
             name = f"hard rods r={r:g}: extrapolated HCS (nv = {c['nv']})"
-            rows.append(row(g, f"{name}: wall time", "median wall time of the extrapolated "
-                            "cooling state (s)", c["target_s"], "the issue's target",
-                            t["median"], sigma * t["median"], -margin, "below",
-                            f"{len(walls)} repeats, timed alone: " + ", ".join(
-                                f"{w:.2f}" for w in walls) + f"; spread within the run "
-                            f"{100 * within:.1f} %, run to run {100 * c['run_to_run']:.0f} %; "
-                            f"margin {c['sigmas']:g} sigma = {margin:.3g} s",
-                            tolerance_parts={"spread_sigmas": c["sigmas"],
-                                             "relative_spread": sigma,
-                                             "within_run_spread": within,
-                                             "run_to_run_spread": c["run_to_run"]}))
+            rows.append(self._wall_time_row(f"{name}: wall time", "median wall time of the "
+                                            "extrapolated cooling state (s)", t["walls"],
+                                            t["median"], c["target_s"]))
             pr = t["present"]
             rows.append(row(g, f"hard rods r={r:g}: present rule to the same target, over "
                             "the extrapolation", "wall-time ratio, same run", None, "",
@@ -141,10 +129,28 @@ class Cooling(Group):
                             f"{t['extrapolated']['kurtosis_error']:.2g}"))
         return rows
 
+    def _wall_time_row(self, name: str, quantity: str, walls: list, median: float,
+                       target_s: float):
+        """A wall-time row below ``target_s`` with [extrapolation]'s benchmark margin: sigmas x
+        sigma x target_s, sigma the larger of the spread within the run and run to run."""
+        e = self.case["extrapolation"]
+        within = (max(walls) - min(walls)) / (2.0 * median) if len(walls) > 1 else 0.0
+        sigma = max(within, e["run_to_run"])
+        margin = e["sigmas"] * sigma * target_s
+        return row(self.name, name, quantity, target_s, "the issue's target", median,
+                   sigma * median, -margin, "below",
+                   f"{len(walls)} repeats, timed alone: " + ", ".join(f"{w:.2f}" for w in walls)
+                   + f"; spread within the run {100 * within:.1f} %, run to run "
+                   f"{100 * e['run_to_run']:.0f} %; margin {e['sigmas']:g} sigma = "
+                   f"{margin:.3g} s",
+                   tolerance_parts={"spread_sigmas": e["sigmas"], "relative_spread": sigma,
+                                    "within_run_spread": within,
+                                    "run_to_run_spread": e["run_to_run"]})
+
     def _fourth_order_rows(self, res):
         """The order-4 cooling state against [extrapolation]'s reference, its reported error,
         negative mass and wall time (cases/cooling.toml [fourth_order])."""
-        c, e = self.case["fourth_order"], self.case["extrapolation"]
+        c = self.case["fourth_order"]
         g = self.name
         accuracy, bench_spec = self.extrapolation_specs()
         b = self.get(res, bench_spec)
@@ -177,21 +183,9 @@ class Cooling(Group):
                             c["negative_mass"], "what the solvers accept (NEGATIVE_MASS_TOL)",
                             o["negative_mass"], None, 0.0, "below",
                             "the cubic rule's negative weights; nothing is clipped"))
-            walls = o["walls"]
-            within = (max(walls) - min(walls)) / (2.0 * o["median"]) if len(walls) > 1 else 0.0
-            sigma = max(within, e["run_to_run"])
-            margin = e["sigmas"] * sigma * c["target_s"]
-            rows.append(row(g, f"{name}: wall time", "median wall time of the order-4 cooling "
-                            "state to the target (s)", c["target_s"], "the issue's target",
-                            o["median"], sigma * o["median"], -margin, "below",
-                            f"{len(walls)} repeats, timed alone: " + ", ".join(
-                                f"{w:.2f}" for w in walls) + f"; spread within the run "
-                            f"{100 * within:.1f} %, run to run {100 * e['run_to_run']:.0f} %; "
-                            f"margin {e['sigmas']:g} sigma = {margin:.3g} s",
-                            tolerance_parts={"spread_sigmas": e["sigmas"],
-                                             "relative_spread": sigma,
-                                             "within_run_spread": within,
-                                             "run_to_run_spread": e["run_to_run"]}))
+            rows.append(self._wall_time_row(f"{name}: wall time", "median wall time of the "
+                                            "order-4 cooling state to the target (s)",
+                                            o["walls"], o["median"], c["target_s"]))
             pr = t["present"]
             rows.append(row(g, f"hard rods r={r:g}: present rule to the same target, over "
                             "order 4", "wall-time ratio, same run", None, "",
