@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from ..distribution import clip_roundoff, negative_mass
+from ..distribution import admissible, negative_mass
 from ..grid import MIN_NV, VelocityGrid
 from ..kernels.dilation import banded_form, dilation_matrix
 from ..moments import tail_masses  # noqa: F401 (public here too)
@@ -463,7 +463,7 @@ def relax_cooling_state(eq: CoolingEquation, f0: np.ndarray, s_max: float = 200.
             return f, res, f"step size underflow at s = {s:.3g} (residual {res:.3g})"
         st = eq.step(f, h)
         err = _error_norm(eq, st)
-        if not clip_roundoff(st.f) or err > rtol:
+        if not admissible(st.f, eq.grid.order) or err > rtol:
             h *= 0.5
             continue
         f = eq.recentre(st.f)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..distribution import clip_roundoff
+from ..distribution import admissible
 from ..grid import VelocityGrid
 from ..moments import tail_masses
 from ..params import ParameterError, Parameters
@@ -204,7 +204,7 @@ class FreeCoolingSolver:
                 h_try = h_try * _land_fraction(self, log_scale, st_try, h_try, next_out - t)
                 landing = True
             err = _error_norm(eq, st_try)
-            ok_positive = clip_roundoff(st_try.f)
+            ok_positive = admissible(st_try.f, eq.grid.order)
             if not ok_positive or err > self.rtol:
                 counters["rejected"] += 1
                 factor = 0.5 if not ok_positive else max(0.2, 0.9 * math.sqrt(self.rtol / err))

@@ -44,7 +44,7 @@ import numpy as np
 from ..grid import VelocityGrid
 from ..homogeneous.cooling import DELTA, GAMMA, cooling_state
 from ..homogeneous.cooling_run import real_time_of_step
-from ..homogeneous.solver import clip_roundoff, tail_fraction
+from ..homogeneous.solver import admissible, tail_fraction
 from ..kernels.dilation import apply_bands, dilation_bands, solve_bands
 from ..operators import CollisionOperator
 from ..params import ParameterError, Parameters
@@ -267,7 +267,7 @@ class PhaseCoolingSolver:
             f = f - u[:, None] * slope[None, :]
         if perturbation is not None:
             f = f + perturbation
-        if np.any(f < 0):
+        if np.any(f < 0) if self.grid.order == 2 else not admissible(f, 4):
             raise ParameterError("the perturbation makes f negative somewhere; reduce its "
                                  "amplitude")
         T0 = self.params.T_F if temperature is None else float(temperature)
@@ -305,7 +305,7 @@ class PhaseCoolingSolver:
             while pos < 2 ** depth:
                 hh = math.ldexp(h, -level)
                 res = eq.step(f, hh)
-                positive = clip_roundoff(res.f)
+                positive = admissible(res.f, self.grid.order)
                 err = eq.error_norm(res) if positive else math.inf
                 if not err <= rtol:
                     counts["local_rejected"] += 1

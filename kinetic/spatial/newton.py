@@ -40,7 +40,7 @@ import pde
 import scipy.linalg
 from threadpoolctl import threadpool_limits
 
-from ..distribution import clip_roundoff
+from ..distribution import admissible
 from ..operators import BathOperator, CollisionOperator
 from ..params import ParameterError, Parameters
 from .boundary import Boundary
@@ -195,7 +195,7 @@ def _iterate(grid, P, rhs, collision, bath, streaming, params, tol, max_iter, ti
         delta = system.solve(F)
         delta -= (delta.sum() / P.sum()) * P          # zero mass change (module docstring)
         P_try = P + delta
-        if not np.all(np.isfinite(P_try)) or not clip_roundoff(P_try):
+        if not np.all(np.isfinite(P_try)) or not admissible(P_try, vg.order):
             rejected += 1
             dt *= 0.25
             if dt < 1e-12 * scale:
