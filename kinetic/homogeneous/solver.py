@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg
 
 from ..distribution import (  # noqa: F401 (public here too)
+    NEGATIVE_MASS_TOL,
     ROUNDOFF,
     ROUNDOFF_MASS,
     RemapError,
@@ -538,10 +539,14 @@ class HomogeneousSolver:
                 # wrong: a segment of 1e298 starts near level 990)
                 if level > MAX_LEVEL or \
                         math.ldexp(segment, -level) < 1e-14 * max(1.0, state["t"]):
+                    why = ("non-negative within rtol" if self.grid.order == 2 else
+                           f"within rtol with a negative mass of at most {NEGATIVE_MASS_TOL:g} "
+                           "(order 4: the far tail falls too steeply for the cells; use more "
+                           "cells, a shorter range or order 2)")
                     raise FloatingPointError(
                         f"step size underflow at t = {state['t'] + segment * pos / 2 ** depth:g}"
                         f" (h = {math.ldexp(segment, -level):.3g}): the step cannot keep P "
-                        "non-negative within rtol")
+                        + why)
                 if level > depth:
                     pos <<= level - depth
                     depth = level

@@ -64,3 +64,30 @@ def test_grids_without_companions_are_named():
         companion_grids(case(16, 24)[0])
     with pytest.raises(ParameterError, match="even nx"):
         companion_grids(case(15, 32)[0])
+
+
+def test_order4_estimate_bounds_the_error_at_every_record():
+    """The same on the order-4 velocity grid (a range of 8 decades of the peak): the estimates
+    (x at nv/2, v from nv/2) bound the error against the order-4 run four times finer in x and
+    twice in v."""
+    vmax = P.expected_vmax(8.0)
+
+    def case4(nx: int, nv: int):
+        grid = phase_space_grid(L, nx, VelocityGrid(nv, vmax, 4))
+        x = grid.axes_coords[0]
+        return grid, 1 + 0.2 * np.sin(2 * np.pi * x / L) + 0.1 * np.cos(4 * np.pi * x / L)
+
+    grid, profile = case4(16, 48)          # (its v companion on 24 cells; 16 are too few)
+    run = run_companion(P, companion_state(P, profile, grid), T_END, INTERVAL, 1e-5, "shift")
+    est = estimate_grid_errors(P, grid, profile, run, T_END, INTERVAL, 1e-5, "shift")
+    fine, fine_profile = case4(64, 96)
+    ref = run_companion(P, companion_state(P, fine_profile, fine), T_END, INTERVAL, 1e-6,
+                        "shift")
+    actual = {"density": np.sqrt(np.mean(
+        (run["density"] - restrict_pairs(restrict_pairs(ref["density"]))) ** 2, axis=1))}
+    for key in ("energy", "dissipation"):
+        actual[key] = np.abs(run[key] - ref[key])
+    for key, a in actual.items():
+        bound = est[f"{key}_error_x"] + est[f"{key}_error_v"]
+        assert np.all(bound[1:] >= a[1:]), (key, bound, a)
+        assert a[1:].max() > 0
