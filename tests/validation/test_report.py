@@ -2,6 +2,7 @@
 present with its rule, every verdict recomputable from its row, the code checks passing,
 resumable, failures reported without sinking the sweep or going silent."""
 
+import json
 import tomllib
 from pathlib import Path
 
@@ -136,6 +137,12 @@ def test_fails_explain_themselves_and_statistical_rows_carry_their_uncertainty(r
             assert r["uncertainty"] is not None, r
         if inputs.get("quick_undecided"):
             assert r["rule"] == "info" and "not decided" in r["comparison"], r
+    # a note may name a full-mode row (one of the stored full report's or its pieces')
+    docs_data = Path(__file__).resolve().parents[2] / "docs" / "_data"      # the checkout's
+    for summary in [docs_data / "report" / "summary.json",
+                    *docs_data.glob("pieces/full-*/*/summary.json")]:
+        if summary.exists():
+            names |= {r["name"] for r in json.loads(summary.read_text())["rows"]}
     for path in (Path(validation.__file__).parent / "cases").glob("*.toml"):
         for name in tomllib.loads(path.read_text()).get("notes", {}):
             assert name in names, (path.name, name)
