@@ -222,8 +222,16 @@ def runtime_text(path: Path = RUNTIMES) -> str:
             lines.append(f"  {mode}: not measured yet")
             continue
         part = " (in pieces)" if m.get("pieces", 1) > 1 else ""
-        if m.get("runs_reused"):
-            part += f" ({m['runs_reused']} runs read back from an earlier build, not in it)"
+        reused = m.get("runs_reused", 0)
+        if reused >= 0.9 * m["runs"]:
+            # rows rebuilt from stored runs: the build's wall time is not the runs' cost
+            lines.append(f"  {mode}: {m['runs']} runs{part} on {m['cores']} cores ({m['cpu']}), "
+                         f"commit {m['commit']}: {m['run_s'] / 3600:.1f} worker hours (its rows "
+                         f"rebuilt from {reused} runs read back from earlier builds, whose wall "
+                         "times are in docs/studies/report_history.md)")
+            continue
+        if reused:
+            part += f" ({reused} runs read back from an earlier build, not in it)"
         lines.append(f"  {mode}: {m['runs']} runs, {m['runtime_s'] / 60:.0f} min{part} on "
                      f"{m['cores']} cores ({m['cpu']}), commit {m['commit']}; "
                      f"{m['run_s'] / 3600:.1f} worker hours")

@@ -141,6 +141,13 @@ def test_store_records_the_commit_that_built_the_report(tmp_path):
     # runs read back: recorded, with how many (the wall time covers only the others)
     data = json.loads(runtimes.read_text())["quick"]
     assert data["commit"] == "7654321 (with uncommitted changes)" and data["runs_reused"] == 1
+    # every run read back (rows rebuilt): no wall time, the worker hours and where the
+    # builds' wall times are
+    text = runtime_text(runtimes)
+    assert "rebuilt from 1 runs read back" in text and " min" not in text.split("quick:")[1]
+    s.update(runs=4)
+    (rep / "summary.json").write_text(json.dumps(s))
+    results.store(rep, tmp_path / "data", runtimes)
     assert "1 runs read back from an earlier build" in runtime_text(runtimes)
 
 
