@@ -186,8 +186,20 @@ def _pieces(summary: dict) -> list[str]:
     pieces = summary.get("pieces", [])
     if len(pieces) < 2:
         return []
-    out = [f"- **Built in {len(pieces)} pieces** (merged by `python -m validation merge`, "
-           "which refuses pieces of different code):"]
+    head = (f"- **Built in {len(pieces)} pieces** (merged by `python -m validation merge`, "
+            "which refuses pieces of different code)")
+    commits = {commit_text(pc.get("commit")) for pc in pieces}
+    machines = {(pc.get("machine", {}).get("cpus"), pc.get("machine", {}).get("cpu"))
+                for pc in pieces}
+    if len(commits) == 1 and len(machines) == 1:
+        # one line, so that the verdicts and the known failures stay on the first screen
+        (cpus, cpu), = machines
+        built = sorted(str(pc.get("built") or "unknown")[:10] for pc in pieces)
+        when = built[0] if built[0] == built[-1] else f"{built[0]} to {built[-1]}"
+        return [head + f": one per group of {', '.join(g for pc in pieces for g in pc['groups'])}"
+                f"; commit {commits.pop()}, {cpus} cores of {cpu}, built {when} (each "
+                "group's runs and times: Studies, The report's history)."]
+    out = [head + ":"]
     for pc in pieces:
         m = pc.get("machine", {})
         out.append(f"  - {', '.join(pc['groups'])}: {pc['runs']} runs, "
