@@ -133,17 +133,34 @@ def bath_bands(v: np.ndarray, T_F: float, tau: float, order: int = 2) -> np.ndar
 
 @njit(cache=True, fastmath=False)
 def bath_band_rows(P, bands, out):
-    """out[row] = B P[row] for a batch of rows, B as bands (:func:`bath_bands`)."""
+    """out[row] = B P[row] for a batch of rows, B as bands (:func:`bath_bands`). Each band is
+    one pass over contiguous slices (vectorised; the sum over the bands runs from the lowest,
+    as the tridiagonal product lower P[k-1] + diag P[k] + upper P[k+1] does)."""
     nrows, nv = P.shape
-    h = bands.shape[0] // 2
+    nb = bands.shape[0]
+    h = nb // 2
+    if nb == 3:                   # order 2: the tridiagonal product in one fused pass
+        lower, diag, upper = bands[0], bands[1], bands[2]
+        for row in range(nrows):
+            out[row, 0] = diag[0] * P[row, 0] + upper[0] * P[row, 1]
+            for k in range(1, nv - 1):
+                out[row, k] = (lower[k] * P[row, k - 1] + diag[k] * P[row, k]
+                               + upper[k] * P[row, k + 1])
+            out[row, nv - 1] = lower[nv - 1] * P[row, nv - 2] + diag[nv - 1] * P[row, nv - 1]
+        return
     for row in range(nrows):
-        for k in range(nv):
-            acc = 0.0
-            for b in range(bands.shape[0]):
-                m = k + b - h
-                if 0 <= m < nv:
-                    acc += bands[b, k] * P[row, m]
-            out[row, k] = acc
+        dst_row = out[row]
+        src_row = P[row]
+        dst_row[:] = 0.0
+        for b in range(nb):
+            off = b - h
+            k0 = max(0, -off)
+            k1 = min(nv, nv - off)
+            coef = bands[b, k0:k1]
+            src = src_row[k0 + off:k1 + off]
+            dst = dst_row[k0:k1]
+            for k in range(k1 - k0):
+                dst[k] += coef[k] * src[k]
 
 
 def bath_matrix(v: np.ndarray, T_F: float, tau: float, order: int = 2) -> sparse.csr_matrix:

@@ -230,39 +230,51 @@ def restitution_of(hi_base, hi_w):
 @njit(cache=True, fastmath=False)
 def collide_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, Q, pair_rate):
     """Q = Q(P, P) for one velocity row (overwrites Q; ``pair_rate`` is scratch, len nv).
-    The tables are :func:`placement_tables`' (the stencil width is that of ``hi_w``)."""
+    The tables are :func:`placement_tables`' (the stencil width is that of ``hi_w``).
+
+    Every pass over the pairs of one separation d is written on contiguous slices (the
+    loss of both partners, then each stencil cell's gain): LLVM vectorises those loops,
+    where the same loops on offset indices ran about twice as long."""
     nv = P.shape[0]
     width = hi_w.shape[1]
     w4 = np.empty(4)
     r = restitution_of(hi_base, hi_w)
-    for k in range(nv):
-        Q[k] = 0.0
+    Q[:] = 0.0
     for d in range(1, nv):
         if not active[d]:
             continue
         c = rate[d]
         m = nv - d
+        pr = pair_rate[:m]
+        lower = P[:m]
+        upper = P[d:]
         for j in range(m):
-            pair_rate[j] = c * P[j + d] * P[j]
+            pr[j] = c * upper[j] * lower[j]
+        q = Q[:m]
         for j in range(m):
-            Q[j] -= pair_rate[j]
+            q[j] -= pr[j]
+        q = Q[d:]
         for j in range(m):
-            Q[j + d] -= pair_rate[j]
+            q[j] -= pr[j]
         j0, j1 = stencil_range(d, nv, hi_base, lo_base, width)
+        inside = pr[j0:j1]
+        n = j1 - j0
         for s in range(width):
-            a = hi_base[d] + s
+            a = hi_base[d] + s + j0
             w = hi_w[d, s]
-            for j in range(j0, j1):
-                Q[j + a] += w * pair_rate[j]
+            q = Q[a:a + n]
+            for j in range(n):
+                q[j] += w * inside[j]
         for s in range(width):
-            b = lo_base[d] + s
+            b = lo_base[d] + s + j0
             w = lo_w[d, s]
-            for j in range(j0, j1):
-                Q[j + b] += w * pair_rate[j]
+            q = Q[b:b + n]
+            for j in range(n):
+                q[j] += w * inside[j]
         for j in range(j0):
-            place_edge_pair(Q, j, d, r, pair_rate[j], nv, w4)
+            place_edge_pair(Q, j, d, r, pr[j], nv, w4)
         for j in range(j1, m):
-            place_edge_pair(Q, j, d, r, pair_rate[j], nv, w4)
+            place_edge_pair(Q, j, d, r, pr[j], nv, w4)
 
 
 @njit(cache=True, fastmath=False)
@@ -282,33 +294,25 @@ def collision_rows_parallel(P, rate, active, hi_base, hi_w, lo_base, lo_w, Q):
 
 
 @njit(cache=True, fastmath=False)
-def pair_stencils(j, d, nv, r, hi_base, hi_w, lo_base, lo_w, cells, weights):
-    """The cells and weights of both post-collision velocities of the pair (j, j + d):
-    ``cells[0, :W], weights[0, :W]`` the upper particle's, ``[1]`` the lower one's (fills
-    them, returns W). Inside the grid from the tables, else from :func:`edge_stencil`."""
-    width = hi_w.shape[1]
-    j0, j1 = stencil_range(d, nv, hi_base, lo_base, width)
-    if j0 <= j < j1:
-        for s in range(width):
-            cells[0, s] = j + hi_base[d] + s
-            weights[0, s] = hi_w[d, s]
-            cells[1, s] = j + lo_base[d] + s
-            weights[1, s] = lo_w[d, s]
-        return width
+def _jacobian_column(J, m, g, i, j, width, cells, weights):
+    """Add the pair (j, i = j + d)'s part of column m of dQ/dP (g = the pair's rate over
+    P_m): both partners lose g, each stencil cell gains its weight times g."""
+    J[i, m] -= g
+    J[j, m] -= g
     for p in range(2):
-        sign = 1.0 if p == 0 else -1.0
-        k0 = edge_stencil(j + 0.5 * d * (1.0 + sign * r), nv, weights[p])
-        for s in range(4):
-            cells[p, s] = k0 + s
-    return 4
+        for s in range(width):
+            J[cells[p, s], m] += weights[p, s] * g
 
 
 @njit(cache=True, fastmath=False)
 def collision_jacobian_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, J):
     """Dense Jacobian J[k, m] = dQ_k/dP_m of one row (overwrites J). Q is bilinear, so
-    J(P) dP = Q(P, dP) + Q(dP, P) and Q(P) = J(P) P / 2."""
+    J(P) dP = Q(P, dP) + Q(dP, P) and Q(P) = J(P) P / 2. The stencils come from the tables
+    inside the grid (found once per separation d) and from :func:`edge_stencil` for the
+    pairs whose stencil would leave it (order 4)."""
     nv = P.shape[0]
     J[:, :] = 0.0
+    width = hi_w.shape[1]
     r = restitution_of(hi_base, hi_w)
     cells = np.zeros((2, 4), dtype=np.int64)
     weights = np.zeros((2, 4))
@@ -316,9 +320,11 @@ def collision_jacobian_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, J):
         if not active[d]:
             continue
         c = rate[d]
-        for j in range(nv - d):
+        j0, j1 = stencil_range(d, nv, hi_base, lo_base, width)
+        a = hi_base[d]
+        b = lo_base[d]
+        for j in range(j0, j1):
             i = j + d
-            width = pair_stencils(j, d, nv, r, hi_base, hi_w, lo_base, lo_w, cells, weights)
             for col in range(2):
                 if col == 0:
                     m = i
@@ -328,9 +334,20 @@ def collision_jacobian_row(P, rate, active, hi_base, hi_w, lo_base, lo_w, J):
                     g = c * P[i]
                 J[i, m] -= g
                 J[j, m] -= g
-                for p in range(2):
-                    for s in range(width):
-                        J[cells[p, s], m] += weights[p, s] * g
+                for s in range(width):
+                    J[j + a + s, m] += hi_w[d, s] * g
+                for s in range(width):
+                    J[j + b + s, m] += lo_w[d, s] * g
+        for j in range(nv - d):
+            if j0 <= j < j1:
+                continue
+            for p in range(2):
+                sign = 1.0 if p == 0 else -1.0
+                k0 = edge_stencil(j + 0.5 * d * (1.0 + sign * r), nv, weights[p])
+                for s in range(4):
+                    cells[p, s] = k0 + s
+            _jacobian_column(J, j + d, c * P[j], j + d, j, 4, cells, weights)
+            _jacobian_column(J, j, c * P[j + d], j + d, j, 4, cells, weights)
 
 
 @njit(cache=True, fastmath=False)
