@@ -222,18 +222,18 @@ def runtime_text(path: Path = RUNTIMES) -> str:
             lines.append(f"  {mode}: not measured yet")
             continue
         part = " (in pieces)" if m.get("pieces", 1) > 1 else ""
+        where = f"on {m['cores']} cores ({m['cpu']}), commit {m['commit']}"
         reused = m.get("runs_reused", 0)
         if reused >= 0.9 * m["runs"]:
             # rows rebuilt from stored runs: the build's wall time is not the runs' cost
-            lines.append(f"  {mode}: {m['runs']} runs{part} on {m['cores']} cores ({m['cpu']}), "
-                         f"commit {m['commit']}: {m['run_s'] / 3600:.1f} worker hours (its rows "
-                         f"rebuilt from {reused} runs read back from earlier builds, whose wall "
-                         "times are in docs/studies/report_history.md)")
+            lines.append(f"  {mode}: {m['runs']} runs{part} {where}: {m['run_s'] / 3600:.1f} "
+                         f"worker hours (its rows rebuilt from {reused} runs read back from "
+                         "earlier builds, whose wall times are in "
+                         "docs/studies/report_history.md)")
             continue
         if reused:
             part += f" ({reused} runs read back from an earlier build, not in it)"
-        lines.append(f"  {mode}: {m['runs']} runs, {m['runtime_s'] / 60:.0f} min{part} on "
-                     f"{m['cores']} cores ({m['cpu']}), commit {m['commit']}; "
+        lines.append(f"  {mode}: {m['runs']} runs, {m['runtime_s'] / 60:.0f} min{part} {where}; "
                      f"{m['run_s'] / 3600:.1f} worker hours")
     return "Measured runtimes of the stored reports:\n" + "\n".join(lines) + "\n"
 

@@ -232,7 +232,7 @@ def paper_scale(t_end: float = 500.0, cache: str | None = None,
 
 
 #: the order-4 velocity grids of the paper-scale benchmark: (nv, range in decades of the peak)
-ORDER4_GRIDS = ((48, 8.0), (64, 8.0), (64, 14.0))
+ORDER4_GRIDS = ((40, 6.0), (40, 8.0), (48, 8.0), (64, 8.0), (64, 14.0))
 
 
 def velocity_order_paper(t_end: float = 500.0, cache: str | None = None,

@@ -46,6 +46,9 @@ def _cooling(r: float, nv: int, vmax: float, order: int = 2) -> dict:
 
     s = cooling_state(Parameters(r=r, tau=math.inf), VelocityGrid(nv, vmax, order),
                       error_estimate=False)
+    if not s.converged:                      # a grid too coarse for the state: no value
+        return dict.fromkeys(("kurtosis", "cooling_rate", "tail_mass_3", "tail_mass_4"),
+                             math.nan)
     return {"kurtosis": s.kurtosis, "cooling_rate": s.cooling_rate,
             "tail_mass_3": s.tail_mass_3, "tail_mass_4": s.tail_mass_4}
 
@@ -80,12 +83,18 @@ def order4_ladder(solve4, rungs: int, products: dict) -> dict:
     independent discretisation), the estimate |X(dv) - X(2 dv)| and the wall time per rung."""
     ladder = [N0 * 2 ** k for k in range(rungs)]
     values, walls = [], []
+    from kinetic.params import ParameterError
+
+    keys = list(products)
     for nv in ladder:
         t0 = time.perf_counter()
-        values.append(solve4(nv))
+        try:
+            values.append(solve4(nv))
+        except ParameterError:               # refused (negative mass): no value on this rung
+            values.append(dict.fromkeys(keys, math.nan))
         walls.append(time.perf_counter() - t0)
     out = {"ladder_nv": ladder, "ladder_wall_s": walls, "products": {}}
-    for key in values[0]:
+    for key in keys:
         x = np.array([v[key] for v in values])
         d = np.diff(x)
         orders = [math.log2(abs(d[i] / d[i + 1])) if d[i + 1] != 0 else math.nan

@@ -102,10 +102,14 @@ def stored_pieces(dest: Path = PIECES, mode: str = "full") -> dict[str, dict]:
     for path in sorted(dest.glob(f"{mode}-*/*/summary.json")) if dest.is_dir() else []:
         s = json.loads(path.read_text())
         e = out.setdefault(s["report_fingerprint"], {"groups": [], "runs": 0, "runtime_s": 0.0,
+                                                      "run_s": 0.0, "counts": {},
                                                       "commits": [], "dirs": []})
         e["groups"] += s["groups"]
         e["runs"] += s["runs"]
         e["runtime_s"] += s["runtime_s"]
+        e["run_s"] += sum(c["run_s"] for c in s.get("group_costs", {}).values())
+        for verdict, n in s.get("counts", {}).items():
+            e["counts"][verdict] = e["counts"].get(verdict, 0) + n
         e["dirs"].append(str(path.parent))
         c = commit_text(s.get("commit"))
         if c not in e["commits"]:
@@ -122,9 +126,21 @@ def pieces_status(summary: dict, dest: Path = PIECES) -> list[str]:
     if not stored:
         return ["- **Full report**: not built for this code (no stored piece).", ""]
     lines = []
+    if summary.get("report_fingerprint") not in stored:
+        lines.append("- **Full report of this code**: not built (no stored piece).")
     for fp, e in stored.items():
         missing = [g for g in summary["groups"] if g not in e["groups"]]
         same = fp == summary.get("report_fingerprint")
+        if not same and not missing:
+            # an earlier code's complete full report (the page showed it until this report)
+            counts = ", ".join(f"{k} {v}" for k, v in e["counts"].items() if v)
+            lines.append(
+                f"- **Full report of earlier code**, report fingerprint `{fp}` (commit "
+                f"{', '.join(e['commits'])}): all {len(e['groups'])} groups stored in "
+                f"`docs/_data/pieces/` ({e['runs']} runs, {e['run_s'] / 3600:.1f} worker "
+                f"hours; {counts}). Its rows are of that code, not of this report's; "
+                "Studies, The report's history, says what changed since.")
+            continue
         lines.append(
             f"- **Full report in pieces**, report fingerprint `{fp}` ("
             + ("the code of this report" if same else "other code than this report's")

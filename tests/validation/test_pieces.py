@@ -45,6 +45,7 @@ def piece(path: Path, groups: list[str], verdicts: list[str], code="abc",
     summary = {"mode": mode, "code": code, "report_fingerprint": fingerprint,
                "machine": {"cpu": "Test CPU", "cpus": 2}, "groups": groups,
                "runtime_s": 10.0, "runs": len(groups), "failed_runs": [], "rows": rows,
+               "counts": {v: len(groups) * verdicts.count(v) for v in set(verdicts)},
                "figures": figs, "built": "2026-12-22T00:00:00+00:00",
                "commit": {"id": "1234567", "dirty": False},
                "group_costs": {g: {"runs": 1, "run_s": 5.0, "longest_run_s": 5.0}
@@ -178,3 +179,13 @@ def test_pieces_kept_in_the_docs_merge_and_say_what_is_missing(tmp_path):
     merged = json.loads((tmp_path / "m" / "summary.json").read_text())
     assert merged["counts"]["fail"] == 1 and merged["counts"]["info"] == 1
     assert "not built for this code" in results.pieces_status(quick, tmp_path / "none")[0]
+    # an earlier code's complete full report: named as such, with its runs and verdicts, and
+    # this code's full report said to be missing
+    done = tmp_path / "done"
+    for i, g in enumerate(quick["groups"]):
+        results.store_piece(piece(tmp_path / f"d{i}", [g], ["pass"], mode="full",
+                                  fingerprint="old-2"), done)
+    text = "\n".join(results.pieces_status(quick, done))
+    assert "Full report of this code**: not built" in text
+    assert "Full report of earlier code" in text and "all 3 groups stored" in text
+    assert "pass 3" in text and "merge and store" not in text
