@@ -153,3 +153,12 @@ def admissible(P: np.ndarray, order: int = 2) -> bool:
     if order == 2:
         return clip_roundoff(P)
     return bool(np.all(np.isfinite(P))) and negative_mass(P) <= NEGATIVE_MASS_TOL
+
+
+def admissible_start(P: np.ndarray, order: int = 2) -> bool:
+    """Whether P may start (or resume) a run: order 2, finite and non-negative (a start has
+    no step's round-off to clip); order 4, :func:`admissible` (an order-4 state, a solver's or
+    a checkpoint's, carries its small negative tail values). Nothing is modified."""
+    if order == 2:
+        return bool(np.all(np.isfinite(P))) and not np.any(P < 0)
+    return admissible(P, order)

@@ -45,6 +45,7 @@ from ..distribution import (  # noqa: F401 (public here too)
     ROUNDOFF_MASS,
     RemapError,
     admissible,
+    admissible_start,
     clip_roundoff,
     remap_masses,
     tail_fraction,
@@ -433,8 +434,10 @@ class HomogeneousSolver:
             raise ParameterError(f"t_end = {t_end!r} must exceed the start time {t0:g}")
         if P.shape != (self.grid.nv,):
             raise ParameterError(f"initial state has shape {P.shape}, grid needs ({self.grid.nv},)")
-        if np.any(P < 0) or not np.all(np.isfinite(P)):
-            raise ParameterError("initial state must be finite and non-negative")
+        if not admissible_start(P, self.grid.order):
+            raise ParameterError("initial state must be finite and non-negative" + (
+                "" if self.grid.order == 2 else f" (order 4: up to {NEGATIVE_MASS_TOL:g} of its "
+                "mass in negative values)"))
         if interval is None:
             interval = (t_end - t0) / 100.0
         if not (interval > 0 and math.isfinite(interval)):

@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..distribution import admissible_start
 from ..grid import VelocityGrid
 from ..homogeneous.cooling import DELTA, GAMMA, cooling_state
 from ..homogeneous.cooling_run import real_time_of_step
@@ -267,7 +268,7 @@ class PhaseCoolingSolver:
             f = f - u[:, None] * slope[None, :]
         if perturbation is not None:
             f = f + perturbation
-        if np.any(f < 0) if self.grid.order == 2 else not admissible(f, 4):
+        if not admissible_start(f, self.grid.order):
             raise ParameterError("the perturbation makes f negative somewhere; reduce its "
                                  "amplitude")
         T0 = self.params.T_F if temperature is None else float(temperature)

@@ -35,7 +35,7 @@ import math
 import numpy as np
 import pde
 
-from ..distribution import admissible
+from ..distribution import admissible_start
 from ..grid import VelocityGrid
 from ..params import ParameterError, Parameters
 from .boundary import RING, Boundary
@@ -166,7 +166,7 @@ def cooling_companion_state(solver, fields: dict[str, np.ndarray], temperature: 
     fstar = hcs.f / (hcs.f.sum() * g.dv)
     slope = np.gradient(fstar, g.dv)
     f = fields["density"][:, None] * fstar[None, :] - fields["momentum"][:, None] * slope[None, :]
-    if np.any(f < 0) if g.order == 2 else not admissible(f, 4):
+    if not admissible_start(f, g.order):
         raise ParameterError("the companion's start has negative values (the momentum "
                              "field's shift is too large for its grid)")
     m2 = float((f @ (g.v * g.v)).sum() / f.sum())

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from kinetic import Parameters, VelocityGrid
+from kinetic.distribution import NEGATIVE_MASS_TOL
 from kinetic.homogeneous.cooling import cooling_state, scaled_grid
 from kinetic.homogeneous.steady import steady_state
 from kinetic.params import ParameterError
@@ -57,3 +58,22 @@ def test_order4_refuses_extrapolation_and_a_grid_with_negative_mass():
     # the same cells on 8 decades hold a non-negative state
     st = steady_state(p, VelocityGrid(24, p.expected_vmax(8.0), 4), error_estimate=False)
     assert st.converged and np.all(st.P >= 0)
+
+
+def test_an_order_4_state_with_negative_tail_values_starts_a_run():
+    """The order-4 steady state on 40 cells of the default range carries about 1e-12 of its
+    mass in negative tail values (within NEGATIVE_MASS_TOL): the time stepper accepts it as a
+    start, which the order-2 start check (no negative value) refused; a start beyond the bound
+    is still refused."""
+    from kinetic.homogeneous.solver import HomogeneousSolver
+
+    p = Parameters(r=0.7, tau=100.0)
+    g = VelocityGrid(40, p.expected_vmax(), 4)
+    s = steady_state(p, g, error_estimate=False)
+    assert s.P.min() < 0 and 0 < s.negative_mass <= NEGATIVE_MASS_TOL
+    out = HomogeneousSolver(p, g).run(1.0, P0=s.P)
+    assert abs(out.series["temperature"][-1] / s.temperature - 1) < 1e-6   # it stays put
+    bad = s.P.copy()
+    bad[0] = -1e-6 * s.P.max()
+    with pytest.raises(ParameterError, match="order 4"):
+        HomogeneousSolver(p, g).run(1.0, P0=bad)
